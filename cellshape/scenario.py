@@ -1,0 +1,559 @@
+"""Scenario files: one typed, frozen description of a run, with every default in one place.
+
+A scenario is a YAML mapping.  `load(path, overrides)` turns it into a frozen `Scenario`;
+anything wrong (unknown key, wrong type, value out of range, a cell outside the domain,
+overlapping cells, ...) raises one `ScenarioError` whose message names the file, the dotted
+key path (``cells[1].shape.a``) and what was expected.
+
+The defaults below are those of thesis Table 7.1 (and MODEL.md section 5); scenario files
+state only what differs.  Units: um, min, kg; stresses in kg/(um min^2) (= 277.78 Pa).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, Union
+
+import yaml
+
+MAX_FILE_BYTES = 1_000_000
+MAX_YAML_ALIASES = 100
+
+
+class _Loader(yaml.SafeLoader):
+    """Safe YAML loader that also reads ``1e-6`` as a number (YAML 1.2), not a string."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+)$"""),
+    list("-+0123456789"))
+
+
+def _yaml(text: str) -> Any:
+    return yaml.load(text, Loader=_Loader)
+
+
+class ScenarioError(ValueError):
+    """A scenario file or override that cannot be used.  `str()` is one line."""
+
+    def __init__(self, source: str, key: str, expected: str, got: Any = dataclasses.MISSING):
+        self.source, self.key, self.expected = source, key, expected
+        where = f"{source}: {key}" if key else source
+        message = f"{where}: expected {expected}"
+        if got is not dataclasses.MISSING:
+            message += f", got {_show(got)}"
+        super().__init__(message)
+
+
+def _show(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+# ---------------------------------------------------------------------------------------
+# Checks attached to fields: each returns None when fine, else the expectation text.
+
+def _check(description: str, predicate):
+    def check(value):
+        return None if predicate(value) else description
+    return check
+
+
+positive = _check("a number > 0", lambda v: v > 0)
+non_negative = _check("a number >= 0", lambda v: v >= 0)
+poisson = _check("a Poisson ratio in (-1, 0.5)", lambda v: -1 < v < 0.5)
+unit_interval = _check("a number in [0, 1]", lambda v: 0 <= v <= 1)
+
+
+def at_least(low):
+    return _check(f"an integer >= {low}", lambda v: v >= low)
+
+
+def between(low, high, noun="a number"):
+    return _check(f"{noun} in [{low}, {high}]", lambda v: low <= v <= high)
+
+
+def _f(default, check=None, doc=""):
+    """A scenario field with its default, its range check and its meaning (with units)."""
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda: type(default)(default),
+                     metadata={"check": check, "doc": doc})
+    return field(default=default, metadata={"check": check, "doc": doc})
+
+
+def _sub(cls, doc=""):
+    return field(default_factory=cls, metadata={"doc": doc})
+
+
+# ---------------------------------------------------------------------------------------
+# The schema.  Every default lives here.
+
+@dataclass(frozen=True)
+class Time:
+    dt: float = _f(0.1, positive, "time step (min); Table 7.2")
+    t_end: float = _f(30.0, positive, "simulated time (min)")
+    output_every: int = _f(1, at_least(1), "record every this many steps")
+
+
+@dataclass(frozen=True)
+class Domain:
+    width: float = _f(120.0, positive, "x-length x_0 of the rectangle [0, width] (um)")
+    height: float = _f(120.0, positive, "y-length y_0 of the rectangle [0, height] (um)")
+
+
+@dataclass(frozen=True)
+class Mesh:
+    h: float = _f(2.0, positive, "element size (um); the fine size where a refinement band exists")
+    h_coarse: float | None = _f(None, positive, "element size far from the band (um); None: uniform mesh")
+    ratio: float = _f(1.25, between(1.0, 2.0), "growth of element size per element away from the band")
+    x_band: tuple[float, float] | None = _f(None, None, "x-range of fine elements (um); None: from the channel")
+    y_band: tuple[float, float] | None = _f(None, None, "y-range of fine elements (um); None: from the channel")
+
+
+@dataclass(frozen=True)
+class Source:
+    x: float = _f(60.0, None, "position (um)")
+    y: float = _f(60.0, None, "position (um)")
+    k: float = _f(2.5, non_negative, "secretion rate k (kg/(um^3 min)); Table 7.1")
+    engulf: bool = _f(True, None, "switch the source off for good once a cell touches it")
+
+
+@dataclass(frozen=True)
+class Signal:
+    enabled: bool = _f(True, None, "solve the concentration equation (Eq 7.1)")
+    D: float = _f(200.0, positive, "diffusion rate (um^2/min); Table 7.2")
+    kappa_s: float = _f(100.0, non_negative, "Robin coefficient (1/um); Table 7.1")
+    gamma: float = _f(1e-6, positive, "regulariser of |grad c| in the chemotaxis term (Eq 7.9)")
+    sources: list[Source] = _f([], None, "point sources of the signal")
+
+
+@dataclass(frozen=True)
+class Substrate:
+    enabled: bool = _f(True, None, "solve the morphoelastic substrate (Eq 7.2-7.3)")
+    E_s: float = _f(100.0, positive, "substrate Young's modulus (kg/(um min^2)); Table 7.1")
+    nu_s: float = _f(0.49, poisson, "substrate Poisson ratio; Table 7.1")
+    mu_1: float = _f(33.783, non_negative, "shear viscosity (kg/(um min)); Table 7.1")
+    mu_2: float = _f(22.523, non_negative, "bulk viscosity (kg/(um min)); Table 7.1")
+    rho: float = _f(0.0, non_negative, "density (kg/um^3); negligible at cell scale")
+    alpha: float = _f(0.1, non_negative, "permanent-deformation rate (1/min); Table 7.1")
+    point_forces: Literal["dirac", "gaussian"] = _f("dirac", None, "how point forces enter the load")
+    gaussian_width: float = _f(1.0, positive, "width of the smoothed delta (um), point_forces: gaussian")
+
+
+@dataclass(frozen=True)
+class Motility:
+    mechanism: Literal["chemotaxis", "velocity"] = _f(
+        "chemotaxis", None, "active term of Eq 7.12: chemotaxis or a fixed velocity")
+    beta_0: float = _f(10.0, non_negative, "maximal chemotactic mobility (1/min); Table 7.1")
+    mu_m: float = _f(1.0, non_negative, "mobility reduction coefficient; Table 7.1")
+    V: float = _f(10.0, non_negative, "speed of the fixed-velocity mechanism (um/min)")
+    direction: tuple[float, float] = _f((1.0, 0.0), None, "direction of the fixed velocity")
+    sigma_rw: float = _f(1.0, non_negative, "weight of the random walk; Table 7.1")
+    noise: Literal["per_cell", "per_node"] = _f(
+        "per_cell", None, "one Wiener increment per cell (default) or per node")
+
+
+@dataclass(frozen=True)
+class Circle:
+    kind: Literal["circle"] = "circle"
+    R: float = _f(5.0, positive, "radius (um)")
+
+
+@dataclass(frozen=True)
+class Ellipse:
+    kind: Literal["ellipse"] = "ellipse"
+    a: float = _f(6.25, positive, "semi-axis along the cell's x (um); Table 7.3")
+    b: float = _f(4.0, positive, "semi-axis along the cell's y (um); Table 7.3")
+
+
+@dataclass(frozen=True)
+class Hypocycloid:
+    kind: Literal["hypocycloid"] = "hypocycloid"
+    a: float = _f(20 / math.sqrt(6), positive, "base-circle radius (um); Table 7.3")
+    b: float = _f(5 / math.sqrt(6), positive, "rolling-circle radius (um); Table 7.3")
+
+
+Shape = Union[Circle, Ellipse, Hypocycloid]
+SHAPES = {"circle": Circle, "ellipse": Ellipse, "hypocycloid": Hypocycloid}
+
+
+@dataclass(frozen=True)
+class CellDefaults:
+    E_c: float = _f(5.0, positive, "cell elasticity, the spring constant of Eq 7.12 (1/min); Table 7.1")
+    nu_c: float = _f(0.32, poisson, "cell Poisson ratio; Table 7.1")
+    n_nodes: int = _f(40, between(3, 2000, "an integer"), "boundary nodes N; Table 7.1")
+    traction: float = _f(2.0, non_negative, "traction P per membrane length (kg/min^2); Eq 7.4")
+    phenotype: str = _f("fibroblast", None, "label written to the outputs")
+
+
+@dataclass(frozen=True)
+class Cell:
+    centre: tuple[float, float] = _f((60.0, 60.0), None, "initial centre (um)")
+    shape: Shape = _f(Circle(), None, "equilibrium template")
+    angle: float = _f(0.0, None, "initial orientation (rad)")
+    E_c: float | None = _f(None, positive, "overrides cell_defaults.E_c")
+    nu_c: float | None = _f(None, poisson, "overrides cell_defaults.nu_c")
+    n_nodes: int | None = _f(None, between(3, 2000, "an integer"), "overrides cell_defaults.n_nodes")
+    traction: float | None = _f(None, non_negative, "overrides cell_defaults.traction")
+    phenotype: str | None = _f(None, None, "overrides cell_defaults.phenotype")
+    differentiates: bool = _f(True, None, "may differentiate when differentiation is enabled")
+
+
+@dataclass(frozen=True)
+class Differentiation:
+    enabled: bool = _f(False, None, "fibroblast -> myofibroblast differentiation (Eq 7.15)")
+    threshold: float = _f(1e-3, non_negative, "c at the cell centre that starts differentiation")
+    lambda_w: float = _f(10.0, positive, "rate of the blend w = 1 - exp(-lambda_w (t - t_w)) (1/min)")
+    target: Shape = _f(Hypocycloid(), None, "myofibroblast template")
+    traction: float = _f(6.0, non_negative, "myofibroblast traction P (kg/min^2)")
+    phenotype: str = _f("myofibroblast", None, "label of the differentiated cell")
+
+
+@dataclass(frozen=True)
+class Contact:
+    enabled: bool = _f(True, None, "cells are obstacles to each other (Eq 7.5-7.7, 7.13)")
+
+
+@dataclass(frozen=True)
+class Channel:
+    x_start: float = _f(155.0, None, "x of the channel entrance (um); before it: the open reservoir")
+    y_axis: float = _f(200.0, None, "y of the channel axis (um)")
+    lc_width: float = _f(15.0, positive, "large-channel width (um); Mak et al. 2013")
+    snb_width: float = _f(3.3, positive, "subnuclear-barrier width (um); Mak et al. 2013")
+    snb_length: float = _f(10.0, positive, "subnuclear-barrier length (um); SNB10")
+    lc_length_before: float = _f(40.0, positive, "LC length before the SNB (um); not in the thesis")
+    lc_length_after: float = _f(40.0, positive, "LC length after the SNB (um); not in the thesis")
+    mu_f: float = _f(0.03, non_negative, "wall friction coefficient (Eq 7.14); Table 7.1")
+    E_wall: float | None = _f(None, positive, "wall Young's modulus; None: rigid wall")
+    nu_wall: float = _f(0.3, poisson, "wall Poisson ratio (only with E_wall)")
+
+
+@dataclass(frozen=True)
+class Wound:
+    x: float = _f(60.0, None, "centre (um)")
+    y: float = _f(60.0, None, "centre (um)")
+    width: float = _f(40.0, positive, "x-length x_w (um); Table 7.2")
+    height: float = _f(40.0, positive, "y-length y_w (um); Table 7.2")
+
+
+@dataclass(frozen=True)
+class Phases:
+    tolerance: float = _f(0.5, non_negative, "phase-3 fall-back tolerance of the centre (um); MODEL.md 6")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str = _f("scenario", None, "name written to the outputs")
+    description: str = _f("", None, "free text")
+    seed: int = _f(0, at_least(0), "seed of the run's random generator")
+    time: Time = _sub(Time)
+    domain: Domain = _sub(Domain)
+    mesh: Mesh = _sub(Mesh)
+    signal: Signal = _sub(Signal)
+    substrate: Substrate = _sub(Substrate)
+    motility: Motility = _sub(Motility)
+    cell_defaults: CellDefaults = _sub(CellDefaults)
+    cells: list[Cell] = _f([], None, "the cells")
+    differentiation: Differentiation = _sub(Differentiation)
+    contact: Contact = _sub(Contact)
+    channel: Channel | None = _f(None, None, "microtube (Section 7.3.5); absent: none")
+    wound: Wound | None = _f(None, None, "tracked wound subdomain; absent: none")
+    phases: Phases = _sub(Phases)
+
+    def cell_param(self, i: int, name: str):
+        """Parameter `name` of cell i: its own value, else cell_defaults'."""
+        own = getattr(self.cells[i], name)
+        return getattr(self.cell_defaults, name) if own is None else own
+
+    def replace(self, **changes) -> "Scenario":
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return _plain(self)
+
+    def dump(self) -> str:
+        """The scenario as YAML, every value explicit: `load` of it gives the same object."""
+        return yaml.safe_dump(self.to_dict(), sort_keys=False)
+
+
+def _plain(obj):
+    if dataclasses.is_dataclass(obj):
+        return {f.name: _plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    return obj
+
+
+# ---------------------------------------------------------------------------------------
+# Building typed objects from plain YAML data.
+
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+class _Builder:
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, key, expected, got=dataclasses.MISSING):
+        raise ScenarioError(self.source, key, expected, got)
+
+    def build(self, cls, data, path=""):
+        if data is None:
+            data = {}
+        if not isinstance(data, dict):
+            self.fail(path or "(top level)", f"a mapping of {cls.__name__.lower()} keys", data)
+        hints = typing.get_type_hints(cls)
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        for key in data:
+            if not isinstance(key, str) or key not in fields:
+                self.fail(_join(path, str(key)), f"one of the keys {', '.join(fields)} (unknown key)")
+        values = {}
+        for name, value in data.items():
+            f = fields[name]
+            key = _join(path, name)
+            converted = self.convert(hints[name], value, key, f.default)
+            check = f.metadata.get("check")
+            if check is not None and converted is not None:
+                problem = check(converted)
+                if problem:
+                    self.fail(key, problem, value)
+            values[name] = converted
+        return cls(**values)
+
+    def convert(self, hint, value, key, default=None):
+        origin = typing.get_origin(hint)
+        args = typing.get_args(hint)
+        if origin in (Union, types.UnionType):
+            if type(None) in args and value is None:
+                return None
+            options = [a for a in args if a is not type(None)]
+            if all(dataclasses.is_dataclass(a) and "kind" in {f.name for f in dataclasses.fields(a)}
+                   for a in options):
+                return self.tagged(options, value, key, default)
+            return self.convert(options[0], value, key)
+        if origin is Literal:
+            if value not in args:
+                self.fail(key, "one of " + ", ".join(repr(a) for a in args), value)
+            return value
+        if origin is list:
+            if not isinstance(value, list):
+                self.fail(key, "a list", value)
+            return [self.convert(args[0], v, f"{key}[{i}]") for i, v in enumerate(value)]
+        if origin is tuple:
+            if not isinstance(value, (list, tuple)) or len(value) != len(args):
+                self.fail(key, f"a list of {len(args)} numbers", value)
+            return tuple(self.convert(a, v, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+        if dataclasses.is_dataclass(hint):
+            if "kind" in {f.name for f in dataclasses.fields(hint)}:
+                return self.tagged([hint], value, key, default)
+            return self.build(hint, value, key)
+        if hint is float:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                self.fail(key, "a number", value)
+            try:
+                number = float(value)
+            except OverflowError:
+                self.fail(key, "a finite number", value)
+            if not math.isfinite(number):
+                self.fail(key, "a finite number", value)
+            return number
+        if hint is int:
+            if isinstance(value, bool) or not isinstance(value, int):
+                if isinstance(value, float) and value.is_integer() and abs(value) < 2**53:
+                    return int(value)
+                self.fail(key, "an integer", value)
+            return value
+        if hint is bool:
+            if not isinstance(value, bool):
+                self.fail(key, "true or false", value)
+            return value
+        if hint is str:
+            if not isinstance(value, str):
+                self.fail(key, "a string", value)
+            return value
+        raise TypeError(f"unsupported schema type {hint!r} at {key}")  # a bug, not bad input
+
+    def tagged(self, options, value, key, default=None):
+        """A mapping whose `kind` picks the type; without `kind`, the default's kind."""
+        kinds = {typing.get_args(typing.get_type_hints(o)["kind"])[0]: o for o in options}
+        if not isinstance(value, dict):
+            self.fail(key, "a mapping with kind: " + " | ".join(kinds), value)
+        kind = value.get("kind", getattr(default, "kind", None))
+        if kind not in kinds:
+            self.fail(_join(key, "kind"), "one of " + ", ".join(repr(k) for k in kinds), kind)
+        return self.build(kinds[kind], {**value, "kind": kind}, key)
+
+
+# ---------------------------------------------------------------------------------------
+# Whole-scenario checks that no single field can make.
+
+def _check_scenario(s: Scenario, fail) -> None:
+    from . import geometry, shapes  # local: scenario loading must not pull in the FE stack
+
+    W, H = s.domain.width, s.domain.height
+
+    def inside(x, y):
+        return 0.0 <= x <= W and 0.0 <= y <= H
+
+    if s.mesh.h > min(W, H) / 2:
+        fail("mesh.h", f"an element size <= half the domain's shorter side ({min(W, H) / 2:g})", s.mesh.h)
+    if s.mesh.h_coarse is not None and s.mesh.h_coarse < s.mesh.h:
+        fail("mesh.h_coarse", f"a size >= mesh.h ({s.mesh.h:g})", s.mesh.h_coarse)
+    for axis, band, length in (("x_band", s.mesh.x_band, W), ("y_band", s.mesh.y_band, H)):
+        if band is not None and not (0 <= band[0] < band[1] <= length):
+            fail(f"mesh.{axis}", f"an increasing pair within [0, {length:g}]", list(band))
+    for i, src in enumerate(s.signal.sources):
+        if not inside(src.x, src.y):
+            fail(f"signal.sources[{i}]", f"a position inside the domain [0, {W:g}] x [0, {H:g}]",
+                 [src.x, src.y])
+    if s.wound is not None:
+        w = s.wound
+        if not (inside(w.x - w.width / 2, w.y - w.height / 2) and inside(w.x + w.width / 2, w.y + w.height / 2)):
+            fail("wound", f"a rectangle inside the domain [0, {W:g}] x [0, {H:g}]")
+    if s.channel is not None:
+        c = s.channel
+        x_end = c.x_start + c.lc_length_before + c.snb_length + c.lc_length_after
+        half = max(c.lc_width, c.snb_width) / 2
+        if not (inside(c.x_start, c.y_axis - half) and inside(x_end, c.y_axis + half)):
+            fail("channel", f"a channel inside the domain [0, {W:g}] x [0, {H:g}]")
+        if c.snb_width > c.lc_width:
+            fail("channel.snb_width", f"a width <= channel.lc_width ({c.lc_width:g})", c.snb_width)
+    if s.motility.mechanism == "velocity" and math.hypot(*s.motility.direction) == 0:
+        fail("motility.direction", "a non-zero vector", list(s.motility.direction))
+    stiffness = [("cell_defaults.E_c", s.cell_defaults.E_c)]
+    stiffness += [(f"cells[{i}].E_c", c.E_c) for i, c in enumerate(s.cells) if c.E_c is not None]
+    for key, E_c in stiffness:
+        if E_c * s.time.dt >= 2:
+            fail(key, f"E_c * time.dt < 2 for a stable spring update (E_c dt = {E_c * s.time.dt:g})", E_c)
+
+    from shapely.geometry import Polygon
+
+    polygons = []
+    for i, cell in enumerate(s.cells):
+        params = {k: v for k, v in dataclasses.asdict(cell.shape).items() if k != "kind"}
+        xhat = shapes.template(cell.shape.kind, s.cell_param(i, "n_nodes"), **params)
+        nodes = xhat @ geometry.rotation(cell.angle).T + [cell.centre]
+        if not (nodes[:, 0].min() >= 0 and nodes[:, 0].max() <= W
+                and nodes[:, 1].min() >= 0 and nodes[:, 1].max() <= H):
+            fail(f"cells[{i}].centre", f"a cell wholly inside the domain [0, {W:g}] x [0, {H:g}]",
+                 list(cell.centre))
+        polygon = Polygon(nodes)
+        if not polygon.is_valid:
+            fail(f"cells[{i}].shape", "parameters that give a simple (non-self-intersecting) polygon")
+        for j, other in enumerate(polygons):
+            if polygon.intersects(other):
+                fail(f"cells[{i}].centre", f"a cell that does not overlap cells[{j}]", list(cell.centre))
+        polygons.append(polygon)
+
+
+# ---------------------------------------------------------------------------------------
+# Reading files and overrides.
+
+def _read_yaml(path: Path) -> Any:
+    source = str(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as err:
+        raise ScenarioError(source, "", "a readable file", err.strerror) from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ScenarioError(source, "", f"a scenario file under {MAX_FILE_BYTES} bytes", f"{len(raw)} bytes")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ScenarioError(source, "", "UTF-8 text (this looks like a binary file)") from None
+    if not text.strip():
+        raise ScenarioError(source, "", "a YAML mapping (the file is empty)")
+    try:
+        aliases = sum(isinstance(e, yaml.AliasEvent) for e in yaml.parse(text, Loader=_Loader))
+        if aliases > MAX_YAML_ALIASES:
+            raise ScenarioError(source, "", f"at most {MAX_YAML_ALIASES} YAML aliases", aliases)
+        return _yaml(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(err, "problem", None) or "unreadable"
+        raise ScenarioError(source, "", f"valid YAML ({problem}{where})") from None
+
+
+def _parse_path(path: str, source: str) -> list:
+    """'cells[1].shape.a' or 'cells.1.shape.a' -> ['cells', 1, 'shape', 'a']."""
+    parts: list = []
+    for piece in path.split("."):
+        name, *indices = piece.split("[")
+        if name:
+            parts.append(int(name) if name.isdigit() else name)
+        for index in indices:
+            if not index.endswith("]") or not index[:-1].isdigit():
+                raise ScenarioError(source, path, "a key path like cells[1].shape.a")
+            parts.append(int(index[:-1]))
+    if not parts or any(p == "" for p in parts):
+        raise ScenarioError(source, path, "a key path like cells[1].shape.a")
+    return parts
+
+
+def apply_override(data: dict, assignment: str, source: str) -> dict:
+    """Apply one ``key.path=value`` (value read as YAML) to plain scenario data, in place."""
+    origin = f"{source} (--set {assignment})"
+    if "=" not in assignment:
+        raise ScenarioError(origin, "", "an override of the form key.path=value")
+    path, text = assignment.split("=", 1)
+    path = path.strip()
+    parts = _parse_path(path, origin)
+    try:
+        value = _yaml(text) if text.strip() else None
+    except yaml.YAMLError:
+        value = text
+    node: Any = data
+    walked = ""
+    for part, nxt in zip(parts, parts[1:] + [None]):
+        label = f"{walked}[{part}]" if isinstance(part, int) else _join(walked, part)
+        if isinstance(part, int):
+            if not isinstance(node, list) or not -len(node) <= part < len(node):
+                size = len(node) if isinstance(node, list) else 0
+                raise ScenarioError(origin, label, f"an index below {size} (the list's length)")
+        elif not isinstance(node, dict):
+            raise ScenarioError(origin, label, "a key of a mapping")
+        if nxt is None:
+            node[part] = value
+        else:
+            if isinstance(part, str) and node.get(part) is None:
+                node[part] = {}
+            node = node[part]
+        walked = label
+    return data
+
+
+def from_data(data: Any, source: str = "<scenario>", overrides: typing.Sequence[str] = ()) -> Scenario:
+    """Build and check a Scenario from plain data (as read from YAML)."""
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ScenarioError(source, "(top level)", "a YAML mapping of scenario keys", data)
+    for assignment in overrides:
+        apply_override(data, assignment, source)
+    builder = _Builder(source if not overrides else f"{source} (with --set)")
+    scenario = builder.build(Scenario, data)
+    _check_scenario(scenario, builder.fail)
+    return scenario
+
+
+def load(path: str | Path, overrides: typing.Sequence[str] = ()) -> Scenario:
+    """Read, check and freeze the scenario in `path`, after applying `overrides`."""
+    path = Path(path)
+    return from_data(_read_yaml(path), str(path), overrides)
+
+
+def loads(text: str, source: str = "<string>", overrides: typing.Sequence[str] = ()) -> Scenario:
+    """As `load`, from YAML text."""
+    try:
+        data = _yaml(text)
+    except yaml.YAMLError as err:
+        raise ScenarioError(source, "", f"valid YAML ({getattr(err, 'problem', err)})") from None
+    return from_data(data, source, overrides)

@@ -1,0 +1,2 @@
+motility:
+  beta_0: true

@@ -1,0 +1,3 @@
+cells:
+  - centre: [118, 60]
+    shape: {kind: circle, R: 5}

@@ -1,0 +1,3 @@
+cells:
+  - centre: [60, 60]
+    n_nodes: 2

@@ -1,0 +1,2 @@
+cells:
+  - centre: 60

@@ -1,0 +1,2 @@
+channel:
+  x_start: 100

@@ -1,0 +1,3 @@
+domain: {width: 400, height: 400}
+channel:
+  snb_width: 20

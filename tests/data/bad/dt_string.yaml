@@ -1,0 +1,2 @@
+time:
+  dt: fast

@@ -1,0 +1,2 @@
+motility:
+  mechanism: haptotaxis

@@ -1,0 +1,2 @@
+substrate:
+  E_s: .nan

@@ -1,0 +1,2 @@
+cell_defaults:
+  n_nodes: 40.5

@@ -1,0 +1,2 @@
+motility:
+  noise: per_edge

@@ -1,0 +1,2 @@
+signal:
+  enabled: 1

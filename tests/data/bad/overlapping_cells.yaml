@@ -1,0 +1,3 @@
+cells:
+  - centre: [50, 60]
+  - centre: [58, 60]

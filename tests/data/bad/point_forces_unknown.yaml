@@ -1,0 +1,2 @@
+substrate:
+  point_forces: spline

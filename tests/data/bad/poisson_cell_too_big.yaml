@@ -1,0 +1,2 @@
+cell_defaults:
+  nu_c: 0.7

@@ -1,0 +1,2 @@
+substrate:
+  nu_s: 0.5

@@ -1,0 +1,2 @@
+cells:
+  - shape: {kind: 3, R: 5}

@@ -1,0 +1,2 @@
+cells:
+  - shape: {kind: square, R: 5}

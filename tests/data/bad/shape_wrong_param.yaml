@@ -1,0 +1,2 @@
+cells:
+  - shape: {kind: circle, a: 5}

@@ -1,0 +1,3 @@
+signal:
+  sources:
+    - {x: 200, y: 60}

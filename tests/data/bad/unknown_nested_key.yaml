@@ -1,0 +1,2 @@
+signal:
+  Diffusion: 200
