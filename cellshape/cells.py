@@ -1,0 +1,579 @@
+"""Cell state and the stochastic node step of Eq 7.12 (thesis section 7.2.3; MODEL.md 1).
+
+A cell is a polygon of N boundary nodes (um), held to an equilibrium template by
+springs from its centre.  One Euler-Maruyama step of Eq 7.12 moves node j by
+
+    dx_j = a_j dt + E_c (x_c + B(phi) xhat_j - x_j) dt + v(x_j) dt + sigma_rw dW,
+
+with
+
+- a_j the active displacement rate (um/min): chemotaxis, beta grad c / (|grad c| + gamma)
+  at each node, or a fixed velocity V mu_m (CSI/CSI_0 + A/A_0)/2 e shared by all nodes;
+- E_c the cell elasticity.  In Eq 7.12 it multiplies a length to give a velocity, so
+  there it acts as a relaxation rate in 1/min; the thesis uses the same number
+  (Table 7.1: 5, listed in kg/(um min^2)) as the cell's Young's modulus in the Hertz
+  contact law (Eq 7.6), which is why it lives on the cell;
+- x_c the centre (mean of the nodes), xhat_j the template offsets, B(phi) the rotation
+  of Eq 7.10 with phi the least-squares orientation of Eq 7.11;
+- v(x_j) the substrate velocity at the node (um/min), supplied by the caller;
+- dW a Wiener increment, N(0, dt I): variance dt (min) per component, so sigma_rw is
+  in um/min^(1/2).  By default one 2-vector per cell shared by all its nodes, or
+  independent per node.
+
+No finite-element code lives here: fields arrive as arrays sampled at the nodes or as
+callables ``f(points (N, 2)) -> (N, 2)``.  :func:`node_step` returns the displacement
+without applying it, so that the caller can resolve contacts (Eq 7.13-7.14) first and
+then call :func:`apply`.
+
+Two properties of the step that the tests check and the rest of the package relies on:
+
+- The spring term never moves the centre.  Summed over the nodes it is
+  E_c (N x_c + B(phi) sum_j xhat_j - sum_j x_j) = 0, because x_c is the node mean and
+  the template is centred (:class:`Cell` stores it centred).  This holds exactly, for any
+  deformation and any phi, not only to first order.
+- For a deformed cell without other terms, the deviation from the rotated template obeys
+  d^{n+1} = (1 - E_c dt) d^n exactly (phi and x_c are unchanged by the step), the explicit
+  Euler image of exp(-E_c t): first-order accurate, monotone for E_c dt < 1, oscillating
+  but decaying for 1 < E_c dt < 2, unstable beyond 2.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Union
+
+import numpy as np
+
+from . import geometry
+
+__all__ = [
+    "Cell",
+    "shape_factor",
+    "mobility",
+    "active_chemotaxis",
+    "active_velocity",
+    "Chemotaxis",
+    "FixedVelocity",
+    "active_rate",
+    "equilibrium_nodes",
+    "spring_rate",
+    "wiener_increment",
+    "node_step",
+    "apply",
+    "stretch_matrix",
+    "carry_template",
+    "NOISE_MODES",
+]
+
+NodeField = Union[np.ndarray, Callable[[np.ndarray], np.ndarray]]
+"""A vector field at the nodes: an (N, 2) array, or a callable mapping (N, 2) points to
+(N, 2) values."""
+
+NOISE_MODES = ("per_cell", "per_node")
+"""Wiener increment modes of :func:`node_step`: one 2-vector per cell (default) or one
+per node."""
+
+
+def _as_template(xhat, n_nodes: int | None) -> np.ndarray:
+    """Validate a template, return it centred, as a read-only float copy."""
+    xhat = np.array(xhat, dtype=float)
+    if xhat.ndim != 2 or xhat.shape[1] != 2 or xhat.shape[0] < 3:
+        raise ValueError(f"a template must have shape (N, 2) with N >= 3; got {xhat.shape}")
+    if n_nodes is not None and xhat.shape[0] != n_nodes:
+        raise ValueError(
+            f"template has {xhat.shape[0]} nodes but the cell has {n_nodes}; "
+            "a template must have one offset per boundary node"
+        )
+    if not np.all(np.isfinite(xhat)):
+        raise ValueError("template contains non-finite offsets")
+    xhat -= xhat.mean(axis=0)
+    if not geometry.area(xhat) > 0.0:
+        raise ValueError(
+            "template must be a counter-clockwise polygon of positive area "
+            f"(signed area {geometry.area(xhat):.6g} um^2); reverse its node order"
+        )
+    xhat.setflags(write=False)
+    return xhat
+
+
+@dataclass(eq=False)
+class Cell:
+    """One spring-boundary cell (thesis section 7.2.3, Fig 7.1).
+
+    Parameters
+    ----------
+    nodes : array_like, shape (N, 2)
+        Current boundary node positions (um), counter-clockwise.  Mutable state: assign
+        a new array or update in place (see :func:`apply`).
+    xhat : array_like, shape (N, 2)
+        Equilibrium template: offsets of the nodes from the centre in the cell's own
+        frame (um), counter-clockwise.  Stored centred (its node mean subtracted, so that
+        the equilibrium positions x_c + B(phi) xhat_j have mean x_c) and read-only;
+        change it by assignment or :meth:`set_template`, which refresh ``area_0`` and
+        ``csi_0``.
+    E_c : float
+        Cell elasticity (Table 7.1: 5).  Spring rate in Eq 7.12 (1/min) and Young's
+        modulus in Eq 7.6 (kg/(um min^2)).
+    nu_c : float
+        Cell Poisson ratio (Table 7.1: 0.32; dimensionless), used by the Hertz contact.
+    phenotype : str
+        Label, e.g. "fibroblast", "myofibroblast", "cancer".
+    mu_m : float
+        Mobility reduction coefficient mu_m of Eq 7.12's beta (Table 7.1: 1;
+        dimensionless; U(0.6, 1) in the Monte Carlo of Table 7.5).
+
+    Attributes
+    ----------
+    area_0 : float
+        A_0, area of the template polygon (um^2).
+    csi_0 : float
+        CSI_0, shape index of the template polygon (dimensionless).
+    """
+
+    nodes: np.ndarray = field(repr=False)
+    xhat: np.ndarray = field(repr=False)
+    E_c: float = 5.0
+    nu_c: float = 0.32
+    phenotype: str = "cell"
+    mu_m: float = 1.0
+    area_0: float = field(init=False)
+    csi_0: float = field(init=False)
+
+    def __repr__(self) -> str:
+        c = self.centre
+        return (
+            f"Cell(phenotype={self.phenotype!r}, N={self.n_nodes}, "
+            f"centre=({c[0]:.4g}, {c[1]:.4g}), area={self.area:.4g}, area_0={self.area_0:.4g}, "
+            f"csi={self.csi:.4g}, csi_0={self.csi_0:.4g}, E_c={self.E_c}, nu_c={self.nu_c}, "
+            f"mu_m={self.mu_m})"
+        )
+
+    def __setattr__(self, name, value):
+        if name == "nodes":
+            value = np.array(value, dtype=float)
+            if value.ndim != 2 or value.shape[1] != 2 or value.shape[0] < 3:
+                raise ValueError(f"cell nodes must have shape (N, 2), N >= 3; got {value.shape}")
+            xhat = self.__dict__.get("xhat")
+            if xhat is not None and xhat.shape != value.shape:
+                raise ValueError(
+                    f"cell nodes have shape {value.shape} but its template {xhat.shape}"
+                )
+        elif name == "xhat":
+            nodes = self.__dict__.get("nodes")
+            value = _as_template(value, None if nodes is None else nodes.shape[0])
+            object.__setattr__(self, "area_0", float(geometry.area(value)))
+            object.__setattr__(self, "csi_0", float(geometry.csi(value)))
+        elif name in ("area_0", "csi_0"):
+            raise AttributeError(f"{name} is derived from the template; use set_template")
+        object.__setattr__(self, name, value)
+
+    @classmethod
+    def from_template(cls, centre, xhat, angle: float = 0.0, **params) -> "Cell":
+        """A cell at rest: nodes x_j = centre + B(angle) xhat_j.
+
+        Parameters
+        ----------
+        centre : array_like, shape (2,)
+            Cell centre x_c (um).
+        xhat : array_like, shape (N, 2)
+            Template offsets (um), counter-clockwise, e.g. from :mod:`cellshape.shapes`.
+        angle : float
+            Orientation phi (rad), counter-clockwise.
+        **params
+            Other :class:`Cell` fields: ``E_c``, ``nu_c``, ``phenotype``, ``mu_m``.
+        """
+        xhat = _as_template(xhat, None)
+        c = np.asarray(centre, dtype=float)
+        if c.shape != (2,):
+            raise ValueError(f"centre must have shape (2,); got {c.shape}")
+        return cls(nodes=c + geometry.rotate(xhat, angle), xhat=xhat, **params)
+
+    def set_template(self, xhat) -> None:
+        """Replace the equilibrium template (um, (N, 2)); refreshes ``area_0``, ``csi_0``."""
+        self.xhat = xhat
+
+    def copy(self) -> "Cell":
+        """An independent copy (node array copied; the read-only template shared)."""
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        object.__setattr__(new, "nodes", self.nodes.copy())
+        return new
+
+    @property
+    def n_nodes(self) -> int:
+        """N, the number of boundary nodes."""
+        return self.nodes.shape[0]
+
+    @property
+    def centre(self) -> np.ndarray:
+        """x_c, the mean of the nodes (um), shape (2,)."""
+        return geometry.centre(self.nodes)
+
+    @property
+    def area(self) -> float:
+        """A, the current polygon area (um^2)."""
+        return float(geometry.area(self.nodes))
+
+    @property
+    def perimeter(self) -> float:
+        """l, the current perimeter (um)."""
+        return float(geometry.perimeter(self.nodes))
+
+    @property
+    def csi(self) -> float:
+        """CSI = 4 pi A / l^2 of the current polygon (dimensionless)."""
+        return float(geometry.csi(self.nodes))
+
+    @property
+    def orientation(self) -> float:
+        """phi of Eq 7.11 (rad, in (-pi, pi]): best rotation of the template onto the nodes."""
+        return float(geometry.orientation(self.xhat, self.nodes))
+
+    @property
+    def shape_factor(self) -> float:
+        """(CSI/CSI_0 + A/A_0)/2 of the current polygon (dimensionless); 1 at rest."""
+        return float(shape_factor(self.csi, self.area, self.csi_0, self.area_0))
+
+
+# --------------------------------------------------------------------------------------
+# Active displacement rate a_j of Eq 7.12
+# --------------------------------------------------------------------------------------
+
+
+def shape_factor(csi, area, csi_0, area_0):
+    """(CSI/CSI_0 + A/A_0) / 2, the shape and area reduction of mobility (after Eq 7.9).
+
+    Parameters
+    ----------
+    csi, csi_0 : float or ndarray
+        Current and equilibrium cell shape index (dimensionless).
+    area, area_0 : float or ndarray
+        Current and equilibrium area (um^2).
+    """
+    return 0.5 * (np.asarray(csi) / csi_0 + np.asarray(area) / area_0)
+
+
+def mobility(beta_0, mu_m, csi, area, csi_0, area_0):
+    """Mobility beta = beta_0 mu_m (CSI/CSI_0 + A/A_0)/2 (thesis text after Eq 7.9).
+
+    Parameters
+    ----------
+    beta_0 : float
+        Maximal response to the signal (um/min; Table 7.1: 10, listed as 1/min).  With
+        the normalised gradient of :func:`active_chemotaxis` beta is a speed.
+    mu_m : float
+        Mobility reduction coefficient (dimensionless).
+    csi, area, csi_0, area_0 : float
+        Current and equilibrium shape index (dimensionless) and area (um^2).
+
+    Returns
+    -------
+    float or ndarray
+        beta (um/min).
+    """
+    return beta_0 * mu_m * shape_factor(csi, area, csi_0, area_0)
+
+
+def active_chemotaxis(grad_c, beta, gamma):
+    """Chemotactic rate a_j = beta grad c(x_j) / (|grad c(x_j)| + gamma) (Eq 7.12).
+
+    Parameters
+    ----------
+    grad_c : array_like, shape (..., 2)
+        Concentration gradient at each node (kg/um^4 for c in kg/um^3).
+    beta : float
+        Mobility (um/min), see :func:`mobility`.
+    gamma : float
+        Small positive constant (same units as |grad c|; MODEL.md default 1e-6) keeping
+        the rate finite where grad c = 0.
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        a_j (um/min); |a_j| < beta, tending to beta where |grad c| >> gamma.
+    """
+    if not gamma > 0.0:
+        raise ValueError(f"gamma must be a small positive constant; got {gamma!r}")
+    g = np.asarray(grad_c, dtype=float)
+    if g.shape[-1:] != (2,):
+        raise ValueError(f"grad_c must have shape (..., 2); got {g.shape}")
+    return beta * g / (np.linalg.norm(g, axis=-1, keepdims=True) + gamma)
+
+
+def active_velocity(V, mu_m, factor, direction) -> np.ndarray:
+    """Fixed-velocity rate a = V mu_m (CSI/CSI_0 + A/A_0)/2 e, the same for all nodes.
+
+    The microtube runs of section 7.3.5 / Table 7.5 (MODEL.md 1): V takes beta_0's place.
+
+    Parameters
+    ----------
+    V : float
+        Speed (um/min), e.g. 10 or U(6, 15).
+    mu_m : float
+        Mobility reduction coefficient (dimensionless).
+    factor : float
+        (CSI/CSI_0 + A/A_0)/2 of the cell (dimensionless), see :func:`shape_factor`.
+    direction : array_like, shape (2,)
+        Direction e; normalised here (must be non-zero).
+
+    Returns
+    -------
+    ndarray, shape (2,)
+        The rate (um/min), to be broadcast over the nodes.
+    """
+    e = np.asarray(direction, dtype=float)
+    norm = np.linalg.norm(e) if e.shape == (2,) else 0.0
+    if not norm > 0.0:
+        raise ValueError(f"direction must be a non-zero 2-vector; got {direction!r}")
+    return V * mu_m * float(factor) * e / norm
+
+
+def _sample(f: NodeField, points: np.ndarray, what: str) -> np.ndarray:
+    """Evaluate a node field (array or callable) at ``points`` (N, 2); check its shape."""
+    values = np.asarray(f(points) if callable(f) else f, dtype=float)
+    if values.shape != points.shape:
+        try:
+            values = np.broadcast_to(values, points.shape)
+        except ValueError:
+            raise ValueError(
+                f"{what} must have shape {points.shape} (one 2-vector per node) or (2,); "
+                f"got {values.shape}"
+            ) from None
+    return values
+
+
+@dataclass(frozen=True)
+class Chemotaxis:
+    """Chemotaxis: a_j = beta grad c(x_j)/(|grad c(x_j)| + gamma), per node (Eq 7.12).
+
+    beta = beta_0 mu_m (CSI/CSI_0 + A/A_0)/2 with the cell's current geometry and mu_m.
+    The node-wise evaluation is what forms the "nose" towards the source.
+
+    Parameters
+    ----------
+    beta_0 : float
+        Maximal response (um/min; Table 7.1: 10).
+    gamma : float
+        Regularisation of |grad c| (concentration units per um; MODEL.md default 1e-6).
+    """
+
+    beta_0: float
+    gamma: float = 1e-6
+
+    def rate(self, cell: Cell, grad_c: NodeField | None = None) -> np.ndarray:
+        """Active rate (um/min), shape (N, 2); ``grad_c`` at the nodes is required."""
+        if grad_c is None:
+            raise ValueError("chemotaxis needs grad_c at the cell's nodes (array or callable)")
+        g = _sample(grad_c, cell.nodes, "grad_c")
+        beta = mobility(self.beta_0, cell.mu_m, cell.csi, cell.area, cell.csi_0, cell.area_0)
+        return active_chemotaxis(g, beta, self.gamma)
+
+
+@dataclass(frozen=True)
+class FixedVelocity:
+    """Fixed velocity: a = V mu_m (CSI/CSI_0 + A/A_0)/2 e for every node (MODEL.md 1).
+
+    Parameters
+    ----------
+    V : float
+        Speed (um/min).
+    direction : tuple of 2 floats
+        Direction e (normalised on use), e.g. (1, 0) along the channel.
+    """
+
+    V: float
+    direction: tuple[float, float] = (1.0, 0.0)
+
+    def rate(self, cell: Cell, grad_c: NodeField | None = None) -> np.ndarray:
+        """Active rate (um/min), shape (N, 2), identical rows; ``grad_c`` is ignored."""
+        a = active_velocity(self.V, cell.mu_m, cell.shape_factor, self.direction)
+        return np.tile(a, (cell.n_nodes, 1))
+
+
+def active_rate(cell: Cell, mechanism, grad_c: NodeField | None = None) -> np.ndarray:
+    """Active displacement rate a_j (um/min), shape (N, 2), for a cell and a mechanism.
+
+    Parameters
+    ----------
+    cell : Cell
+    mechanism : Chemotaxis, FixedVelocity, None, or any object with
+        ``rate(cell, grad_c) -> (N, 2)``.  None means no active motion (zeros).
+    grad_c : (N, 2) array or callable, optional
+        Concentration gradient at the nodes, for chemotaxis.
+    """
+    if mechanism is None:
+        return np.zeros_like(cell.nodes)
+    return np.asarray(mechanism.rate(cell, grad_c), dtype=float)
+
+
+# --------------------------------------------------------------------------------------
+# Springs, noise and the step of Eq 7.12
+# --------------------------------------------------------------------------------------
+
+
+def equilibrium_nodes(cell: Cell, phi: float | None = None) -> np.ndarray:
+    """Equilibrium positions x_c + B(phi) xhat_j (um), shape (N, 2).
+
+    phi defaults to the least-squares orientation (Eq 7.11) of the current nodes.
+    """
+    if phi is None:
+        phi = geometry.orientation(cell.xhat, cell.nodes)
+    return cell.centre + geometry.rotate(cell.xhat, phi)
+
+
+def spring_rate(cell: Cell, phi: float | None = None) -> np.ndarray:
+    """Spring term of Eq 7.12, E_c (x_c + B(phi) xhat_j - x_j) (um/min), shape (N, 2).
+
+    Its node sum is zero for any phi (centred template), so it changes the shape and
+    never the centre.
+    """
+    return cell.E_c * (equilibrium_nodes(cell, phi) - cell.nodes)
+
+
+def wiener_increment(rng: np.random.Generator, dt: float, n_nodes: int, noise: str = "per_cell"):
+    """A Wiener increment dW ~ N(0, dt I) for one cell, shape (N, 2) (min^1/2).
+
+    ``"per_cell"`` draws one standard-normal 2-vector (shared by all nodes: the cell
+    translates rigidly); ``"per_node"`` draws an (N, 2) block (row j for node j).  Exactly
+    that many numbers are drawn per call, in that order, so a run is reproducible from
+    its generator.
+    """
+    if noise == "per_cell":
+        z = np.broadcast_to(rng.standard_normal(2), (n_nodes, 2))
+    elif noise == "per_node":
+        z = rng.standard_normal((n_nodes, 2))
+    else:
+        raise ValueError(f"noise must be one of {NOISE_MODES}; got {noise!r}")
+    return np.sqrt(dt) * z
+
+
+def node_step(
+    cell: Cell,
+    dt: float,
+    active: np.ndarray | None,
+    substrate_velocity: NodeField | None,
+    sigma_rw: float,
+    rng: np.random.Generator | None,
+    noise: str = "per_cell",
+) -> np.ndarray:
+    """Displacement dx_j of one Euler-Maruyama step of Eq 7.12 (um), shape (N, 2).
+
+        dx_j = a_j dt + E_c (x_c + B(phi) xhat_j - x_j) dt + v(x_j) dt + sigma_rw dW
+
+    with x_c, phi (Eq 7.11) from the current nodes.  The displacement is returned, not
+    applied: resolve contacts (Eq 7.13-7.14) on it, then :func:`apply` it.
+
+    Parameters
+    ----------
+    cell : Cell
+    dt : float
+        Time step (min), > 0.
+    active : ndarray of shape (N, 2) or (2,), or None
+        Active rate a_j (um/min), e.g. from :func:`active_rate`; None for none.
+    substrate_velocity : (N, 2) array, callable, or None
+        Substrate velocity v at the nodes (um/min), or a callable evaluated at the
+        current nodes; None for a still substrate.
+    sigma_rw : float
+        Random-walk weight (um/min^1/2; Table 7.1: 1).
+    rng : numpy.random.Generator or None
+        Source of dW.  If given, exactly one increment block is drawn per call (even for
+        sigma_rw = 0), so the stream does not depend on sigma_rw.  May be None only if
+        sigma_rw == 0.
+    noise : {"per_cell", "per_node"}
+        One increment per cell shared by its nodes (default, MODEL.md), or independent
+        per node.  The centre of a per-node cell diffuses N times more slowly in MSD.
+
+    Returns
+    -------
+    ndarray, shape (N, 2)
+        dx (um).
+    """
+    if not dt > 0.0:
+        raise ValueError(f"dt must be positive (min); got {dt!r}")
+    if noise not in NOISE_MODES:
+        raise ValueError(f"noise must be one of {NOISE_MODES}; got {noise!r}")
+    rate = spring_rate(cell)
+    if active is not None:
+        rate = rate + _sample(active, cell.nodes, "active")
+    if substrate_velocity is not None:
+        rate = rate + _sample(substrate_velocity, cell.nodes, "substrate_velocity")
+    dx = rate * dt
+    if rng is not None:
+        dx = dx + sigma_rw * wiener_increment(rng, dt, cell.n_nodes, noise)
+    elif sigma_rw != 0.0:
+        raise ValueError("node_step with sigma_rw != 0 needs a numpy.random.Generator rng")
+    return dx
+
+
+def apply(cell: Cell, dx) -> None:
+    """Move the nodes in place: x_j <- x_j + dx_j (um)."""
+    dx = np.asarray(dx, dtype=float)
+    if dx.shape != cell.nodes.shape:
+        raise ValueError(f"dx must have shape {cell.nodes.shape}; got {dx.shape}")
+    cell.nodes += dx
+
+
+def stretch_matrix(cell: Cell, grad_v, dt: float, phi: float | None = None) -> np.ndarray:
+    """One step's template stretch in the cell's frame, M = I + dt B(phi)^T sym(L) B(phi).
+
+    The template is carried as xhat_j <- M xhat_j (rows: ``xhat @ M.T``); see
+    :func:`carry_template`.  Products of successive M compose the accumulated stretch of
+    a template that is also changing for other reasons (differentiation blends).
+
+    Parameters
+    ----------
+    cell : Cell
+        Supplies the orientation when ``phi`` is None.
+    grad_v : array_like, shape (2, 2)
+        Velocity gradient L_ik = d v_i / d x_k at the cell centre (1/min).
+    dt : float
+        Time step (min).
+    phi : float, optional
+        Cell orientation (rad); default the Eq 7.11 fit of the current nodes.
+
+    Returns
+    -------
+    ndarray, shape (2, 2)
+        M (dimensionless), symmetric.
+    """
+    L = np.asarray(grad_v, dtype=float)
+    if L.shape != (2, 2):
+        raise ValueError(f"grad_v must be a 2x2 velocity gradient; got shape {L.shape}")
+    if phi is None:
+        phi = geometry.orientation(cell.xhat, cell.nodes)
+    b = geometry.rotation(phi)
+    return np.eye(2) + dt * (b.T @ (0.5 * (L + L.T)) @ b)
+
+
+def carry_template(cell: Cell, grad_v, dt: float, phi: float | None = None) -> np.ndarray:
+    """Carry the equilibrium template with the substrate's stretching (MODEL.md 1).
+
+    The template lives in the tissue: in the lab frame its offsets B(phi) xhat_j become
+    (I + dt S) B(phi) xhat_j with S = sym(grad v(x_c)) (1/min), the rotation part of
+    grad v being left to the orientation fit.  In the cell's own frame this is
+
+        xhat_j <- (I + dt B(phi)^T S B(phi)) xhat_j        (:func:`stretch_matrix`),
+
+    which is MODEL.md's xhat_j <- (I + dt S) xhat_j for an unrotated cell (phi = 0) and
+    stretches the right axes of a rotated one.  A_0 scales by det(I + dt S) and, with
+    CSI_0, is refreshed.  A permanently contracted substrate (alpha > 0) thus leaves a
+    permanently smaller equilibrium cell (Fig 7.9).
+
+    Parameters
+    ----------
+    cell : Cell
+        Updated in place.
+    grad_v : array_like, shape (2, 2)
+        Velocity gradient L_ik = d v_i / d x_k at the cell centre (1/min).
+    dt : float
+        Time step (min).
+    phi : float, optional
+        Cell orientation (rad); default the Eq 7.11 fit of the current nodes.
+
+    Returns
+    -------
+    ndarray, shape (N, 2)
+        The new template.
+    """
+    m = stretch_matrix(cell, grad_v, dt, phi)
+    cell.set_template(cell.xhat @ m.T)
+    return cell.xhat
