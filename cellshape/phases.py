@@ -1,0 +1,243 @@
+"""Transit phases of a cell through a subnuclear barrier (Mak et al. 2013; MODEL.md s.6).
+
+Thesis section 7.3.5.  The channel's first LC begins at ``x_start``, the barrier (SNB)
+spans ``[s0, s1]`` and the second LC ends at ``x_end``.  From a sampled trajectory -
+times t, centre x_c, front (largest node x) and rear (smallest node x) - the phases are
+
+1. from the front entering the first LC (front >= x_start) until the front reaches s0;
+2. from the front reaching s0 until the rear passes s1, unless phase 3 starts first;
+3. from the first time, while the cell overlaps the SNB (front >= s0 and rear <= s1),
+   that its centre falls back by more than ``tolerance`` behind its running maximum,
+   until the rear passes s1;
+4. from the rear passing s1 until the front reaches x_end or the run ends.
+
+Decisions (the thesis and MODEL.md leave these open):
+
+* **event times are the first sample time at which the condition holds** (no
+  interpolation), so every event is late by less than one sampling interval.  "Reaches"
+  and "passes" are ``>=``: front >= x_start, front >= s0, rear >= s1, front >= x_end.
+* Events are first passages searched in order: each is looked for only at or after the
+  previous one, so phases never overlap and a later re-crossing (a cell backing out of
+  the SNB, say) does not reopen an earlier phase.
+* The running maximum of the fall-back starts when the front first reaches s0 (the
+  start of the overlap); fall-backs before that (phase 1) or after the rear passed s1
+  (phase 4) never make phase 3.  Consequently phase 3 cannot start at the very sample
+  the front reaches s0, and phase 2 is never of zero length when phase 3 occurs.
+* A phase whose starting event never happened is ``None`` in ``intervals`` and
+  ``durations`` (not 0.0), so absent phases are not mixed with short ones in statistics.
+  A phase still running when the run ends is closed at the last sample time; see
+  ``complete`` / ``last_phase`` to tell such censored durations apart.
+* ``labels`` per sample: 0 before phase 1, 1-4 the phase, and 5 (:data:`EXITED`) from
+  the sample at which the front reached x_end on (the transit is over).
+
+P(phase 3) can be recomputed for any tolerance from :func:`max_fallback` stored per run:
+``phase3 == (max_fallback > tolerance)`` holds exactly (see :func:`phase3_probability`).
+
+Units: um, min.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "BEFORE",
+    "EXITED",
+    "Phases",
+    "detect_phases",
+    "fallback_profile",
+    "max_fallback",
+    "phase3_probability",
+]
+
+#: Label of samples before the front entered the first LC.
+BEFORE: int = 0
+#: Label of samples from the front reaching x_end on (after phase 4).
+EXITED: int = 5
+
+
+@dataclass(frozen=True, eq=False)
+class Phases:
+    """Phases of one transit (see the module docstring for the definitions).
+
+    Attributes
+    ----------
+    intervals : dict
+        ``{"1": (start, end) | None, ..., "4": ...}`` times (min).
+    durations : dict
+        ``{"1": end - start | None, ...}`` (min); None for a phase that never started.
+    phase3 : bool
+        Whether the cell fell back by more than ``tolerance`` while in the SNB.
+    labels : (n,) int array
+        Per-sample phase: 0 before, 1-4, 5 after the front reached x_end.
+    events : dict
+        First-sample times (min) of "enter" (front >= x_start), "s0" (front >= s0),
+        "phase3", "s1" (rear >= s1), "exit" (front >= x_end); None if not reached.
+    max_fallback : float
+        Largest fall-back of the centre behind its running maximum while in the SNB (um).
+    tolerance : float
+        The fall-back tolerance used (um).
+    complete : bool
+        The rear passed s1: phases 1-3 are closed and their durations final.
+    exited : bool
+        The front reached x_end: phase 4 is closed too.
+    last_phase : int
+        Label of the last sample (the phase the run ended in).
+    """
+
+    intervals: dict
+    durations: dict
+    phase3: bool
+    labels: np.ndarray
+    events: dict
+    max_fallback: float
+    tolerance: float
+    complete: bool
+    exited: bool
+    last_phase: int
+
+
+def _as_series(*arrays):
+    out = [np.asarray(a, dtype=float) for a in arrays]
+    n = out[0].shape
+    for a in out:
+        if a.ndim != 1 or a.shape != n:
+            raise ValueError(
+                f"phase detection needs 1-D series of equal length, got shapes "
+                f"{[b.shape for b in out]}"
+            )
+    if n[0] == 0:
+        raise ValueError("phase detection needs at least one sample")
+    return out
+
+
+def _first(mask: np.ndarray, start: int | None) -> int | None:
+    """Index of the first True of ``mask`` at or after ``start`` (None if none/absent)."""
+    if start is None or start >= mask.size:
+        return None
+    k = int(np.argmax(mask[start:]))
+    return start + k if mask[start + k] else None
+
+
+def _window(front, rear, s0, s1):
+    """(i_s0, i_s1, overlap): first front >= s0, first rear >= s1 after it, overlap mask."""
+    i_s0 = _first(front >= s0, 0)
+    i_s1 = _first(rear >= s1, i_s0)
+    overlap = (front >= s0) & (rear <= s1)
+    return i_s0, i_s1, overlap
+
+
+def _profile(centre_x, front, rear, s0, s1):
+    i_s0, i_s1, overlap = _window(front, rear, s0, s1)
+    fb = np.zeros_like(centre_x)
+    if i_s0 is not None:
+        stop = centre_x.size if i_s1 is None else i_s1
+        seg = centre_x[i_s0:stop]
+        back = np.maximum.accumulate(seg) - seg
+        fb[i_s0:stop] = np.where(overlap[i_s0:stop], back, 0.0)
+    return fb, i_s0, i_s1
+
+
+def fallback_profile(centre_x, front, rear, *, s0: float, s1: float) -> np.ndarray:
+    """Per-sample fall-back of the centre behind its running maximum while in the SNB.
+
+    ``max(centre_x[i_s0:i]) - centre_x[i]`` for samples from the front first reaching
+    ``s0`` until (excluding) the rear first passing ``s1`` at which the cell overlaps
+    the SNB (front >= s0 and rear <= s1); 0 elsewhere.  Inputs (n,) in um; returns (n,) um.
+    """
+    centre_x, front, rear = _as_series(centre_x, front, rear)
+    return _profile(centre_x, front, rear, float(s0), float(s1))[0]
+
+
+def max_fallback(centre_x, front, rear, *, s0: float, s1: float) -> float:
+    """Largest value of :func:`fallback_profile` (um); phase 3 <=> max_fallback > tolerance."""
+    return float(np.max(fallback_profile(centre_x, front, rear, s0=s0, s1=s1)))
+
+
+def phase3_probability(max_fallbacks, tolerances):
+    """P(phase 3) and its Monte Carlo error sqrt(p (1-p) / n) for each tolerance.
+
+    max_fallbacks : (n,) stored :func:`max_fallback` of n runs (um);
+    tolerances : float or (k,) (um).  Returns (p, stderr), each shaped like ``tolerances``.
+    """
+    m = np.asarray(max_fallbacks, dtype=float).ravel()
+    if m.size == 0:
+        raise ValueError("phase3_probability needs at least one run")
+    tol = np.asarray(tolerances, dtype=float)
+    p = np.mean(m[:, None] > tol.reshape(1, -1), axis=0).reshape(tol.shape)
+    return p, np.sqrt(p * (1.0 - p) / m.size)
+
+
+def detect_phases(t, centre_x, front, rear, *, x_start: float, s0: float, s1: float,
+                  x_end: float, tolerance: float = 0.5) -> Phases:
+    """Split one sampled transit into the phases of Mak et al. (MODEL.md section 6).
+
+    Parameters
+    ----------
+    t : (n,) array
+        Sample times (min), non-decreasing.
+    centre_x, front, rear : (n,) arrays
+        Cell centre x, largest and smallest node x (um).
+    x_start, s0, s1, x_end : float
+        Channel entrance, SNB start and end, channel exit (um); for a
+        :class:`cellshape.channel.Channel` these are ``x_start``, ``snb_start``,
+        ``snb_end``, ``x_end``.
+    tolerance : float
+        Fall-back tolerance for phase 3 (um, default 0.5; P(phase 3) is very sensitive
+        to it - report it with every probability).
+
+    Returns
+    -------
+    Phases
+    """
+    t, centre_x, front, rear = _as_series(t, centre_x, front, rear)
+    if np.any(np.diff(t) < 0.0):
+        raise ValueError("detect_phases: sample times t must be non-decreasing")
+    if not x_start <= s0 < s1 <= x_end:
+        raise ValueError(
+            f"detect_phases: need x_start <= s0 < s1 <= x_end, got {x_start}, {s0}, {s1}, {x_end}"
+        )
+    if tolerance < 0.0:
+        raise ValueError(f"detect_phases: tolerance must be >= 0, got {tolerance}")
+
+    n = t.size
+    fb, i_s0, i_s1 = _profile(centre_x, front, rear, float(s0), float(s1))
+    i_enter = _first(front >= x_start, 0)  # <= i_s0, as s0 >= x_start
+    i_p3 = _first(fb > tolerance, i_s0)
+    i_exit = _first(front >= x_end, i_s1)
+
+    idx = np.arange(n)
+    labels = np.zeros(n, dtype=int)
+    for label, i in ((1, i_enter), (2, i_s0), (3, i_p3), (4, i_s1), (EXITED, i_exit)):
+        if i is not None:
+            labels[idx >= i] = label
+
+    def time(i):
+        return None if i is None else float(t[i])
+
+    ends = {"1": i_s0, "2": i_p3 if i_p3 is not None else i_s1, "3": i_s1, "4": i_exit}
+    starts = {"1": i_enter, "2": i_s0, "3": i_p3, "4": i_s1}
+    intervals, durations = {}, {}
+    for key, i0 in starts.items():
+        if i0 is None:
+            intervals[key] = durations[key] = None
+            continue
+        i1 = ends[key]
+        t1 = float(t[-1]) if i1 is None else float(t[i1])
+        intervals[key] = (float(t[i0]), t1)
+        durations[key] = t1 - float(t[i0])
+
+    return Phases(
+        intervals=intervals,
+        durations=durations,
+        phase3=i_p3 is not None,
+        labels=labels,
+        events={"enter": time(i_enter), "s0": time(i_s0), "phase3": time(i_p3),
+                "s1": time(i_s1), "exit": time(i_exit)},
+        max_fallback=float(np.max(fb)),
+        tolerance=float(tolerance),
+        complete=i_s1 is not None,
+        exited=i_exit is not None,
+        last_phase=int(labels[-1]),
+    )

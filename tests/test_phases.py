@@ -1,0 +1,231 @@
+"""Transit phases (MODEL.md section 6) on hand-made trajectories and random walks."""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from hypothesis.extra import numpy as hnp
+
+from cellshape.phases import (
+    EXITED,
+    detect_phases,
+    fallback_profile,
+    max_fallback,
+    phase3_probability,
+)
+
+# channel: first LC [0, 40], SNB [40, 50], second LC [50, 90]
+GEOM = dict(x_start=0.0, s0=40.0, s1=50.0, x_end=90.0)
+HALF = 9.0          # half cell length: front = centre + 9, rear = centre - 9
+DT = 0.01
+
+
+def trajectory(knots_t, knots_c, t_end, dt=DT):
+    """Piecewise-linear centre path sampled every dt; front/rear at +-HALF."""
+    t = np.arange(0.0, t_end + 0.5 * dt, dt)
+    c = np.interp(t, knots_t, knots_c)
+    return t, c, c + HALF, c - HALF
+
+
+def detect(traj, tolerance=0.5):
+    return detect_phases(*traj, **GEOM, tolerance=tolerance)
+
+
+def assert_event(observed, exact, dt=DT):
+    """First-sample rule: the event is seen at the first sample at or after it."""
+    assert observed is not None
+    assert exact - 1e-9 <= observed < exact + dt + 1e-9
+
+
+def test_straight_transit_has_phases_1_2_4_with_analytic_durations():
+    # centre from -12 at 10 um/min: front enters at t=0.3, reaches s0 at 4.3,
+    # rear passes s1 at 7.1, front reaches x_end at 9.3
+    ph = detect(trajectory([0.0, 12.0], [-12.0, 108.0], 12.0))
+    assert_event(ph.events["enter"], 0.3)
+    assert_event(ph.events["s0"], 4.3)
+    assert_event(ph.events["s1"], 7.1)
+    assert_event(ph.events["exit"], 9.3)
+    assert not ph.phase3 and ph.events["phase3"] is None
+    assert ph.intervals["3"] is None and ph.durations["3"] is None
+    assert ph.durations["1"] == pytest.approx(4.0, abs=DT + 1e-9)
+    assert ph.durations["2"] == pytest.approx(2.8, abs=DT + 1e-9)
+    assert ph.durations["4"] == pytest.approx(2.2, abs=DT + 1e-9)
+    assert ph.intervals["1"][1] == ph.intervals["2"][0]
+    assert ph.intervals["2"][1] == ph.intervals["4"][0]
+    assert ph.complete and ph.exited and ph.last_phase == EXITED
+    assert ph.max_fallback == 0.0
+    assert np.all(np.diff(ph.labels) >= 0)
+    assert set(np.unique(ph.labels)) == {0, 1, 2, 4, EXITED}
+
+
+def fallback_trajectory(b):
+    """Front reaches s0 at t=4.3; at t=5.2 (centre 40, cell overlapping the SNB) the
+    centre falls back by b over 0.5 min, then moves on at 10 um/min."""
+    return trajectory([0.0, 5.2, 5.7, 12.0], [-12.0, 40.0, 40.0 - b, 40.0 - b + 63.0], 12.0)
+
+
+def test_fallback_just_below_tolerance_gives_no_phase3():
+    ph = detect(fallback_trajectory(0.45), tolerance=0.5)
+    assert not ph.phase3
+    assert ph.max_fallback == pytest.approx(0.45, abs=1e-9)
+    # phase 2 lasts until the rear passes s1: 40 - 0.45 + 10 (t - 5.7) = 59
+    assert_event(ph.events["s1"], 5.7 + 1.945)
+    assert ph.durations["2"] == pytest.approx(5.7 + 1.945 - 4.3, abs=2 * DT)
+
+
+def test_fallback_just_above_tolerance_gives_phase3():
+    b = 0.55
+    ph = detect(fallback_trajectory(b), tolerance=0.5)
+    assert ph.phase3
+    assert ph.max_fallback == pytest.approx(b, abs=1e-9)
+    t3 = 5.2 + 0.5 * 0.5 / b              # fall-back exceeds 0.5 um
+    t_s1 = 5.7 + (59.0 - (40.0 - b)) / 10.0
+    assert_event(ph.events["phase3"], t3)
+    assert_event(ph.events["s1"], t_s1)
+    assert ph.durations["2"] == pytest.approx(t3 - 4.3, abs=2 * DT)
+    assert ph.durations["3"] == pytest.approx(t_s1 - t3, abs=2 * DT)
+    assert ph.intervals["2"][1] == ph.intervals["3"][0]
+    assert ph.intervals["3"][1] == ph.intervals["4"][0]
+    assert set(np.unique(ph.labels)) == {0, 1, 2, 3, 4, EXITED}
+    # the same trajectory with a larger tolerance has no phase 3
+    assert not detect(fallback_trajectory(b), tolerance=0.6).phase3
+
+
+def test_fallbacks_outside_the_snb_do_not_count():
+    # a 3 um fall-back in the first LC (front 29 < s0) and one in the second LC
+    # (rear 61 > s1) are not phase 3
+    traj = trajectory([0.0, 3.2, 3.7, 9.0, 9.5, 14.0],
+                      [-12.0, 20.0, 17.0, 70.0, 67.0, 100.0], 14.0)
+    ph = detect(traj, tolerance=0.5)
+    assert not ph.phase3
+    assert ph.max_fallback == 0.0
+    fb = fallback_profile(*traj[1:], s0=40.0, s1=50.0)
+    assert np.all(fb == 0.0)
+    assert ph.complete and ph.exited
+
+
+def test_cell_backing_out_of_the_snb_is_phase3_until_it_leaves_it():
+    # front reaches 45 (t=4.8), the cell retreats until the front is at 35, returns
+    traj = trajectory([0.0, 4.8, 5.8, 12.0], [-12.0, 36.0, 26.0, 88.0], 12.0)
+    ph = detect(traj, tolerance=0.5)
+    assert ph.phase3
+    assert_event(ph.events["phase3"], 4.8 + 0.5 / 10.0)
+    assert_event(ph.events["s1"], 5.8 + (59.0 - 26.0) / 10.0)
+    assert ph.max_fallback == pytest.approx(5.0, abs=1e-6)   # front at s0 = 40: c = 31
+    # the phase does not restart when the front re-enters: events are first passages
+    assert np.all(np.diff(ph.labels) >= 0)
+
+
+def test_trajectory_that_never_reaches_the_snb():
+    traj = trajectory([0.0, 2.2, 6.0], [-12.0, 10.0, 10.0], 6.0)
+    ph = detect(traj)
+    assert_event(ph.events["enter"], 0.3)
+    assert ph.intervals["1"][1] == traj[0][-1]          # closed by the end of the run
+    assert ph.durations["1"] == pytest.approx(6.0 - 0.3, abs=DT + 1e-9)
+    assert all(ph.intervals[k] is None for k in "234")
+    assert all(ph.durations[k] is None for k in "234")
+    assert not ph.phase3 and not ph.complete and not ph.exited
+    assert ph.last_phase == 1
+    assert set(np.unique(ph.labels)) == {0, 1}
+
+
+def test_trajectory_that_ends_inside_phase2():
+    traj = trajectory([0.0, 5.7, 8.0], [-12.0, 45.0, 45.0], 8.0)
+    ph = detect(traj)
+    assert_event(ph.events["s0"], 4.3)
+    assert ph.intervals["2"] == (ph.events["s0"], traj[0][-1])
+    assert ph.durations["2"] == pytest.approx(8.0 - 4.3, abs=DT + 1e-9)
+    assert ph.intervals["3"] is None and ph.intervals["4"] is None
+    assert ph.last_phase == 2 and not ph.complete
+    assert ph.max_fallback == 0.0          # stopping is not falling back
+
+
+def test_trajectory_that_never_enters():
+    traj = trajectory([0.0, 5.0], [-20.0, -15.0], 5.0)
+    ph = detect(traj)
+    assert all(v is None for v in ph.intervals.values())
+    assert all(v is None for v in ph.durations.values())
+    assert np.all(ph.labels == 0) and ph.last_phase == 0
+
+
+def test_input_validation():
+    t, c, f, r = trajectory([0.0, 1.0], [0.0, 1.0], 1.0)
+    with pytest.raises(ValueError):
+        detect_phases(t[::-1], c, f, r, **GEOM)
+    with pytest.raises(ValueError):
+        detect_phases(t, c[:-1], f, r, **GEOM)
+    with pytest.raises(ValueError):
+        detect_phases(t, c, f, r, x_start=0.0, s0=50.0, s1=40.0, x_end=90.0)
+    with pytest.raises(ValueError):
+        detect_phases(t, c, f, r, **GEOM, tolerance=-1.0)
+
+
+def reference_phases(t, c, front, rear, x_start, s0, s1, x_end, tol):
+    """Straightforward sample-by-sample state machine of MODEL.md section 6."""
+    state, runmax = 0, -np.inf
+    labels = np.zeros(t.size, dtype=int)
+    for i in range(t.size):
+        if state == 0 and front[i] >= x_start:
+            state = 1
+        if state == 1 and front[i] >= s0:
+            state, runmax = 2, -np.inf
+        if state in (2, 3):
+            if rear[i] >= s1:
+                state = 4
+            else:
+                runmax = max(runmax, c[i])
+                overlap = front[i] >= s0 and rear[i] <= s1
+                if state == 2 and overlap and runmax - c[i] > tol:
+                    state = 3
+        if state == 4 and front[i] >= x_end:
+            state = 5
+        labels[i] = state
+    return labels
+
+
+walks = st.integers(min_value=20, max_value=400).flatmap(
+    lambda n: st.tuples(
+        hnp.arrays(float, n, elements=st.floats(0.005, 0.1)),         # dt
+        hnp.arrays(float, n, elements=st.floats(-12.0, 20.0)),        # velocity
+        hnp.arrays(float, n, elements=st.floats(3.0, 12.0)),          # front - centre
+        hnp.arrays(float, n, elements=st.floats(3.0, 12.0)),          # centre - rear
+    )
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(walk=walks, c0=st.floats(-20.0, 30.0), tol=st.floats(0.0, 3.0))
+def test_random_walks_match_reference_state_machine(walk, c0, tol):
+    dts, vel, ahead, behind = walk
+    t = np.cumsum(dts)
+    c = c0 + np.cumsum(vel * dts)
+    front, rear = c + ahead, c - behind
+    ph = detect_phases(t, c, front, rear, **GEOM, tolerance=tol)
+    ref = reference_phases(t, c, front, rear, 0.0, 40.0, 50.0, 90.0, tol)
+    np.testing.assert_array_equal(ph.labels, ref)
+    m = max_fallback(c, front, rear, s0=40.0, s1=50.0)
+    assert ph.max_fallback == m
+    assert ph.phase3 == (m > tol)
+    # durations of the phases that occurred tile [enter, exit or end of run]
+    present = [d for d in ph.durations.values() if d is not None]
+    if present:
+        end = ph.events["exit"] if ph.exited else t[-1]
+        assert sum(present) == pytest.approx(end - ph.events["enter"], abs=1e-9)
+        assert all(d >= 0.0 for d in present)
+
+
+def test_phase3_probability_recomputes_detection_for_any_tolerance():
+    rng = np.random.default_rng(7)
+    fallbacks, runs = [], []
+    for _ in range(30):
+        # drift 10 um/min plus a random walk, dt = 0.01 min
+        t = np.arange(1, 1501) * 0.01
+        c = -12.0 + np.cumsum(10.0 * 0.01 + 1.5 * np.sqrt(0.01) * rng.standard_normal(1500))
+        runs.append((t, c, c + HALF, c - HALF))
+        fallbacks.append(max_fallback(c, c + HALF, c - HALF, s0=40.0, s1=50.0))
+    tols = np.array([0.0, 0.25, 0.5, 1.0, 2.0, 5.0])
+    p, se = phase3_probability(fallbacks, tols)
+    direct = [np.mean([detect_phases(*r, **GEOM, tolerance=tl).phase3 for r in runs])
+              for tl in tols]
+    np.testing.assert_array_equal(p, direct)
+    assert np.all(np.diff(p) <= 0)                       # larger tolerance, fewer phase 3
+    np.testing.assert_allclose(se, np.sqrt(p * (1 - p) / 30))
+    assert 0.0 < p[2] < 1.0                              # the sample is not degenerate
