@@ -1,0 +1,289 @@
+"""The signal (chemoattractant) concentration, thesis Eq 7.1 / MODEL.md section 4.
+
+    dc/dt + div(v c) - div(D grad c) = sum_s k_s delta(x - x_s)    in Omega,
+    D dc/dn = -D kappa c          (Robin: dc/dn + kappa c = 0)     on dOmega,
+    c(x, 0) = 0,
+
+discretised with continuous P1 elements on a fixed :class:`~cellshape.mesh.GridMesh`
+(Eulerian formulation, MODEL.md section 3) and backward Euler in time.  Testing with w
+and integrating by parts, the Robin condition contributes ``D kappa int_dOmega c w``, and
+the convection term is treated *explicitly*: with v = 0 on the outer boundary,
+
+    int div(v c) w = - int c v . grad w      (v and c at the old step).
+
+So one step solves
+
+    (M / dt + D K + D kappa R) c^{n+1} = M c^n / dt + C(v^n, c^n) + sum_s k_s phi(x_s)
+
+with M the mass, K the stiffness and R the boundary mass matrix, ``C_i = int c v .
+grad phi_i`` and the point sources tested against the P1 basis (the Dirac delta).  The
+matrix is constant: the fast path assembles it once (scikit-fem), factorises it once
+(``scipy.sparse.linalg.splu``) and does one triangular solve per step.  Explicit
+convection makes the scheme first order in time (as backward Euler is anyway); it is
+stable roughly while ``dt |v|^2 / (2 D) <= 1`` (implicit-explicit Euler with Galerkin
+convection), which substrate velocities of a few um/min satisfy by orders of magnitude
+for D ~ 200 um^2/min.  Point sources are taken at their positions and rates of the new
+time level (the caller passes them); a source outside the domain is clamped to the
+nearest boundary point (:func:`cellshape.coupling.locate`).
+
+Units: lengths um, time min, D um^2/min, kappa 1/um, source rates k_s in
+(concentration unit) um^2 / min (a delta has units 1/um^2).  ``c`` is in the
+concentration unit of the caller (e.g. the thesis's dimensionless units).
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from cellshape.coupling import GradientRecovery, Located, interpolate, locate, point_load
+from cellshape.mesh import GridMesh
+
+__all__ = ["Signal", "assemble_matrices", "convection_load"]
+
+
+def assemble_matrices(mesh: GridMesh) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix]:
+    """P1 mass M, stiffness K and boundary mass R of ``mesh`` (scikit-fem assembly).
+
+    ``M_ij = int phi_i phi_j``, ``K_ij = int grad phi_i . grad phi_j``,
+    ``R_ij = int_dOmega phi_i phi_j`` over the whole outer rectangle.
+    """
+    from skfem import Basis, BilinearForm, ElementTriP1, FacetBasis
+    from skfem.helpers import dot, grad
+
+    @BilinearForm
+    def mass(u, w, _):
+        return u * w
+
+    @BilinearForm
+    def laplace(u, w, _):
+        return dot(grad(u), grad(w))
+
+    skmesh = mesh.skfem
+    basis = Basis(skmesh, ElementTriP1())
+    fbasis = FacetBasis(skmesh, ElementTriP1())  # all boundary facets
+    M = mass.assemble(basis).tocsr()
+    K = laplace.assemble(basis).tocsr()
+    R = mass.assemble(fbasis).tocsr()
+    return M, K, R
+
+
+class _Convection:
+    """Vectorised ``C_i(v, c) = int c v . grad phi_i`` for P1 c and v (exact quadrature).
+
+    On a triangle e, ``int_e lambda_a lambda_b = |e| (1 + delta_ab) / 12``, so
+    ``int_e c v = |e| / 12 (sum_a c_a sum_b v_b + sum_a c_a v_a)``; each sum over the
+    three vertices is a sparse product with the element-vertex incidence ``S``, and the
+    scatter ``sum_e grad phi_i|_e . int_e c v`` another sparse product ``B``.
+    """
+
+    def __init__(self, mesh: GridMesh) -> None:
+        p, t = mesh.p, mesh.t
+        ne, nv = mesh.n_elements, mesh.n_vertices
+        x, y = p[0, t], p[1, t]
+        det = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0])
+        # grad phi_k = (gx, gy) / det; times |e| / 12 = det / 24
+        gx = np.stack([y[1] - y[2], y[2] - y[0], y[0] - y[1]]) / 24.0
+        gy = np.stack([x[2] - x[1], x[0] - x[2], x[1] - x[0]]) / 24.0
+        rows = np.tile(np.arange(ne), 3)
+        cols = t.ravel()
+        self.S = sp.csr_matrix((np.ones(3 * ne), (rows, cols)), shape=(ne, nv))
+        self.B = sp.csr_matrix(
+            (np.concatenate([gx.ravel(), gy.ravel()]),
+             (np.concatenate([cols, cols]), np.concatenate([rows, rows + ne]))),
+            shape=(nv, 2 * ne),
+        )
+
+    def __call__(self, c: np.ndarray, v: np.ndarray) -> np.ndarray:
+        X = np.empty((c.size, 5))
+        X[:, 0] = c
+        X[:, 1:3] = v
+        X[:, 3:5] = c[:, None] * v
+        Y = self.S @ X  # (ne, 5) sums over each triangle's vertices
+        integral = Y[:, 0:1] * Y[:, 1:3] + Y[:, 3:5]  # (ne, 2) = 12 int_e c v / |e|
+        return self.B @ integral.T.ravel()
+
+
+def convection_load(mesh: GridMesh, c, v) -> np.ndarray:
+    """Nodal vector ``int c v . grad phi_i`` (= - int div(v c) phi_i when v = 0 on dOmega).
+
+    ``c`` (nv,), ``v`` (nv, 2) nodal P1 fields; exact for P1 c and v.
+    """
+    return _Convection(mesh)(np.asarray(c, float), np.asarray(v, float).reshape(-1, 2))
+
+
+class Signal:
+    """Backward-Euler P1 solver of Eq 7.1 on a fixed mesh (module docstring has the scheme).
+
+    Parameters
+    ----------
+    mesh : GridMesh
+        The fixed Eulerian mesh (um).
+    D : float
+        Diffusion coefficient (um^2/min).
+    kappa : float
+        Robin coefficient (1/um): ``dc/dn + kappa c = 0``, i.e. the boundary flux is
+        ``D dc/dn = -D kappa c``; it enters as ``D kappa int_dOmega c w``.
+    dt : float
+        Time step (min).
+    fast : bool
+        True: system matrix assembled and LU-factorised once, one solve per step.
+        False: the reference path -- every step assembles M, K, R, the convection and
+        the point sources with scikit-fem forms (``BilinearForm``, ``LinearForm``,
+        ``Basis.probes``) and solves with ``spsolve``; slow, for verification.
+
+    Attributes
+    ----------
+    c : (nv,) ndarray
+        Nodal concentration, initially 0 (settable).
+    time : float
+        Elapsed time (min).
+    """
+
+    def __init__(self, mesh: GridMesh, D: float, kappa: float, dt: float, fast: bool = True) -> None:
+        if not (D > 0 and kappa >= 0 and dt > 0):
+            raise ValueError(f"Signal needs D > 0, kappa >= 0, dt > 0; got D={D}, kappa={kappa}, dt={dt}")
+        self.mesh = mesh
+        self._D = float(D)
+        self._kappa = float(kappa)
+        self._dt = float(dt)
+        self.fast = bool(fast)
+        self._grad_cache: np.ndarray | None = None
+        self.c = np.zeros(mesh.n_vertices)
+        self.time = 0.0
+        self.recovery = GradientRecovery(mesh)
+        if self.fast:
+            self.M, K, R = assemble_matrices(mesh)
+            self._steady_matrix = (self.D * K + self.D * self.kappa * R).tocsc()
+            self.A = (self.M / self.dt + self._steady_matrix).tocsc()
+            self._lu = spla.splu(self.A, permc_spec="MMD_AT_PLUS_A")
+            self._steady_lu = None
+            self._convection = _Convection(mesh)
+
+    # the factorised matrix depends on these, so they are read-only
+    D = property(lambda self: self._D, doc="Diffusion coefficient (um^2/min).")
+    kappa = property(lambda self: self._kappa, doc="Robin coefficient (1/um).")
+    dt = property(lambda self: self._dt, doc="Time step (min).")
+
+    @property
+    def c(self) -> np.ndarray:
+        """Nodal concentration (nv,)."""
+        return self._c
+
+    @c.setter
+    def c(self, value) -> None:
+        value = np.array(value, dtype=float).ravel()
+        if value.size != self.mesh.n_vertices:
+            raise ValueError(f"c must have {self.mesh.n_vertices} values, got {value.size}")
+        self._c = value
+        self._grad_cache = None
+
+    # ------------------------------------------------------------ stepping
+    def source_load(self, sources, rates) -> np.ndarray:
+        """Nodal load ``sum_s k_s phi_i(x_s)`` of point sources (m, 2) (um) with rates (m,)."""
+        rates = np.asarray(rates, dtype=float).ravel()
+        nv = self.mesh.n_vertices
+        if rates.size == 0:
+            return np.zeros(nv)
+        pts = np.asarray(sources, dtype=float).reshape(-1, 2)
+        if pts.shape[0] != rates.size:
+            raise ValueError(f"{pts.shape[0]} sources but {rates.size} rates")
+        on = rates != 0.0
+        if not on.any():
+            return np.zeros(nv)
+        return point_load(self.mesh, locate(self.mesh, pts[on]), rates[on])
+
+    def step(self, sources=None, rates=None, velocity=None, extra_load=None) -> np.ndarray:
+        """Advance one time step dt; returns the new ``c``.
+
+        sources : (m, 2) source positions (um); rates : (m,) k_s ((conc) um^2/min); a
+        source with rate 0 is off.  velocity : (nv, 2) nodal substrate velocity v^n
+        (um/min) at the old step, zero on the outer boundary, or None for v = 0.
+        extra_load : optional (nv,) vector added to the right-hand side (a distributed
+        source or inhomogeneous Robin data, already tested against the basis; used by
+        the verification tests).
+        """
+        if sources is None:
+            sources, rates = np.zeros((0, 2)), np.zeros(0)
+        v = None if velocity is None else np.asarray(velocity, dtype=float).reshape(-1, 2)
+        if self.fast:
+            rhs = self.M @ self.c / self.dt + self.source_load(sources, rates)
+            if v is not None:
+                rhs += self._convection(self.c, v)
+            if extra_load is not None:
+                rhs += extra_load
+            self.c = self._lu.solve(rhs)
+        else:
+            self.c = self._reference_step(sources, rates, v, extra_load)
+        self.time += self.dt
+        return self.c
+
+    def _reference_step(self, sources, rates, v, extra_load) -> np.ndarray:
+        from skfem import Basis, BilinearForm, ElementTriP1, FacetBasis, LinearForm
+        from skfem.helpers import dot, grad
+
+        D, kappa, dt = self.D, self.kappa, self.dt
+
+        @BilinearForm
+        def system(u, w, _):
+            return u * w / dt + D * dot(grad(u), grad(w))
+
+        @BilinearForm
+        def robin(u, w, _):
+            return D * kappa * u * w
+
+        @LinearForm
+        def old(w, prm):
+            out = prm["c"] * w / dt
+            if "vx" in prm:
+                out = out + prm["c"] * (prm["vx"] * grad(w)[0] + prm["vy"] * grad(w)[1])
+            return out
+
+        skmesh = self.mesh.skfem
+        basis = Basis(skmesh, ElementTriP1())
+        fbasis = FacetBasis(skmesh, ElementTriP1())
+        A = system.assemble(basis) + robin.assemble(fbasis)
+        fields = {"c": basis.interpolate(self.c)}
+        if v is not None:
+            fields["vx"] = basis.interpolate(v[:, 0])
+            fields["vy"] = basis.interpolate(v[:, 1])
+        b = old.assemble(basis, **fields)
+        rates = np.asarray(rates, dtype=float).ravel()
+        on = rates != 0.0
+        if on.any():
+            pts = np.asarray(sources, dtype=float).reshape(-1, 2)[on]
+            b = b + basis.probes(pts.T).T @ rates[on]
+        if extra_load is not None:
+            b = b + extra_load
+        return spla.spsolve(A.tocsc(), b)
+
+    def solve_steady(self, sources, rates, extra_load=None) -> np.ndarray:
+        """Steady state of Eq 7.1 with v = 0: ``(D K + D kappa R) c = sum_s k_s phi(x_s)``.
+
+        Returns the field; does not change ``c``.  Needs kappa > 0 (else singular).
+        """
+        if not self.fast:
+            raise ValueError("solve_steady needs a Signal built with fast=True")
+        if self.kappa <= 0:
+            raise ValueError("solve_steady needs kappa > 0 (pure Neumann problem is singular)")
+        if self._steady_lu is None:
+            self._steady_lu = spla.splu(self._steady_matrix, permc_spec="MMD_AT_PLUS_A")
+        b = self.source_load(sources, rates)
+        if extra_load is not None:
+            b = b + extra_load
+        return self._steady_lu.solve(b)
+
+    # ------------------------------------------------------------ sampling
+    def sample(self, located: Located) -> np.ndarray:
+        """Concentration at located points, shape (n,)."""
+        return interpolate(self.mesh, self.c, located)
+
+    def nodal_gradient(self) -> np.ndarray:
+        """Recovered continuous nodal gradient of c, shape (nv, 2) (conc/um); cached per step."""
+        if self._grad_cache is None:
+            self._grad_cache = self.recovery.recover(self._c)
+        return self._grad_cache
+
+    def gradient(self, located: Located) -> np.ndarray:
+        """Recovered (continuous, P1-interpolated) grad c at located points, shape (n, 2)."""
+        return interpolate(self.mesh, self.nodal_gradient(), located)
