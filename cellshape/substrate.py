@@ -1,0 +1,848 @@
+"""Morphoelastic substrate: velocity v and effective Eulerian strain eps (thesis Eq 7.2-7.3).
+
+Equations (MODEL.md section 3; thesis Eq 7.2-7.3, chapter 3.2 Eq 3.4-3.5)::
+
+    rho [Dv/Dt + v (div v)] - div sigma = f                              in Omega
+    D eps/Dt + eps skw(L) - skw(L) eps + (tr eps - 1) sym(L) = -alpha eps in Omega
+    v = 0 on the outer boundary
+    sigma = E/(1+nu) [eps + nu/(1-2nu) tr(eps) I] + mu_1 sym(L) + mu_2 tr(sym L) I
+    L = grad v,  D/Dt = d/dt + (v . grad)
+
+Units: lengths um, time min, E and stresses kg/(um min^2), mu_1 and mu_2 kg/(um min),
+rho kg/um^3, alpha 1/min, velocities um/min, nodal forces kg um/min^2.
+
+Discretisation (decisions; the README's model section repeats them)
+-------------------------------------------------------------------
+* A FIXED Eulerian mesh (:class:`cellshape.mesh.GridMesh`).  The velocity is continuous
+  P1, stored nodally as ``v`` of shape (nv, 2); flattened C-order it is interleaved
+  ``[x0, y0, x1, y1, ...]``, the DOF order of skfem's ``ElementVector(ElementTriP1())``.
+  The strain is P0, ``eps`` of shape (ne, 2, 2), symmetric; every eps-dependent term
+  uses one-point (centroid) quadrature, exact for P0 x grad(P1).
+* Semi-implicit backward Euler (one linear solve per step; linear in v^{n+1} but not
+  symmetric, the skw(L) terms couple rotation into the stress)::
+
+      eps* = eps^n - dt (v^n . grad) eps^n                      (explicit convection)
+      eps^{n+1} = (eps* + dt [skw(L) eps* - eps* skw(L) + (1 - tr eps*) sym(L)]) / (1 + alpha dt)
+      L = grad v^{n+1},  sigma^{n+1} = sigma(eps^{n+1}, L)
+      int sigma^{n+1} : grad w + rho/dt int (v^{n+1} - v^n) . w
+          = <f, w> - rho int [(v^n . grad) v^n + v^n div v^n] . w      for all w, w = 0 on dOmega
+
+  ``<f, w>`` is the nodal load vector (Dirac point forces through the P1 basis,
+  :func:`cellshape.coupling.point_load`; or the Gaussian-smoothed alternative).
+  The rho terms use the consistent P1 mass matrix and one-point quadrature.
+* Convection of the P0 strain, ``(v . grad) eps``: first-order upwind finite volumes
+  across interior element edges with the previous velocity, ``(v . grad) eps ~
+  sum_f q_f (eps_upwind - eps_e) / |e|``; the flux through an edge is
+  ``q_f = |edge| (v_a + v_b)/2 . n`` (exact for P1 v).  Sub-cycled automatically if the
+  Courant number exceeds 0.9 (never at cell-scale velocities).  On triangles this
+  scheme is consistent only on average over neighbouring elements (for flow along a
+  grid line the two halves of a grid rectangle get 2/3 and 4/3 of the exact rate);
+  it is a few per cent of d eps/dt at cell scale.  ``convection=False`` drops it.
+* Displacement ``u += v dt`` at the fixed mesh nodes: the Eulerian approximation
+  u(x, t) ~ int_0^t v(x, s) ds of the thesis (section 7.2.2), valid while displacements
+  are small compared with the length over which v varies (the mesh does not move).
+  With alpha = 0 the tissue returns to its original shape up to a residual of second
+  order in the strain (relative residual ~ 2 x the peak strain): the P0 strain's
+  nonlinear and convective terms leave a small self-equilibrated part.
+* ``scheme="lagged"`` (an option; MODEL.md's scheme is the default "implicit") uses the
+  previous step's L^n in the products of eps with L, so the operator is the constant
+  symmetric K0: one triangular solve per step, equally first order in dt.
+
+Fast path (``fast=True``, default)
+----------------------------------
+The eps-independent part of the operator K0 (viscosity, the ``c dt C : sym(L)`` part of
+the elastic update, ``rho/dt M``; c = 1/(1 + alpha dt)) is assembled once.  The
+eps-dependent part is applied matrix-free inside the iteration: ``L = B v`` with a
+precomputed sparse P1 gradient operator B (4 ne x 2 nv), 2x2 algebra on component
+arrays, and ``B^T`` for the load.  The linear system is solved by right-preconditioned
+GMRES whose preconditioner is a stored sparse LU factorisation (``splu``) of the full
+operator at a reference strain, starting from the extrapolation ``2 v^n - v^{n-1}``,
+until ``||b - K v||_2 <= rtol ||b||_2`` (free DOFs).  Each iteration costs one
+triangular solve and one operator application; the contraction per iteration is about
+``0.2 max|eps|`` (the eps-dependent part is that small relative to K0), so rtol = 1e-10
+takes ~4 iterations at strains ~1e-2.  The full operator is assembled by vectorised numpy
+into a fixed CSR pattern (COO->CSR map precomputed) and refactorised when a solve needs
+``refactor_after`` iterations or fails to converge.  The reference path (``fast=False``)
+assembles the whole operator with scikit-fem forms every step, calls ``spsolve`` and
+updates the strain in tensor form (:func:`strain_update`), convection edge by edge.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+__all__ = ["SubstrateParams", "SolveStats", "Substrate", "p1_gradients", "strain_update"]
+
+
+# --------------------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class SubstrateParams:
+    """Material parameters of the morphoelastic substrate (Table 7.1 defaults).
+
+    Attributes
+    ----------
+    E : float
+        Young's modulus E_s, kg/(um min^2) (100 = 27.8 kPa).
+    nu : float
+        Poisson ratio nu_s, dimensionless, in (-1, 0.5).
+    mu_1, mu_2 : float
+        Shear and bulk viscosity, kg/(um min).
+    rho : float
+        Density, kg/um^3; 0 (default) is the quasi-static limit (the physical value
+        1.02e-15 kg/um^3 is negligible at cell scale).
+    alpha : float
+        Rate of permanent (plastic) deformation in Eq 7.2, 1/min.
+    """
+
+    E: float = 100.0
+    nu: float = 0.49
+    mu_1: float = 33.783
+    mu_2: float = 22.523
+    rho: float = 0.0
+    alpha: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("E", "nu", "mu_1", "mu_2", "rho", "alpha"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"SubstrateParams.{name} must be a finite number, got {value!r}")
+        if self.E <= 0:
+            raise ValueError(f"SubstrateParams.E must be > 0 (kg/(um min^2)), got {self.E}")
+        if not -1.0 < self.nu < 0.5:
+            raise ValueError(f"SubstrateParams.nu must lie in (-1, 0.5), got {self.nu}")
+        for name in ("mu_1", "mu_2", "rho", "alpha"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"SubstrateParams.{name} must be >= 0, got {getattr(self, name)}")
+
+    @property
+    def lame(self) -> tuple[float, float]:
+        """Plane-strain Lame parameters (lambda, mu) of E/(1+nu)[eps + nu/(1-2nu) tr eps I]."""
+        lam = self.E * self.nu / ((1.0 + self.nu) * (1.0 - 2.0 * self.nu))
+        mu = self.E / (2.0 * (1.0 + self.nu))
+        return lam, mu
+
+
+@dataclass
+class SolveStats:
+    """Statistics of the linear solves of a :class:`Substrate`.
+
+    ``iterations`` (GMRES iterations = triangular solves with the stored LU in the last
+    step; 1 for the lagged scheme and the reference path) and ``residual`` (final
+    ``||b - K v|| / ||b||``) describe the last step; ``refactorisations`` (after the
+    initial factorisation), ``total_iterations`` and ``steps`` are cumulative;
+    ``substeps`` is the number of convection sub-steps of the last step.
+    """
+
+    iterations: int = 0
+    residual: float = 0.0
+    refactorisations: int = 0
+    total_iterations: int = 0
+    steps: int = 0
+    substeps: int = 1
+
+
+# ------------------------------------------------------------------------ P1 geometry
+def p1_gradients(p: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gradients of the P1 basis functions and element areas.
+
+    Parameters
+    ----------
+    p : (2, nv) vertex coordinates (um); t : (3, ne) counter-clockwise triangles.
+
+    Returns
+    -------
+    G : (ne, 3, 2), ``G[e, a, j] = d phi_a / d x_j`` on element e (1/um)
+    area : (ne,) element areas (um^2)
+    """
+    x = p[:, t]  # (2, 3, ne)
+    d1 = x[:, 1] - x[:, 0]
+    d2 = x[:, 2] - x[:, 0]
+    det = d1[0] * d2[1] - d1[1] * d2[0]
+    if np.any(det <= 0):
+        raise ValueError("p1_gradients: triangles must be counter-clockwise and non-degenerate")
+    g1 = np.stack([d2[1], -d2[0]], axis=-1) / det[:, None]  # rows of J^{-1}, J = [d1 d2]
+    g2 = np.stack([-d1[1], d1[0]], axis=-1) / det[:, None]
+    return np.stack([-g1 - g2, g1, g2], axis=1), 0.5 * det
+
+
+def strain_update(eps: np.ndarray, L: np.ndarray, dt: float, alpha: float,
+                  L_products: np.ndarray | None = None) -> np.ndarray:
+    """Semi-implicit step of the strain equation of Eq 7.2 (convection excluded), tensor form.
+
+    ``eps^{n+1} = (eps + dt [skw(Lp) eps - eps skw(Lp) - tr(eps) sym(Lp) + sym(L)]) / (1 + alpha dt)``
+
+    eps, L : (..., 2, 2) strain (dimensionless) and velocity gradient L_ij = d v_i/d x_j
+    (1/min); dt (min); alpha (1/min); ``L_products`` (Lp) the gradient used in the
+    products with eps, default L (the implicit scheme; the lagged one passes L^n).  For a
+    rigid rotation (L skew) the strain rotates with the material; for a uniaxial stretch at
+    rate a it follows the Eulerian strain ``1 - exp(-a t)`` (to first order in dt).
+    """
+    Lp = L if L_products is None else L_products
+    W = 0.5 * (Lp - np.swapaxes(Lp, -1, -2))
+    Dp = 0.5 * (Lp + np.swapaxes(Lp, -1, -2))
+    D = 0.5 * (L + np.swapaxes(L, -1, -2))
+    tr = eps[..., 0, 0] + eps[..., 1, 1]
+    return (eps + dt * (W @ eps - eps @ W - tr[..., None, None] * Dp + D)) / (1.0 + alpha * dt)
+
+
+def _norm(x: np.ndarray) -> float:
+    """2-norm of a vector without BLAS.
+
+    numpy's ``norm``/``dot``/``@`` go to multithreaded OpenBLAS; on a loaded 2-core
+    machine its worker threads turned these microsecond calls into milliseconds (they
+    wait for descheduled threads).  ``einsum`` runs in the calling thread.
+    """
+    return math.sqrt(float(np.einsum("i,i->", x, x)))
+
+
+def _mesh_arrays(mesh):
+    """(p, t, boundary vertices, skfem mesh) of a GridMesh or a skfem.MeshTri."""
+    import skfem
+
+    if isinstance(mesh, skfem.MeshTri):
+        return np.asarray(mesh.p, float), np.asarray(mesh.t), mesh.boundary_nodes(), mesh
+    return (np.asarray(mesh.p, float), np.asarray(mesh.t), np.asarray(mesh.boundary_vertices),
+            mesh.skfem)
+
+
+def _to_tensor(ec: np.ndarray) -> np.ndarray:
+    """(3, ne) components (xx, xy, yy) -> symmetric (ne, 2, 2)."""
+    out = np.empty((ec.shape[1], 2, 2))
+    out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1] = ec[0], ec[1], ec[1], ec[2]
+    return out
+
+
+def _gradient_tensor(Lc: np.ndarray) -> np.ndarray:
+    """(4, ne) components (00, 01, 10, 11) -> (ne, 2, 2)."""
+    return Lc.reshape(2, 2, -1).transpose(2, 0, 1).copy()
+
+
+# --------------------------------------------------------------------------- substrate
+class Substrate:
+    """The morphoelastic substrate on a fixed mesh, advanced by :meth:`step`.
+
+    Parameters
+    ----------
+    mesh : cellshape.mesh.GridMesh (or skfem.MeshTri)
+        Fixed triangular mesh of the domain (um); v = 0 on its outer boundary.
+    params : SubstrateParams
+        Material parameters (Table 7.1 defaults).
+    dt : float
+        Time step (min), fixed for the lifetime of the object (the constant part of the
+        operator is assembled and factorised with it).
+    fast : bool
+        True: matrix-free eps-dependent operator, LU-preconditioned GMRES with
+        factorisation reuse.  False: reference path (skfem assembly + spsolve per step).
+    rtol : float
+        Relative residual tolerance of the fast solver, ``||b - K v|| <= rtol ||b||``.
+    convection : bool
+        Include the explicit upwind transport (v . grad) eps of the material derivative.
+    refactor_after : int
+        Refactorise the preconditioner once a solve needs this many iterations.
+    max_iterations : int
+        Iterations after which an unconverged solve refactorises and restarts.
+    extrapolate : bool
+        Start the iteration from the linear extrapolation 2 v^n - v^{n-1} (else v^n).
+    scheme : {"implicit", "lagged"}
+        "implicit" (default, MODEL.md): L = grad v^{n+1} everywhere in the strain update.
+        "lagged": the products of eps with L (``skw(L) eps - eps skw(L) - tr(eps) sym(L)``)
+        use the previous step's L^n, only the ``sym(L)`` source and the viscous stress
+        use L^{n+1}.  The operator is then the constant, symmetric K0, factorised once:
+        exactly one triangular solve per step.  Also first order in dt; the two schemes
+        share every steady state (see tests/test_substrate.py for their difference).
+
+    State: ``v`` (nv, 2) um/min, ``u`` (nv, 2) um, ``eps`` (ne, 2, 2) (a property; assign
+    to set an initial strain), ``time`` (min).  ``stats`` (:class:`SolveStats`).
+    """
+
+    def __init__(self, mesh, params: SubstrateParams | None = None, dt: float = 0.1, *,
+                 fast: bool = True, rtol: float = 1e-10, convection: bool = True,
+                 refactor_after: int = 6, max_iterations: int = 30,
+                 extrapolate: bool = True, scheme: str = "implicit") -> None:
+        if not dt > 0:
+            raise ValueError(f"Substrate dt must be > 0 (min), got {dt}")
+        if not 0 < rtol < 1:
+            raise ValueError(f"Substrate rtol must lie in (0, 1), got {rtol}")
+        if scheme not in ("implicit", "lagged"):
+            raise ValueError(f"Substrate scheme must be 'implicit' or 'lagged', got {scheme!r}")
+        if refactor_after < 1 or max_iterations < refactor_after:
+            raise ValueError("Substrate needs 1 <= refactor_after <= max_iterations, got "
+                             f"{refactor_after}, {max_iterations}")
+        self.mesh = mesh
+        self.params = params if params is not None else SubstrateParams()
+        self.dt = float(dt)
+        self.fast = bool(fast)
+        self.rtol = float(rtol)
+        self.convection = bool(convection)
+        self.refactor_after = int(refactor_after)
+        self.max_iterations = int(max_iterations)
+        self.extrapolate = bool(extrapolate)
+        self.scheme = scheme
+
+        p, t, bnd, self._skmesh = _mesh_arrays(mesh)
+        self._p, self._t = p, t
+        self.n_vertices = nv = p.shape[1]
+        self.n_elements = ne = t.shape[1]
+        self.n_dofs = 2 * nv
+        self._G, self._area = p1_gradients(p, t)
+
+        lam, mu = self.params.lame
+        self._lam, self._mu = lam, mu
+        self._c = 1.0 / (1.0 + self.params.alpha * self.dt)
+        self._k2mu = self._c * self.dt * 2.0 * mu  # c dt 2 mu
+        self._klam = self._c * self.dt * lam  # c dt lambda
+
+        free = np.ones(self.n_dofs, dtype=bool)
+        free[2 * bnd] = False
+        free[2 * bnd + 1] = False
+        self._free_idx = np.flatnonzero(free)
+        self._nf = self._free_idx.size
+
+        self._setup_gradient_operator()
+        self._setup_convection()
+        self._mass = self._mass_matrix() if self.params.rho > 0 else None
+
+        # state
+        self.v = np.zeros((nv, 2))
+        self._v_prev = self.v
+        self.u = np.zeros((nv, 2))
+        self._e = np.zeros((3, ne))  # strain components (xx, xy, yy)
+        self._Lc = np.zeros((4, ne))  # last velocity gradient (00, 01, 10, 11)
+        self.time = 0.0
+        self._grad_cache = None
+        self._recovery = None
+        self.stats = SolveStats()
+
+        if self.fast:
+            self._setup_fast()
+        else:
+            import skfem
+
+            centroid = (np.array([[1.0 / 3.0], [1.0 / 3.0]]), np.array([0.5]))  # one-point rule
+            self._basis = skfem.Basis(self._skmesh, skfem.ElementVector(skfem.ElementTriP1()),
+                                      quadrature=centroid)
+
+    def __getstate__(self) -> dict:
+        """Picklable state: the SuperLU factorisation is dropped and rebuilt on load."""
+        state = self.__dict__.copy()
+        state.pop("_lu", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if self.fast:
+            refactorisations = self.stats.refactorisations
+            self._factorise(self._e if self.scheme == "implicit" else np.zeros_like(self._e))
+            self.stats.refactorisations = refactorisations
+
+    # ---------------------------------------------------------------- state access
+    @property
+    def eps(self) -> np.ndarray:
+        """Effective Eulerian strain per element, (ne, 2, 2), dimensionless (a copy)."""
+        return _to_tensor(self._e)
+
+    @eps.setter
+    def eps(self, value) -> None:
+        e = np.asarray(value, dtype=float)
+        if e.shape != (self.n_elements, 2, 2):
+            raise ValueError(f"Substrate.eps must have shape ({self.n_elements}, 2, 2), got {e.shape}")
+        self._e = np.stack([e[:, 0, 0], 0.5 * (e[:, 0, 1] + e[:, 1, 0]), e[:, 1, 1]])
+
+    # -------------------------------------------------------------- element kernels
+    def _setup_gradient_operator(self) -> None:
+        """Sparse B (4 ne, 2 nv): (B @ v.ravel()).reshape(4, ne) = (L00, L01, L10, L11).
+
+        Row ``(2 i + j) ne + e`` is d v_i / d x_j on element e.  ``B.T @ (area S).ravel()``
+        is the load ``int S : grad w`` of a P0 tensor field S in the same component order.
+        """
+        ne, t, G = self.n_elements, self._t, self._G
+        rows, cols, vals = [], [], []
+        for i in range(2):  # the 4 tensor components, not elements
+            for j in range(2):
+                rows.append(np.repeat((2 * i + j) * ne + np.arange(ne), 3))
+                cols.append((2 * t.T + i).ravel())
+                vals.append(G[:, :, j].ravel())
+        B = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(4 * ne, self.n_dofs))
+        self._B = B
+        self._BT = B.T.tocsr()
+        self._Bf = B[:, self._free_idx].tocsr()
+        self._BfT = self._Bf.T.tocsr()
+
+    def _elastic_flat(self, ec: np.ndarray) -> np.ndarray:
+        """C : eps = 2 mu eps + lambda tr(eps) I, as (4, ne) components from (3, ne)."""
+        tr = self._lam * (ec[0] + ec[2])
+        m2 = 2.0 * self._mu
+        return np.stack([m2 * ec[0] + tr, m2 * ec[1], m2 * ec[1], m2 * ec[2] + tr])
+
+    def _const_stress_flat(self, Lc: np.ndarray) -> np.ndarray:
+        """eps-independent part of sigma^{n+1}(L): (c dt 2 mu + mu_1) sym L + (c dt lam + mu_2) tr L I."""
+        a = self._k2mu + self.params.mu_1
+        b = (self._klam + self.params.mu_2) * (Lc[0] + Lc[3])
+        off = 0.5 * a * (Lc[1] + Lc[2])
+        return np.stack([a * Lc[0] + b, off, off, a * Lc[3] + b])
+
+    def _eps_stress_flat(self, Lc: np.ndarray, ec: np.ndarray) -> np.ndarray:
+        """eps-dependent part of sigma^{n+1}(L): c dt C : [skw(L) eps - eps skw(L) - tr(eps) sym(L)].
+
+        With w = skw(L)_01 the commutator is ``[[2 w e01, w (e11 - e00)], [., -2 w e01]]``
+        (symmetric, traceless: C acts on it as 2 mu).  Lc (4, ne), ec (3, ne) -> (4, ne).
+        """
+        L00, L01, L10, L11 = Lc
+        e00, e01, e11 = ec
+        w = 0.5 * (L01 - L10)
+        tre = e00 + e11
+        vol = self._klam * tre * (L00 + L11)
+        off = self._k2mu * (w * (e11 - e00) - 0.5 * tre * (L01 + L10))
+        diag = 2.0 * self._k2mu * w * e01
+        return np.stack([diag - self._k2mu * tre * L00 - vol, off, off,
+                         -diag - self._k2mu * tre * L11 - vol])
+
+    def _load_of_stress(self, S: np.ndarray) -> np.ndarray:
+        """int S : grad w for every P1 test function (flattened, all DOFs); S (4, ne)."""
+        return self._BT @ (S * self._area).ravel()
+
+    def _element_matrices(self, stress_flat) -> np.ndarray:
+        """(ne, 6, 6) element matrices ``|e| sigma(L(phi_ak)) : grad phi_bi`` of a linear stress map.
+
+        Rows (b, i), columns (a, k) in local order, DOF ``2 t[b] + i``.
+        """
+        ne, G = self.n_elements, self._G
+        Ke = np.empty((ne, 3, 2, 3, 2))
+        for a in range(3):  # the 6 local unit DOFs, not elements
+            for k in range(2):
+                Lc = np.zeros((4, ne))
+                Lc[2 * k] = G[:, a, 0]  # L_{k q} = G[a, q]
+                Lc[2 * k + 1] = G[:, a, 1]
+                S = stress_flat(Lc) * self._area  # (4, ne) = S_ij
+                Ke[:, :, 0, a, k] = S[0][:, None] * G[:, :, 0] + S[1][:, None] * G[:, :, 1]
+                Ke[:, :, 1, a, k] = S[2][:, None] * G[:, :, 0] + S[3][:, None] * G[:, :, 1]
+        return Ke.reshape(ne, 6, 6)
+
+    # ------------------------------------------------------------------- convection
+    def _setup_convection(self) -> None:
+        m = self._skmesh
+        f2t = np.asarray(m.f2t)
+        facets = np.asarray(m.facets)
+        inner = f2t[1] >= 0
+        self._cf = facets[:, inner]  # (2, nfi) vertices of the interior edges
+        e1, e2 = f2t[0, inner], f2t[1, inner]
+        pa, pb = self._p[:, self._cf[0]], self._p[:, self._cf[1]]
+        d = pb - pa
+        n = np.vstack([d[1], -d[0]])  # normal scaled by the edge length
+        cent1 = self._p[:, self._t[:, e1]].mean(axis=1)
+        sign = np.sign(np.sum(n * (0.5 * (pa + pb) - cent1), axis=0))
+        self._cn = n * sign  # (2, nfi), pointing from e1 to e2
+        ne, nfi = self.n_elements, e1.size
+        self._ce1, self._ce2 = e1, e2
+        # edge flux q_f = |f| n_f . (v_a + v_b) / 2 = (Q @ v.ravel())_f
+        rows = np.repeat(np.arange(nfi), 4)
+        cols = np.stack([2 * self._cf[0], 2 * self._cf[0] + 1,
+                         2 * self._cf[1], 2 * self._cf[1] + 1], axis=1).ravel()
+        vals = 0.5 * np.stack([self._cn[0], self._cn[1], self._cn[0], self._cn[1]], axis=1).ravel()
+        self._Q = sp.csr_matrix((vals, (rows, cols)), shape=(nfi, self.n_dofs))
+        # fixed CSR pattern of the off-diagonal upwind couplings: entry (e2, e1) carries the
+        # flux into e2, entry (e1, e2) the flux into e1 (two elements share at most one edge)
+        pat = sp.csr_matrix((np.arange(1, 2 * nfi + 1, dtype=float),
+                             (np.concatenate([e2, e1]), np.concatenate([e1, e2]))), shape=(ne, ne))
+        self._off_perm = pat.data.astype(np.int64) - 1  # CSR slot -> index in [into2, into1]
+        self._off_indices, self._off_indptr = pat.indices, pat.indptr
+
+    def _convect(self, ec: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Components (3, ne) of eps - dt (v . grad) eps, first-order upwind with the edge fluxes of v.
+
+        ``(v . grad) eps ~ sum_f q_f (eps_f - eps_e) / |e|`` with q_f the outward flux and
+        eps_f the upwind value: only inflow edges contribute,
+        ``rate_e = (inflow_e eps_e - sum_{f in} |q_f| eps_neighbour) / |e|``.
+        """
+        q = self._Q @ v.reshape(-1)
+        into = np.concatenate([np.maximum(q, 0.0), np.maximum(-q, 0.0)])  # into e2, into e1
+        inflow = (np.bincount(self._ce2, into[:q.size], self.n_elements)
+                  + np.bincount(self._ce1, into[q.size:], self.n_elements))
+        courant = float(np.max(inflow / self._area)) * self.dt
+        if courant == 0.0:
+            self.stats.substeps = 1
+            return ec
+        nsub = max(1, math.ceil(courant / 0.9))
+        self.stats.substeps = nsub
+        off = sp.csr_matrix((into[self._off_perm], self._off_indices, self._off_indptr),
+                            shape=(self.n_elements, self.n_elements))
+        scale = (self.dt / nsub) / self._area
+        diag = 1.0 - scale * inflow
+        e = np.ascontiguousarray(ec.T)  # (ne, 3)
+        for _ in range(nsub):  # convection sub-steps, not a loop over elements
+            e = diag[:, None] * e + scale[:, None] * (off @ e)
+        return np.ascontiguousarray(e.T)
+
+    # ------------------------------------------------------------------ assembly
+    def _mass_matrix(self) -> sp.csr_matrix:
+        """Consistent P1 vector mass matrix (all DOFs), um^2."""
+        import skfem
+        from skfem.helpers import dot
+
+        basis = skfem.Basis(self._skmesh, skfem.ElementVector(skfem.ElementTriP1()), intorder=2)
+
+        @skfem.BilinearForm
+        def vmass(u, w, _):
+            return dot(u, w)
+
+        return vmass.assemble(basis).tocsr()
+
+    def _setup_fast(self) -> None:
+        """Fixed CSR pattern over the free DOFs, COO->CSR map, K0, first factorisation."""
+        edofs = (2 * self._t.T[:, :, None] + np.arange(2)).reshape(-1, 6)
+        renum = -np.ones(self.n_dofs, dtype=np.int64)
+        renum[self._free_idx] = np.arange(self._nf)
+        rows = renum[np.repeat(edofs, 6, axis=1).ravel()]
+        cols = renum[np.tile(edofs, (1, 6)).ravel()]
+        keep = (rows >= 0) & (cols >= 0)
+        nf = self._nf
+        ukey, inv = np.unique(rows[keep] * nf + cols[keep], return_inverse=True)
+        self._pat_indices = (ukey % nf).astype(np.int32)
+        self._pat_indptr = np.searchsorted(ukey // nf, np.arange(nf + 1)).astype(np.int32)
+        self._pat_keep = keep
+        self._pat_inv = inv.ravel()
+        self._pat_nnz = ukey.size
+        K0 = self._csr(self._scatter(self._element_matrices(self._const_stress_flat)))
+        if self._mass is not None:
+            fi = self._free_idx
+            K0 = (K0 + (self.params.rho / self.dt) * self._mass[fi][:, fi]).tocsr()
+        K0.sort_indices()
+        self._K0 = K0
+        self._factorise(self._e)
+        self.stats.refactorisations = 0
+
+    def _scatter(self, Ke: np.ndarray) -> np.ndarray:
+        """CSR data (fixed pattern over the free DOFs) of element matrices Ke (ne, 6, 6)."""
+        return np.bincount(self._pat_inv, weights=Ke.reshape(-1)[self._pat_keep],
+                           minlength=self._pat_nnz)
+
+    def _csr(self, data: np.ndarray) -> sp.csr_matrix:
+        return sp.csr_matrix((data, self._pat_indices, self._pat_indptr), shape=(self._nf, self._nf))
+
+    def operator(self, eps=None) -> sp.csr_matrix:
+        """The full system matrix K(eps) over the free DOFs (CSR, fast path only).
+
+        ``eps`` (ne, 2, 2) defaults to the current strain.  Assembled by vectorised numpy
+        into the fixed pattern.
+        """
+        if not self.fast:
+            raise RuntimeError("Substrate.operator is available on the fast path (fast=True) only")
+        return self._assemble(self._e if eps is None else Substrate._components(eps))
+
+    def _assemble(self, ec: np.ndarray) -> sp.csr_matrix:
+        """K0 + the eps-dependent part for strain components ec (3, ne), fixed CSR pattern."""
+        Ke = self._element_matrices(lambda Lc: self._eps_stress_flat(Lc, ec))
+        return (self._K0 + self._csr(self._scatter(Ke))).tocsr()
+
+    @staticmethod
+    def _components(eps) -> np.ndarray:
+        e = np.asarray(eps, dtype=float)
+        return np.stack([e[:, 0, 0], 0.5 * (e[:, 0, 1] + e[:, 1, 0]), e[:, 1, 1]])
+
+    def _factorise(self, ec: np.ndarray) -> None:
+        self._lu = spla.splu(self._assemble(ec).tocsc(), permc_spec="MMD_AT_PLUS_A")
+        self.stats.refactorisations += 1
+
+    def _apply(self, x: np.ndarray, ec: np.ndarray) -> np.ndarray:
+        """K(eps) x over the free DOFs; the eps-dependent part matrix-free."""
+        Lc = (self._Bf @ x).reshape(4, -1)
+        return self._K0 @ x + self._BfT @ (self._eps_stress_flat(Lc, ec) * self._area).ravel()
+
+    # -------------------------------------------------------------------- stepping
+    def step(self, nodal_force) -> np.ndarray:
+        """Advance one time step dt under the nodal loads; returns v^{n+1} (nv, 2), um/min.
+
+        Parameters
+        ----------
+        nodal_force : (nv, 2) array
+            Load vector ``<f, phi_k>`` of the forces on the substrate (kg um/min^2), e.g.
+            :func:`cellshape.coupling.point_load` of the point forces of Eq 7.4-7.8.
+            Entries at outer-boundary vertices are ignored (Dirichlet v = 0).
+        """
+        load = np.asarray(nodal_force, dtype=float)
+        if load.shape != (self.n_vertices, 2):
+            raise ValueError(f"Substrate.step: nodal_force must have shape ({self.n_vertices}, 2), "
+                             f"got {load.shape}")
+        if not self.fast:
+            return self._reference_step(load)
+        ec = self._convect(self._e, self.v) if self.convection else self._e
+        known = self._c * self._elastic_flat(ec)  # stress terms known before the solve
+        if self.scheme == "lagged":
+            known += self._eps_stress_flat(self._Lc, ec)
+        b = load.reshape(-1) - self._load_of_stress(known)
+        if self._mass is not None:
+            rho = self.params.rho
+            b += (rho / self.dt) * (self._mass @ self.v.reshape(-1)) - rho * self._inertia_load(self.v)
+        if self.scheme == "lagged":
+            vf = self._solve_constant(b[self._free_idx])
+        else:
+            vf = self._solve_fast(b[self._free_idx], ec)
+        vflat = np.zeros(self.n_dofs)
+        vflat[self._free_idx] = vf
+        Lc = (self._B @ vflat).reshape(4, -1)
+        # eps^{n+1} = c (eps* + dt [skw(Lp) eps* - eps* skw(Lp) - tr(eps*) sym(Lp) + sym(L)]),
+        # Lp = L^{n+1} (implicit) or L^n (lagged)
+        Lp = Lc if self.scheme == "implicit" else self._Lc
+        w = 0.5 * (Lp[1] - Lp[2])
+        tre = ec[0] + ec[2]
+        dt = self.dt
+        self._e = self._c * np.stack([
+            ec[0] + dt * (2.0 * w * ec[1] - tre * Lp[0] + Lc[0]),
+            ec[1] + dt * (w * (ec[2] - ec[0]) + 0.5 * (Lc[1] + Lc[2] - tre * (Lp[1] + Lp[2]))),
+            ec[2] + dt * (-2.0 * w * ec[1] - tre * Lp[3] + Lc[3]),
+        ])
+        self._Lc = Lc
+        self._v_prev = self.v
+        self.v = vflat.reshape(-1, 2)
+        self.u = self.u + dt * self.v
+        self._grad_cache = None
+        self.time += dt
+        self.stats.steps += 1
+        return self.v
+
+    def _inertia_load(self, v: np.ndarray) -> np.ndarray:
+        """int [(v . grad) v + v div v] . w, one-point quadrature (centroid), flattened."""
+        Lc = (self._B @ v.reshape(-1)).reshape(4, -1)
+        vc = v[self._t].mean(axis=0)  # (ne, 2) centroid values
+        div = Lc[0] + Lc[3]
+        a0 = Lc[0] * vc[:, 0] + Lc[1] * vc[:, 1] + vc[:, 0] * div
+        a1 = Lc[2] * vc[:, 0] + Lc[3] * vc[:, 1] + vc[:, 1] * div
+        wgt = self._area / 3.0
+        out = np.zeros((self.n_vertices, 2))
+        for c, a in enumerate((a0, a1)):  # 2 components
+            out[:, c] = np.bincount(self._t.ravel(), weights=np.tile(a * wgt, 3),
+                                    minlength=self.n_vertices)
+        return out.ravel()
+
+    def _reference_convect(self, eps: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Upwind transport of eps (ne, 2, 2), edge by edge with ``np.add.at`` (reference path)."""
+        e1, e2 = self._ce1, self._ce2
+        q = np.einsum("fi,if->f", 0.5 * (v[self._cf[0]] + v[self._cf[1]]), self._cn)
+        inflow = np.zeros(self.n_elements)
+        np.add.at(inflow, e2, np.maximum(q, 0.0))
+        np.add.at(inflow, e1, np.maximum(-q, 0.0))
+        nsub = max(1, math.ceil(float(np.max(inflow / self._area)) * self.dt / 0.9))
+        self.stats.substeps = nsub
+        h = self.dt / nsub
+        for _ in range(nsub):  # convection sub-steps
+            rate = np.zeros_like(eps)  # sum over inflow edges of |q| (eps_e - eps_upwind)
+            np.add.at(rate, e2, np.maximum(q, 0.0)[:, None, None] * (eps[e2] - eps[e1]))
+            np.add.at(rate, e1, np.maximum(-q, 0.0)[:, None, None] * (eps[e1] - eps[e2]))
+            eps = eps - h * rate / self._area[:, None, None]
+        return eps
+
+    def _reference_step(self, load: np.ndarray) -> np.ndarray:
+        """One step on the reference path: skfem assembly, ``spsolve``, tensor-form update."""
+        import skfem
+        from skfem.helpers import ddot, dot, eye, grad, mul, sym_grad, trace, transpose
+
+        eps = _to_tensor(self._e)
+        if self.convection:
+            eps = self._reference_convect(eps, self.v)
+        lam, mu = self._lam, self._mu
+        k = self._c * self.dt
+        mu1, mu2, rho = self.params.mu_1, self.params.mu_2, self.params.rho
+
+        implicit = self.scheme == "implicit"
+
+        def products(L, E):  # skw(L) E - E skw(L) - tr(E) sym(L)
+            W = 0.5 * (L - transpose(L))
+            return mul(W, E) - mul(E, W) - trace(E) * 0.5 * (L + transpose(L))
+
+        @skfem.BilinearForm
+        def operator(v, w, p):
+            D = sym_grad(v)
+            X = D + products(grad(v), p.eps) if implicit else D
+            sig = k * (2.0 * mu * X + lam * eye(trace(X), 2)) + mu1 * D + mu2 * eye(trace(D), 2)
+            return ddot(sig, grad(w))
+
+        @skfem.LinearForm
+        def rhs(w, p):
+            E = p.eps
+            S = self._c * (2.0 * mu * E + lam * eye(trace(E), 2))
+            if not implicit:  # the products with the previous gradient L^n
+                X = products(p.Lold, E)
+                S = S + k * (2.0 * mu * X + lam * eye(trace(X), 2))
+            return -ddot(S, grad(w))
+
+        @skfem.LinearForm
+        def inertia(w, p):  # rho [(v . grad) v + v div v] at the old step
+            vo = p.vold
+            return -rho * dot(mul(grad(vo), vo) + vo * trace(grad(vo)), w)
+
+        epsq = np.transpose(eps, (1, 2, 0))[..., None]  # (2, 2, ne, 1 quadrature point)
+        K = operator.assemble(self._basis, eps=epsq).tocsr()
+        Lold = np.transpose(_gradient_tensor(self._Lc), (1, 2, 0))[..., None]
+        b = load.reshape(-1) + rhs.assemble(self._basis, eps=epsq, Lold=Lold)
+        if rho > 0:
+            K = K + (rho / self.dt) * self._mass
+            b = b + (rho / self.dt) * (self._mass @ self.v.reshape(-1))
+            b = b + inertia.assemble(self._basis, vold=self.v.reshape(-1))
+        fi = self._free_idx
+        Kff = K[fi][:, fi].tocsc()
+        x = np.zeros(self.n_dofs)
+        x[fi] = spla.spsolve(Kff, b[fi])
+        nb = np.linalg.norm(b[fi])
+        st = self.stats
+        st.iterations = 1
+        st.residual = float(np.linalg.norm(b[fi] - Kff @ x[fi]) / nb) if nb > 0 else 0.0
+        st.total_iterations += 1
+        st.steps += 1
+        v = x.reshape(-1, 2)
+        L = np.zeros((self.n_elements, 2, 2))  # element gradient sum_a v_a (x) grad phi_a
+        for a in range(3):  # the 3 local vertices
+            L += v[self._t[a]][:, :, None] * self._G[:, a, None, :]
+        Lp = None if implicit else _gradient_tensor(self._Lc)
+        self._e = Substrate._components(strain_update(eps, L, self.dt, self.params.alpha, Lp))
+        self._Lc = L.transpose(1, 2, 0).reshape(4, -1)
+        self._v_prev = self.v
+        self.v = v
+        self.u = self.u + self.dt * v
+        self._grad_cache = None
+        self.time += self.dt
+        return self.v
+
+    def _solve_constant(self, b: np.ndarray) -> np.ndarray:
+        """K0 v = b with the stored factorisation of the constant operator (lagged scheme)."""
+        st = self.stats
+        x = self._lu.solve(b)
+        nb = _norm(b)
+        st.iterations = 1
+        st.residual = _norm(b - self._K0 @ x) / nb if nb > 0 else 0.0
+        st.total_iterations += 1
+        return x
+
+    def _solve_fast(self, b: np.ndarray, ec: np.ndarray) -> np.ndarray:
+        """K(eps*) v = b by LU-preconditioned GMRES from the extrapolated v; refactorises as needed.
+
+        A cycle of at most ``max_iterations`` iterations; if it does not converge the
+        operator is refactorised at the current strain and one more cycle runs from the
+        last iterate (then RuntimeError).  A solve that needed ``refactor_after`` or more
+        iterations refactorises for the steps that follow.
+        """
+        st = self.stats
+        nb = _norm(b)
+        if nb == 0.0:
+            st.iterations, st.residual = 0, 0.0
+            return np.zeros_like(b)
+        tol = self.rtol * nb
+        x = self.v.reshape(-1)[self._free_idx]
+        if self.extrapolate:
+            x = 2.0 * x - self._v_prev.reshape(-1)[self._free_idx]
+        total = 0
+        refreshed = False
+        while True:
+            x, res, it = self._gmres(b, x, ec, tol)
+            total += it
+            if res <= tol:
+                break
+            if refreshed:
+                raise RuntimeError(
+                    f"Substrate solve did not converge: residual {res / nb:.3e} > rtol "
+                    f"{self.rtol:.1e} after {total} iterations, the last "
+                    f"{self.max_iterations} with a fresh factorisation; reduce dt or the "
+                    "forces, or loosen rtol")
+            self._factorise(ec)
+            refreshed = True
+        st.iterations = total
+        st.residual = res / nb
+        st.total_iterations += total
+        if total >= self.refactor_after and not refreshed:
+            self._factorise(ec)  # the next steps start from an up-to-date preconditioner
+        return x
+
+    def _gmres(self, b: np.ndarray, x0: np.ndarray, ec: np.ndarray, tol: float):
+        """One cycle of right-preconditioned GMRES (preconditioner: the stored LU).
+
+        Minimises the true residual ``||b - K x||`` over ``x0 + LU^{-1} Krylov``; returns
+        (x, residual norm, iterations).  Classical Gram-Schmidt with one
+        reorthogonalisation, least squares on the small Hessenberg matrix.
+        """
+        m = self.max_iterations
+        r = b - self._apply(x0, ec)
+        beta = _norm(r)
+        if beta <= tol:
+            return x0, beta, 0
+        V = np.empty((m + 1, b.size))
+        Z = np.empty((m, b.size))
+        H = np.zeros((m + 1, m))
+        V[0] = r / beta
+        res, y, j = beta, None, 0
+        for j in range(m):  # Krylov iterations
+            Z[j] = self._lu.solve(V[j])
+            w = self._apply(Z[j], ec)
+            Vj = V[: j + 1]
+            h = np.einsum("ij,j->i", Vj, w)  # einsum, not BLAS: see _norm
+            w -= np.einsum("i,ij->j", h, Vj)
+            h2 = np.einsum("ij,j->i", Vj, w)
+            w -= np.einsum("i,ij->j", h2, Vj)
+            H[: j + 1, j] = h + h2
+            H[j + 1, j] = _norm(w)
+            rhs = np.zeros(j + 2)
+            rhs[0] = beta
+            y = np.linalg.lstsq(H[: j + 2, : j + 1], rhs, rcond=None)[0]
+            res = float(np.linalg.norm(rhs - H[: j + 2, : j + 1] @ y))
+            if res <= tol or H[j + 1, j] <= 1e-14 * beta:
+                break
+            V[j + 1] = w / H[j + 1, j]
+        return x0 + np.einsum("i,ij->j", y, Z[: j + 1]), res, j + 1
+
+    def solve_floor(self) -> np.ndarray:
+        """One triangular solve with the stored factorisation (benchmark 'floor'), free DOFs."""
+        if not self.fast:
+            raise RuntimeError("Substrate.solve_floor needs the fast path (fast=True)")
+        return self._lu.solve(np.ones(self._nf))
+
+    # --------------------------------------------------------------------- outputs
+    def strain(self) -> np.ndarray:
+        """Effective Eulerian strain eps^n per element, (ne, 2, 2), dimensionless."""
+        return _to_tensor(self._e)
+
+    def velocity_gradient(self) -> np.ndarray:
+        """Element-wise (P0) velocity gradient L = grad v^n, (ne, 2, 2), 1/min."""
+        return _gradient_tensor(self._Lc)
+
+    def stress(self) -> np.ndarray:
+        """Cauchy stress sigma^n per element (Eq 7.3), (ne, 2, 2), kg/(um min^2).
+
+        ``E/(1+nu)[eps + nu/(1-2nu) tr(eps) I] + mu_1 sym(L) + mu_2 tr(sym L) I`` with the
+        current strain and the last step's velocity gradient.
+        """
+        Lc = self._Lc
+        m1, m2 = self.params.mu_1, self.params.mu_2
+        div = m2 * (Lc[0] + Lc[3])
+        S = self._elastic_flat(self._e) + np.stack(
+            [m1 * Lc[0] + div, 0.5 * m1 * (Lc[1] + Lc[2]), 0.5 * m1 * (Lc[1] + Lc[2]),
+             m1 * Lc[3] + div])
+        return _gradient_tensor(S)
+
+    def velocity_at(self, located) -> np.ndarray:
+        """Substrate velocity v^n (um/min) at located points, (n, 2), P1 interpolation.
+
+        ``located`` is a :class:`cellshape.coupling.Located` of this mesh.
+        """
+        from cellshape.coupling import interpolate
+
+        return interpolate(self.mesh, self.v, located)
+
+    def velocity_gradient_at(self, located) -> np.ndarray:
+        """Recovered (continuous) velocity gradient at located points, (n, 2, 2), 1/min.
+
+        ``[:, i, j] = d v_i / d x_j`` from the nodal gradient recovery of
+        :class:`cellshape.coupling.GradientRecovery` (area-weighted averages of the element
+        gradients), interpolated with P1; exact for linear v.
+        """
+        from cellshape.coupling import GradientRecovery, interpolate
+
+        if self._grad_cache is None:
+            if self._recovery is None:
+                self._recovery = GradientRecovery(self.mesh)
+            gx = self._recovery.recover(self.v[:, 0])
+            gy = self._recovery.recover(self.v[:, 1])
+            self._grad_cache = np.concatenate([gx, gy], axis=1)  # (nv, 4): 00, 01, 10, 11
+        return interpolate(self.mesh, self._grad_cache, located).reshape(-1, 2, 2)
