@@ -27,21 +27,106 @@ def _cmd_check(args) -> int:
     return 0
 
 
+def _cmd_run(args) -> int:
+    import signal
+
+    from .runner import Interrupted, run
+    from .scenario import load
+
+    scenario = load(args.scenario, args.overrides)
+    out = args.out or f"results/{scenario.name}"
+
+    def on_term(signum, frame):
+        raise Interrupted()
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    try:
+        summary, _ = run(scenario, out, seed=args.seed, gif=not args.no_gif, vtk=args.vtk,
+                         progress=None if not args.quiet else False)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    status = summary["status"]
+    print(f"{status}: {summary['steps']} steps, t = {summary['t_end']:.4g} min, "
+          f"{summary['wall_time_s']:.1f} s wall; results in {out}/")
+    if status == "failed":
+        print(f"cellshape: run failed: {summary['reason']}", file=sys.stderr)
+        return 1
+    return 130 if status == "interrupted" else 0
+
+
+def _cmd_montecarlo(args) -> int:
+    import signal
+
+    from . import montecarlo
+
+    mc = montecarlo.load(args.mc)
+    variants = None
+    if args.variants is not None:
+        variants = [v.strip() for v in args.variants.split(",") if v.strip()]
+        for v in variants:
+            if v not in mc.variants:
+                raise ScenarioError("--variants", v, f"a variant of {args.mc} "
+                                    f"(one of {', '.join(mc.variants)})")
+    if args.samples is not None and args.samples < 1:
+        raise ScenarioError("--samples", "", "an integer >= 1", args.samples)
+    if args.workers is not None and args.workers < 1:
+        raise ScenarioError("--workers", "", "an integer >= 1", args.workers)
+    if not args.verbose:
+        import distributed  # noqa: F401 - importing it sets its loggers up; quieten them after
+
+        logging.getLogger("distributed").setLevel(logging.ERROR)
+    out = args.out or f"results/{mc.name}"
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    try:
+        summary = montecarlo.run(mc, out, samples=args.samples, workers=args.workers,
+                                 scheduler=args.scheduler, variants=variants,
+                                 progress=False if args.quiet else None, plots=not args.no_plots)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    for name, entry in summary["variants"].items():
+        line = f"{name}: {entry['records']}/{entry['samples_planned']} samples"
+        if entry.get("p_phase3") is not None:
+            tol = "drawn" if entry["tolerance"] is None else f"{entry['tolerance']:g} um"
+            line += (f", P(phase 3) = {entry['p_phase3']:.3f} +- {entry['mc_error']:.3f} "
+                     f"(tolerance {tol})")
+        line += f", {entry['failures']} failed"
+        print(line)
+    print(f"results in {out}/")
+    return 0
+
+
 def _cmd_validate(args) -> int:
     if args.what == "fe-convergence":
         from .verification import fe_convergence
 
-        result = fe_convergence(levels=args.levels)
+        result = fe_convergence(levels=args.levels, n_nodes=args.nodes, forces=args.forces,
+                                exclude_radius=args.exclude_radius)
         if args.json:
-            print(json.dumps({k: result[k] for k in ("observed_rate", "rates", "h")}))
-        else:
-            print("Thesis 7.3.1: one large fixed cell with traction forces; L2 error of v")
-            print("against the finest mesh (dimensionless parameters).")
-            print(f"{'h':>10} {'L2 error':>12} {'rate':>7}")
-            rates = [float("nan")] + list(result["rates"])
-            for h, e, r in zip(result["h"], result["errors"], rates):
-                print(f"{h:10.4g} {e:12.4e} {r:7.3f}")
-            print(f"observed rate {result['observed_rate']:.4f} (thesis: 1.8998, theory: 2)")
+            keys = ("observed_rate", "rates", "h", "errors", "pairwise_rates")
+            out = {k: result[k] for k in keys if k in result}
+            out["configuration"] = {"n_nodes": args.nodes, "forces": args.forces,
+                                    "exclude_radius": args.exclude_radius}
+            print(json.dumps(out))
+            return 0
+        print("Thesis 7.3.1: one large fixed cell pulling with traction point forces (Eq 7.4) on")
+        print(f"the unit square, dimensionless parameters; {args.nodes} force points, "
+              f"{args.forces} forces" + (f", error away from the forces (r > {args.exclude_radius})"
+                                          if args.exclude_radius else "") + ".")
+        print("L2 error of the velocity against the finest mesh (the thesis's measure):")
+        print(f"{'h':>10} {'L2 error':>12} {'rate':>7} {'rate (consecutive meshes)':>26}")
+        rates = [float("nan")] + list(result["rates"])
+        pair = [float("nan")] + list(result.get("pairwise_rates", [])) + [float("nan")]
+        for h, e, r, q in zip(result["h"], result["errors"], rates, pair):
+            print(f"{h:10.4g} {e:12.4e} {r:7.3f} {q:26.3f}")
+        print(f"observed rate {result['observed_rate']:.4f} (thesis: 1.8998; P1 theory for a "
+              "smooth solution: 2)")
+        print("Note: with point forces sparser than the mesh (e.g. --nodes 40) v has a log")
+        print("singularity at each force and the global L2 rate is ~1 (theory); away from the")
+        print("forces (--exclude-radius 0.1) or with smoothed forces (--forces gaussian) it is 2.")
         return 0
     raise AssertionError(args.what)
 
@@ -59,10 +144,40 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario_args(p)
     p.set_defaults(func=_cmd_check)
 
+    p = sub.add_parser("run", help="run a scenario and write its result files")
+    _add_scenario_args(p)
+    p.add_argument("--out", help="output directory (default results/<scenario name>)")
+    p.add_argument("--seed", type=int, help="seed of the run (default: the scenario's seed)")
+    p.add_argument("--no-gif", action="store_true", help="do not write animation.gif")
+    p.add_argument("--vtk", action="store_true", help="write fields.pvd + fields/*.vtu for ParaView")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("montecarlo", help="run (or resume) a Monte Carlo study on Dask")
+    p.add_argument("mc", help="Monte Carlo YAML file (base scenario, distributions, variants)")
+    p.add_argument("--out", help="output directory (default results/<name>); re-running resumes")
+    p.add_argument("--samples", type=int, help="samples per variant (default: the file's)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int,
+                       help="worker processes of a local Dask cluster (default: CPU count)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="address of an existing Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--variants", help="comma-separated variants to run (default: all)")
+    p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_montecarlo)
+
     p = sub.add_parser("validate", help="run a verification or validation study")
     p.add_argument("what", choices=["fe-convergence"],
                    help="fe-convergence: the mesh-refinement study of thesis 7.3.1")
     p.add_argument("--levels", type=int, default=5, help="number of meshes (default 5)")
+    p.add_argument("--nodes", type=int, default=400,
+                   help="force points on the cell membrane (default 400: a large cell whose "
+                        "traction points are denser than the mesh)")
+    p.add_argument("--forces", choices=["dirac", "gaussian"], default="dirac",
+                   help="point forces as Dirac deltas (default) or Gaussians (thesis Part II)")
+    p.add_argument("--exclude-radius", type=float, default=None,
+                   help="measure the error only farther than this from every force point")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_validate)
     return parser

@@ -155,14 +155,16 @@ def segments(x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     lengths : ndarray, shape (..., N)
         dGamma_j = |x_{j+1} - x_j| (um).
     normals : ndarray, shape (..., N, 2)
-        Unit inward normals n_j (dimensionless).  A zero-length segment gives NaN.
+        Unit inward normals n_j (dimensionless).  A zero-length segment (two coincident
+        nodes) has no direction and gets the zero vector, so a force P n_j dGamma_j on it is
+        zero rather than NaN.
     """
     x = _polygon(x)
     y = _next(x)
     t = y - x
     lengths = np.linalg.norm(t, axis=-1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        normals = np.stack([-t[..., 1], t[..., 0]], axis=-1) / lengths[..., None]
+    safe = np.where(lengths > 0, lengths, 1.0)
+    normals = np.stack([-t[..., 1], t[..., 0]], axis=-1) / safe[..., None]
     return 0.5 * (x + y), lengths, normals
 
 

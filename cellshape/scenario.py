@@ -130,6 +130,8 @@ class Signal:
     D: float = _f(200.0, positive, "diffusion rate (um^2/min); Table 7.2")
     kappa_s: float = _f(100.0, non_negative, "Robin coefficient (1/um); Table 7.1")
     gamma: float = _f(1e-6, positive, "regulariser of |grad c| in the chemotaxis term (Eq 7.9)")
+    engulf_distance: float = _f(1.0, non_negative,
+                                "a source within this distance of a cell's boundary (um) is touched")
     sources: list[Source] = _f([], None, "point sources of the signal")
 
 
@@ -188,7 +190,8 @@ class CellDefaults:
     E_c: float = _f(5.0, positive, "cell elasticity, the spring constant of Eq 7.12 (1/min); Table 7.1")
     nu_c: float = _f(0.32, poisson, "cell Poisson ratio; Table 7.1")
     n_nodes: int = _f(40, between(3, 2000, "an integer"), "boundary nodes N; Table 7.1")
-    traction: float = _f(2.0, non_negative, "traction P per membrane length (kg/min^2); Eq 7.4")
+    traction: float = _f(20.0, non_negative, "traction P per membrane length (kg/min^2), Eq 7.4; "
+                         "not in the thesis: chosen for a visible permanent area loss (Fig 7.9)")
     phenotype: str = _f("fibroblast", None, "label written to the outputs")
 
 
@@ -211,7 +214,7 @@ class Differentiation:
     threshold: float = _f(1e-3, non_negative, "c at the cell centre that starts differentiation")
     lambda_w: float = _f(10.0, positive, "rate of the blend w = 1 - exp(-lambda_w (t - t_w)) (1/min)")
     target: Shape = _f(Hypocycloid(), None, "myofibroblast template")
-    traction: float = _f(6.0, non_negative, "myofibroblast traction P (kg/min^2)")
+    traction: float = _f(60.0, non_negative, "myofibroblast traction P (kg/min^2); 3x the fibroblast default")
     phenotype: str = _f("myofibroblast", None, "label of the differentiated cell")
 
 
@@ -231,7 +234,8 @@ class Channel:
     lc_length_after: float = _f(40.0, positive, "LC length after the SNB (um); not in the thesis")
     mu_f: float = _f(0.03, non_negative, "wall friction coefficient (Eq 7.14); Table 7.1")
     E_wall: float | None = _f(None, positive, "wall Young's modulus; None: rigid wall")
-    nu_wall: float = _f(0.3, poisson, "wall Poisson ratio (only with E_wall)")
+    nu_wall: float = _f(0.49, poisson, "wall Poisson ratio (only with E_wall; PDMS ~0.49)")
+    stop_at_exit: bool = _f(True, None, "end the run once the cell's front reaches the channel exit")
 
 
 @dataclass(frozen=True)

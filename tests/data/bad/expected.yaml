@@ -1,7 +1,7 @@
 # Each bad scenario file and the error message `cellshape check FILE` must print after
 # "cellshape: error: FILE: " (one line, exit code 2).
 unknown_top_key: "colour: expected one of the keys name, description, seed, time, domain, mesh, signal, substrate, motility, cell_defaults, cells, differentiation, contact, channel, wound, phases (unknown key)"
-unknown_nested_key: "signal.Diffusion: expected one of the keys enabled, D, kappa_s, gamma, sources (unknown key)"
+unknown_nested_key: "signal.Diffusion: expected one of the keys enabled, D, kappa_s, gamma, engulf_distance, sources (unknown key)"
 negative_diffusion: "signal.D: expected a number > 0, got -1"
 zero_diffusion: "signal.D: expected a number > 0, got 0"
 poisson_half: "substrate.nu_s: expected a Poisson ratio in (-1, 0.5), got 0.5"
@@ -39,7 +39,7 @@ stiff_spring_dt: "cell_defaults.E_c: expected E_c * time.dt < 2 for a stable spr
 mesh_too_coarse: "mesh.h: expected an element size <= half the domain's shorter side (60), got 100.0"
 channel_too_wide: "channel.snb_width: expected a width <= channel.lc_width (15), got 20.0"
 channel_outside: "channel: expected a channel inside the domain [0, 120] x [0, 120]"
-unicode_key: "signal.Dü: expected one of the keys enabled, D, kappa_s, gamma, sources (unknown key)"
+unicode_key: "signal.Dü: expected one of the keys enabled, D, kappa_s, gamma, engulf_distance, sources (unknown key)"
 wound_outside: "wound: expected a rectangle inside the domain [0, 120] x [0, 120]"
 invalid_yaml: "expected valid YAML (expected ',' or ']', but got ':' at line 2, column 5)"
 tab_indentation: "expected valid YAML (found character '\\t' that cannot start any token at line 2, column 1)"

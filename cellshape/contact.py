@@ -1,0 +1,227 @@
+"""Cell-cell contact: non-intersection, contact segments and Hertz repulsion (Eq 7.5-7.7, 7.13).
+
+Decisions (MODEL.md section 1-2):
+- Eq 7.13: a node on another cell's boundary at the start of a step loses the part of its
+  displacement that points into that cell (`remove_normal_motion`).
+- Cells then move one after the other, each against the others' current polygons
+  (`move_against`): a node that would end inside another cell stops where its own path
+  met that cell's boundary.  Stopping on the path, rather than jumping to the nearest
+  boundary point, keeps neighbouring nodes in order when a step (beta dt ~ 1 um) is longer
+  than the node spacing (~0.8 um).  Where the moving polygon would sweep over the other
+  cell's nodes, the nearest moving segment keeps its start.  Each move keeps the pair
+  free of overlap, so the whole step does.  The order alternates from step to step so
+  that no cell is always first.
+- A boundary segment of cell i is *in contact* with cell k when one of its end nodes lies
+  within `CONTACT_TOL` of cell k's polygon (nodes put back on k's boundary lie on it).
+- The repelling force of cell i on those segments is Q n_j dGamma_j outward, with
+  Q = (pi/4) d E* / |l_m| (Eq 7.7), |l_m| the total length of i's contact segments, d the
+  penetration depth of the two equilibrium shapes placed at the current centres and
+  orientations, measured along the line of centres, and 1/E* = (1-nu_i^2)/E_i +
+  (1-nu_k^2)/E_k (Eq 7.6).  The total repelling force of cell i is then (pi/4) d E*.
+"""
+from __future__ import annotations
+
+import numpy as np
+import shapely
+
+CONTACT_TOL = 1e-3  # um
+
+
+def hertz_modulus(E_1: float, nu_1: float, E_2: float = np.inf, nu_2: float = 0.0) -> float:
+    """E* of Eq 7.6 (kg/(um min^2)); E_2 = inf is a rigid obstacle, E* = E_1/(1-nu_1^2)."""
+    inv = (1 - nu_1**2) / E_1 + (0.0 if np.isinf(E_2) else (1 - nu_2**2) / E_2)
+    return 1.0 / inv
+
+
+def nearest_on_polygon(points: np.ndarray, polygon: np.ndarray, with_segment: bool = False):
+    """Nearest boundary point of a closed polygon (M, 2) to each of `points` (n, 2).
+
+    Returns (nearest (n, 2), distance (n,)) and, with `with_segment`, the index of the
+    polygon segment (joining vertices j, j+1) the nearest point lies on.
+    """
+    a = polygon
+    b = np.roll(polygon, -1, axis=0)
+    ab = b - a                                          # (M, 2)
+    ap = points[:, None, :] - a[None, :, :]             # (n, M, 2)
+    ab2 = np.einsum("mk,mk->m", ab, ab)
+    s = np.clip(np.einsum("nmk,mk->nm", ap, ab) / np.where(ab2 > 0, ab2, 1.0), 0.0, 1.0)
+    q = a[None] + s[..., None] * ab[None]               # (n, M, 2)
+    d2 = np.einsum("nmk,nmk->nm", points[:, None, :] - q, points[:, None, :] - q)
+    j = np.argmin(d2, axis=1)
+    rows = np.arange(len(points))
+    if with_segment:
+        return q[rows, j], np.sqrt(d2[rows, j]), j
+    return q[rows, j], np.sqrt(d2[rows, j])
+
+
+def outward_normals(polygon: np.ndarray) -> np.ndarray:
+    """Unit outward normals (M, 2) of the segments of a counter-clockwise polygon."""
+    e = np.roll(polygon, -1, axis=0) - polygon
+    n = np.c_[e[:, 1], -e[:, 0]]
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return n / np.where(length > 0, length, 1.0)
+
+
+def inside(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """True for points strictly inside the polygon (points on its boundary are not)."""
+    return shapely.contains_xy(shapely.polygons(polygon), points[:, 0], points[:, 1])
+
+
+def first_crossing(start: np.ndarray, end: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Smallest s in [0, 1] where start + s (end - start) meets the polygon's boundary.
+
+    Paths that do not meet it get s = nan.  Vectorised over paths (n) x segments (M).
+    """
+    a = polygon
+    e = np.roll(polygon, -1, axis=0) - a                # (M, 2)
+    d = end - start                                     # (n, 2)
+    det = d[:, None, 0] * (-e[None, :, 1]) - d[:, None, 1] * (-e[None, :, 0])
+    w = a[None, :, :] - start[:, None, :]               # (n, M, 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (w[..., 0] * (-e[None, :, 1]) - w[..., 1] * (-e[None, :, 0])) / det
+        r = (d[:, None, 0] * w[..., 1] - d[:, None, 1] * w[..., 0]) / det
+    scale = np.linalg.norm(d, axis=1)[:, None] * np.linalg.norm(e, axis=1)[None, :]
+    tol = 1e-9     # a path starting on the boundary (where the last step stopped it) crosses at 0
+    ok = (np.abs(det) > 1e-12 * scale) & (s >= -tol) & (s <= 1) & (r >= -tol) & (r <= 1 + tol)
+    s = np.clip(np.where(ok, s, np.inf).min(axis=1), 0.0, None)
+    return np.where(np.isfinite(s), s, np.nan)
+
+
+def _bbox_overlap(a: np.ndarray, b: np.ndarray, pad: float) -> bool:
+    return bool(np.all(a.min(0) - pad <= b.max(0)) and np.all(b.min(0) - pad <= a.max(0)))
+
+
+def remove_normal_motion(nodes_i: np.ndarray, dx: np.ndarray, nodes_k: np.ndarray,
+                         tol: float = CONTACT_TOL) -> np.ndarray:
+    """Eq 7.13 for cell i against cell k: for i's nodes on k's boundary, drop the part
+    of the displacement that points into k (n_ob: k's outward normal there)."""
+    if not _bbox_overlap(nodes_i, nodes_k, tol):
+        return dx
+    _, dist, seg = nearest_on_polygon(nodes_i, nodes_k, with_segment=True)
+    touching = dist <= tol
+    if not touching.any():
+        return dx
+    n_out = outward_normals(nodes_k)[seg[touching]]
+    dn = np.einsum("ij,ij->i", dx[touching], n_out)
+    dx = dx.copy()
+    dx[touching] -= np.minimum(dn, 0.0)[:, None] * n_out
+    return dx
+
+
+def _stop_on_path(start: np.ndarray, end: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Nodes whose end lies inside `poly` stop where their path met its boundary (a hair
+    before it), or go to the nearest boundary point if they started inside."""
+    bad = np.flatnonzero(inside(end, poly))
+    if not len(bad):
+        return end
+    end = end.copy()
+    a, b = start[bad], end[bad]
+    s = first_crossing(a, b, poly)
+    from_outside = np.isfinite(s) & ~inside(a, poly)
+    fixed, _ = nearest_on_polygon(b, poly)
+    s_back = np.where(from_outside, s * (1 - 1e-9), 0.0)
+    fixed[from_outside] = (a + s_back[:, None] * (b - a))[from_outside]
+    # Rounding at a vertex can leave a stop point inside: such a node keeps its start.
+    still = inside(fixed, poly) & from_outside
+    fixed[still] = a[still]
+    end[bad] = fixed
+    return end
+
+
+def move_against(start: np.ndarray, end: np.ndarray, obstacles: list[np.ndarray],
+                 max_iterations: int = 8) -> np.ndarray:
+    """End positions (n, 2) of a cell's nodes moving start -> end past fixed obstacle cells.
+
+    1. A node that would end inside an obstacle stops where its own path met the obstacle's
+       boundary (`_stop_on_path`).
+    2. If the moved polygon swept over an obstacle's node, the two nodes of the segment
+       nearest to it keep their start positions; repeated until nothing is swept (after
+       `max_iterations`, the whole cell keeps its start).
+    3. If the stops of step 1 fold the polygon (a sharp cusp pressed sideways), the stopped
+       nodes keep their start positions instead; if the result still folds, the whole
+       cell keeps its start (it sits this step out).
+    If the start had no node inside an obstacle and no obstacle node inside the cell, the
+    result has neither.
+    """
+    near = [p for p in obstacles if _bbox_overlap(np.vstack([start, end]), p, 0.0)]
+    if not near:
+        return end
+    free = end
+    for poly in near:
+        end = _stop_on_path(start, end, poly)
+    if not is_simple_polygon(end) and is_simple_polygon(start):
+        end = np.where(np.any(end != free, axis=1)[:, None], start, end)
+    for _ in range(max_iterations):
+        swept = [p[inside(p, end)] for p in near]
+        swept = np.concatenate(swept) if swept else np.zeros((0, 2))
+        if not len(swept):
+            break
+        _, _, seg = nearest_on_polygon(swept, end, with_segment=True)
+        keep = np.zeros(len(end), dtype=bool)
+        keep[seg] = True
+        keep[(seg + 1) % len(end)] = True
+        end = np.where(keep[:, None], start, end)
+    else:
+        return start.copy()
+    if not is_simple_polygon(end) and is_simple_polygon(start):
+        return start.copy()       # contact would fold the cell: it sits this step out
+    if any(inside(end, p).any() for p in near):
+        return start.copy()       # a rounding corner case the stops above did not catch
+    return end
+
+
+def is_simple_polygon(x: np.ndarray) -> bool:
+    return bool(shapely.polygons(x).is_valid)
+
+
+def overlapping_pairs(nodes: list[np.ndarray]) -> list[tuple[int, int]]:
+    """Pairs (i, k), i < k, where a node of one cell lies inside the other."""
+    pairs = []
+    for i in range(len(nodes)):
+        for k in range(i + 1, len(nodes)):
+            if _bbox_overlap(nodes[i], nodes[k], 0.0) and (
+                    inside(nodes[i], nodes[k]).any() or inside(nodes[k], nodes[i]).any()):
+                pairs.append((i, k))
+    return pairs
+
+
+def contact_nodes(nodes_i: np.ndarray, nodes_k: np.ndarray, tol: float = CONTACT_TOL) -> np.ndarray:
+    """Mask of cell i's nodes within `tol` of cell k's polygon (or inside it)."""
+    if not _bbox_overlap(nodes_i, nodes_k, tol):
+        return np.zeros(len(nodes_i), dtype=bool)
+    _, dist = nearest_on_polygon(nodes_i, nodes_k)
+    return (dist <= tol) | inside(nodes_i, nodes_k)
+
+
+def contact_segments(node_mask: np.ndarray) -> np.ndarray:
+    """Segments j (joining nodes j, j+1) with an end node in contact."""
+    return node_mask | np.roll(node_mask, -1)
+
+
+def ray_extent(offsets: np.ndarray, direction: np.ndarray) -> float:
+    """Distance from the origin to a star-shaped polygon `offsets` (M, 2) along `direction`."""
+    u = direction / np.linalg.norm(direction)
+    a = offsets
+    b = np.roll(offsets, -1, axis=0)
+    # Solve s u = a + r (b - a) for s >= 0, r in [0, 1] (2x2 systems, vectorised).
+    e = b - a
+    det = u[0] * (-e[:, 1]) - u[1] * (-e[:, 0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (a[:, 0] * (-e[:, 1]) - a[:, 1] * (-e[:, 0])) / det
+        r = (u[0] * a[:, 1] - u[1] * a[:, 0]) / det
+    ok = (np.abs(det) > 1e-15) & (s >= 0) & (r >= -1e-12) & (r <= 1 + 1e-12)
+    return float(s[ok].max()) if ok.any() else 0.0
+
+
+def penetration_depth(centre_i, equilibrium_i, centre_k, equilibrium_k) -> float:
+    """Overlap d of two equilibrium shapes along the line of centres (um), >= 0.
+
+    `equilibrium_*` are the rotated template offsets B(phi) xhat (M, 2) of each cell; for
+    circles d = R_i + R_k - |x_ci - x_ck|.
+    """
+    line = np.asarray(centre_k, float) - np.asarray(centre_i, float)
+    distance = float(np.linalg.norm(line))
+    if distance == 0.0:
+        return float("inf")
+    reach = ray_extent(equilibrium_i, line) + ray_extent(equilibrium_k, -line)
+    return max(0.0, reach - distance)

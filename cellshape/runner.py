@@ -1,0 +1,232 @@
+"""Drive a `Simulation` to its end and write the result files (`cellshape run`).
+
+Outputs (see `output`): scenario.yaml, timeseries.csv, cells.npz, summary.json, PNG plots,
+animation.gif, and with `vtk=True` a ParaView series fields.pvd + fields/*.vtu of c, v, u.
+
+A run that fails numerically (`SimulationError`) or is interrupted (Ctrl-C, SIGTERM) still
+leaves every file consistent: the CSV holds every row recorded so far, cells.npz the same
+output times, and summary.json says ``status: failed`` (with the reason) or
+``status: interrupted``.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import sys
+import time as wallclock
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .output import RunWriter, package_versions
+from .scenario import Scenario
+from .simulation import KPA, Simulation, SimulationError
+
+log = logging.getLogger(__name__)
+
+
+class Interrupted(Exception):
+    """Raised inside the loop when the user or the system asks the run to stop."""
+
+
+def columns_for(s: Scenario) -> list[str]:
+    cols = ["t", "cell", "phenotype", "x", "y", "area", "perimeter", "csi", "area_ratio",
+            "speed", "traction", "contact_force"]
+    if s.channel is not None:
+        cols += ["pressure", "contact_length", "wall_force", "front", "rear", "phase"]
+    if s.wound is not None:
+        cols += ["wound_area_ratio"]
+    return cols
+
+
+class Progress:
+    """A one-line progress bar on a terminal; silent when stderr is not a TTY."""
+
+    def __init__(self, total: int, enabled: bool | None = None, stream=sys.stderr):
+        self.total, self.stream = total, stream
+        self.enabled = stream.isatty() if enabled is None else enabled
+        self.start = wallclock.perf_counter()
+        self.last = 0.0
+
+    def update(self, done: int, note: str = "") -> None:
+        if not self.enabled:
+            return
+        now = wallclock.perf_counter()
+        if now - self.last < 0.2 and done < self.total:
+            return
+        self.last = now
+        elapsed = now - self.start
+        frac = done / self.total if self.total else 1.0
+        eta = elapsed / frac - elapsed if frac > 0 else float("nan")
+        bar = "#" * int(30 * frac)
+        self.stream.write(f"\r[{bar:<30}] {done}/{self.total} steps  {elapsed:6.1f}s  "
+                          f"eta {eta:6.1f}s {note}")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+class Recorder:
+    """Rows, node arrays and field snapshots at output times, streamed to a RunWriter."""
+
+    def __init__(self, sim: Simulation, writer: RunWriter | None, keep_fields: bool):
+        self.sim, self.writer, self.keep_fields = sim, writer, keep_fields
+        self.columns = columns_for(sim.scenario)
+        self.rows: list[list] = []
+        self.times: list[float] = []
+        self.nodes: list[list[np.ndarray]] = []
+        self.fields: list[dict[str, np.ndarray]] = []
+        self.wound: list[np.ndarray] = []
+        self.sources_on: list[np.ndarray] = []
+        self._last_centre: dict[int, tuple[float, np.ndarray]] = {}
+
+    def __call__(self) -> None:
+        sim = self.sim
+        s = sim.scenario
+        t = sim.t
+        phase = None
+        if sim.channel is not None:
+            phases = sim.phases(0)
+            phase = int(phases.labels[-1])
+        wound_ratio = sim.wound_area_ratio()
+        rows = []
+        for i, (cell, extra) in enumerate(zip(sim.cells, sim.extra)):
+            centre = cell.centre
+            speed = float("nan")
+            if i in self._last_centre:
+                t_prev, c_prev = self._last_centre[i]
+                speed = float(np.linalg.norm(centre - c_prev) / (t - t_prev))
+            self._last_centre[i] = (t, centre)
+            area = cell.area
+            row = [t, i, extra.phenotype, centre[0], centre[1], area, cell.perimeter, cell.csi,
+                   area / extra.area_initial, speed, extra.traction, sim.contact_force[i]]
+            if sim.channel is not None:
+                wall = sim.wall[i]
+                if wall is None:
+                    row += [0.0, 0.0, 0.0]
+                else:
+                    row += [wall.pressure, wall.contact_length, wall.total_force]
+                row += [cell.nodes[:, 0].max(), cell.nodes[:, 0].min(), phase]
+            if wound_ratio is not None:
+                row += [wound_ratio]
+            rows.append(row)
+        nodes = [c.nodes.copy() for c in sim.cells]
+        if self.writer is not None:
+            self.writer.record(t, rows, nodes)
+        self.rows.extend(rows)
+        self.times.append(t)
+        self.nodes.append(nodes)
+        self.sources_on.append(sim.rates > 0)
+        if sim.wound is not None:
+            self.wound.append(sim.wound.copy())
+        if self.keep_fields:
+            snap = {}
+            if sim.signal is not None:
+                snap["c"] = sim.signal.c.copy()
+            if sim.substrate is not None:
+                snap["v"] = sim.substrate.v.copy()
+                snap["u"] = sim.substrate.u.copy()
+            self.fields.append(snap)
+
+
+def summarise(sim: Simulation, rec: Recorder, status: str, reason: str | None, wall: float) -> dict:
+    s = sim.scenario
+    summary = {
+        "status": status,
+        "reason": reason,
+        "scenario": s.name,
+        "seed": sim.seed,
+        "cellshape_version": __version__,
+        "versions": package_versions(),
+        "steps": sim.step_index,
+        "steps_planned": sim.n_steps,
+        "t_end": sim.t,
+        "dt": sim.dt,
+        "wall_time_s": wall,
+        "mesh": {"vertices": sim.mesh.n_vertices, "elements": sim.mesh.n_elements},
+        "timings_s": dict(sim.timings),
+        "cells": [],
+    }
+    for i, (cell, extra) in enumerate(zip(sim.cells, sim.extra)):
+        mine = [r for r in rec.rows if r[1] == i]
+        csis = [r[7] for r in mine]
+        summary["cells"].append({
+            "cell": i,
+            "phenotype": extra.phenotype,
+            "centre": cell.centre.tolist(),
+            "area": cell.area,
+            "area_ratio": cell.area / extra.area_initial,
+            "csi": cell.csi,
+            "csi_min": min(csis) if csis else None,
+            "differentiation_weight": extra.w,
+            "differentiation_started": extra.t_w,
+        })
+    if sim.wound is not None:
+        summary["wound_area_ratio"] = sim.wound_area_ratio()
+    summary["sources_on"] = (sim.rates > 0).tolist()
+    if sim.channel is not None and sim.cells:
+        ph = sim.phases(0)
+        summary["phase3"] = bool(ph.phase3)
+        summary["phase_durations"] = ph.durations
+        summary["phase_intervals"] = ph.intervals
+        summary["phase_events"] = ph.events
+        summary["phase3_tolerance"] = s.phases.tolerance
+        summary["max_fallback"] = sim.max_fallback(0)
+        summary["transit_complete"] = ph.events.get("exit") is not None
+        pressures = [r[rec.columns.index("pressure")] for r in rec.rows]
+        summary["pressure_max_kpa"] = max(pressures) if pressures else None
+    return summary
+
+
+def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | None = None,
+        gif: bool = True, plots: bool = True, vtk: bool = False, progress: bool | None = None,
+        fast: bool = True) -> tuple[dict, Recorder]:
+    """Run `scenario` to its end, writing the result files into `out_dir` (if given).
+
+    Returns (summary, recorder).  Never raises for a numerical failure or an interrupt:
+    the summary's ``status`` says what happened (``completed``, ``failed``, ``interrupted``).
+    """
+    start = wallclock.perf_counter()
+    sim = Simulation(scenario, seed=seed, fast=fast)
+    resolved = scenario.replace(seed=sim.seed)
+    writer = RunWriter(out_dir, columns_for(scenario), resolved.dump()) if out_dir is not None else None
+    rec = Recorder(sim, writer, keep_fields=(gif or vtk) and out_dir is not None)
+    bar = Progress(sim.n_steps, progress)
+    status, reason = "completed", None
+    every = scenario.time.output_every
+    stop_at_exit = scenario.channel is not None and scenario.channel.stop_at_exit
+    try:
+        rec()
+        while sim.step_index < sim.n_steps:
+            sim.step()
+            done = stop_at_exit and sim.transit_done()
+            if sim.step_index % every == 0 or done or sim.step_index == sim.n_steps:
+                sim.check_polygons()
+                rec()
+            bar.update(sim.step_index)
+            if done:
+                break
+    except SimulationError as err:
+        status, reason = "failed", str(err)
+        log.error("run failed: %s", err)
+    except (KeyboardInterrupt, Interrupted):
+        status, reason = "interrupted", "interrupted by signal"
+    finally:
+        bar.close()
+        summary = summarise(sim, rec, status, reason, wallclock.perf_counter() - start)
+        if writer is not None:
+            writer.close(summary)
+    if out_dir is not None and rec.times:
+        from . import plots as plotting
+
+        if plots:
+            plotting.timeseries_plots(rec, Path(out_dir))
+        if gif:
+            plotting.animation(rec, Path(out_dir) / "animation.gif")
+        if vtk:
+            plotting.write_vtk(rec, Path(out_dir))
+    return summary, rec

@@ -1,0 +1,416 @@
+"""The time loop: sense, move, resolve contact, load, solve, carry, behave, record.
+
+One step of length dt (thesis section 7.2, MODEL.md sections 1-5), data flowing one way:
+
+1. sense: sample grad c and the substrate velocity v at every cell node;
+2. move: the node step of Eq 7.12 for every cell (`cells.node_step`);
+3. contact: microtube walls (`channel.constrain_step`, Eq 7.13-7.14, with last step's
+   repelling node forces for the friction) and other cells (`contact.move_against`);
+4. load: traction P n dGamma on free segments (Eq 7.4), Hertz repulsion on segments
+   touching another cell (Eq 7.5-7.7) or a wall (Eq 7.8), as point forces on the mesh;
+5. solve the substrate (Eq 7.2-7.3); carry each cell's equilibrium template and the
+   wound markers with it;
+6. solve the signal (Eq 7.1) with the new v;
+7. behave: engulfment switches touched sources off; differentiation (Eq 7.15);
+8. record every `time.output_every` steps.
+
+The fields live on a fixed Eulerian mesh (see `signal` and `substrate`), so nothing is
+reassembled or refactorised in the loop.  One `numpy.random.Generator`, seeded from the
+scenario (or the caller), drives all randomness.
+"""
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time as wallclock
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import cells as cellmod
+from . import contact, coupling, geometry, shapes
+from . import channel as channelmod
+from .mesh import GridMesh, graded_grid, uniform_grid
+from .phases import detect_phases, max_fallback
+from .scenario import Scenario
+
+log = logging.getLogger(__name__)
+
+KPA = channelmod.KPA_PER_STRESS_UNIT
+
+
+class SimulationError(RuntimeError):
+    """The run cannot go on: names the cause, the step, the time and the cell."""
+
+    def __init__(self, cause: str, step: int, t: float, cell: int | None = None):
+        self.cause, self.step, self.t, self.cell = cause, step, t, cell
+        where = f"step {step}, t = {t:.4g} min" + ("" if cell is None else f", cell {cell}")
+        super().__init__(f"{cause} ({where})")
+
+
+# ---------------------------------------------------------------------------------------
+# Construction from a scenario
+
+def build_mesh(s: Scenario) -> GridMesh:
+    """The scenario's mesh: uniform, or graded towards a band (given, or along the channel)."""
+    m = s.mesh
+    if m.h_coarse is None:
+        return uniform_grid(s.domain.width, s.domain.height, m.h)
+    x_band, y_band = m.x_band, m.y_band
+    if s.channel is not None and (x_band is None or y_band is None):
+        c = s.channel
+        reach = max(c.lc_width, 2 * _largest_cell_radius(s)) + 5.0
+        x_end = c.x_start + c.lc_length_before + c.snb_length + c.lc_length_after
+        x_band = x_band or (max(0.0, c.x_start - reach - 5.0), min(s.domain.width, x_end + 10.0))
+        half = max(c.lc_width / 2, _largest_cell_radius(s)) + 5.0
+        y_band = y_band or (max(0.0, c.y_axis - half), min(s.domain.height, c.y_axis + half))
+    return graded_grid(s.domain.width, s.domain.height, m.h, m.h_coarse,
+                       x_band=x_band, y_band=y_band, ratio=m.ratio)
+
+
+def _largest_cell_radius(s: Scenario) -> float:
+    radii = [float(np.abs(_template(s, i)).max()) for i in range(len(s.cells))]
+    return max(radii, default=0.0)
+
+
+def _shape_template(shape, n: int) -> np.ndarray:
+    params = {k: v for k, v in dataclasses.asdict(shape).items() if k != "kind"}
+    return shapes.template(shape.kind, n, **params)
+
+
+def _template(s: Scenario, i: int) -> np.ndarray:
+    return _shape_template(s.cells[i].shape, s.cell_param(i, "n_nodes"))
+
+
+def build_channel(s: Scenario) -> channelmod.Channel | None:
+    c = s.channel
+    if c is None:
+        return None
+    return channelmod.Channel(x_start=c.x_start, y_axis=c.y_axis, lc_width=c.lc_width,
+                              snb_width=c.snb_width, snb_length=c.snb_length,
+                              lc_length_before=c.lc_length_before, lc_length_after=c.lc_length_after)
+
+
+def _wound_markers(s: Scenario, per_side: int = 40) -> np.ndarray | None:
+    w = s.wound
+    if w is None:
+        return None
+    x0, x1, y0, y1 = w.x - w.width / 2, w.x + w.width / 2, w.y - w.height / 2, w.y + w.height / 2
+    u = np.linspace(0.0, 1.0, per_side, endpoint=False)
+    sides = [np.c_[x0 + u * (x1 - x0), np.full_like(u, y0)],
+             np.c_[np.full_like(u, x1), y0 + u * (y1 - y0)],
+             np.c_[x1 - u * (x1 - x0), np.full_like(u, y1)],
+             np.c_[np.full_like(u, x0), y1 - u * (y1 - y0)]]
+    return np.concatenate(sides)
+
+
+@dataclass
+class CellExtra:
+    """Per-cell state the node model does not hold: traction, differentiation, stretch."""
+
+    traction: float
+    phenotype: str
+    base: np.ndarray                 # unstretched template (blend of the phenotypes' shapes)
+    stretch: np.ndarray = field(default_factory=lambda: np.eye(2))   # carried by the tissue
+    origin: np.ndarray | None = None       # fibroblast template, while differentiating
+    target: np.ndarray | None = None       # myofibroblast template
+    t_w: float | None = None               # time differentiation started
+    traction_origin: float = 0.0           # traction before differentiation
+    w: float = 0.0                         # blend weight of Eq 7.15
+    area_initial: float = 0.0
+    wall_node_force: np.ndarray | None = None
+
+
+# ---------------------------------------------------------------------------------------
+
+class Simulation:
+    """A scenario's cells and fields, advanced by `step`; `run` drives it to `t_end`.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    seed : int, optional
+        Seed of the run's generator; default `scenario.seed`.
+    fast : bool
+        Fast field solvers (default) or the straightforward reference path.
+    """
+
+    def __init__(self, scenario: Scenario, seed: int | None = None, fast: bool = True):
+        from .signal import Signal
+        from .substrate import Substrate, SubstrateParams
+
+        s = scenario
+        self.scenario = s
+        self.seed = s.seed if seed is None else int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.dt = s.time.dt
+        self.n_steps = int(round(s.time.t_end / s.time.dt))
+        self.step_index = 0
+        self.t = 0.0
+        self.mesh = build_mesh(s)
+        self.channel = build_channel(s)
+        self.timings: dict[str, float] = {}
+
+        self.signal = Signal(self.mesh, s.signal.D, s.signal.kappa_s, self.dt, fast=fast) \
+            if s.signal.enabled else None
+        sp = s.substrate
+        self.substrate = Substrate(
+            self.mesh, SubstrateParams(E=sp.E_s, nu=sp.nu_s, mu_1=sp.mu_1, mu_2=sp.mu_2,
+                                       rho=sp.rho, alpha=sp.alpha), self.dt, fast=fast) \
+            if sp.enabled else None
+        self.sources = np.array([[src.x, src.y] for src in s.signal.sources], float).reshape(-1, 2)
+        self.rates = np.array([src.k for src in s.signal.sources], float)
+        self.engulfs = np.array([src.engulf for src in s.signal.sources], bool)
+
+        mot = s.motility
+        if mot.mechanism == "chemotaxis":
+            self.mechanism = cellmod.Chemotaxis(beta_0=mot.beta_0, gamma=s.signal.gamma)
+        else:
+            self.mechanism = cellmod.FixedVelocity(V=mot.V, direction=tuple(mot.direction))
+
+        self.cells: list[cellmod.Cell] = []
+        self.extra: list[CellExtra] = []
+        for i, spec in enumerate(s.cells):
+            xhat = _template(s, i)
+            cell = cellmod.Cell.from_template(spec.centre, xhat, spec.angle,
+                                              E_c=s.cell_param(i, "E_c"), nu_c=s.cell_param(i, "nu_c"),
+                                              phenotype=s.cell_param(i, "phenotype"), mu_m=mot.mu_m)
+            self.cells.append(cell)
+            self.extra.append(CellExtra(traction=s.cell_param(i, "traction"),
+                                        phenotype=cell.phenotype, base=cell.xhat.copy(),
+                                        area_initial=cell.area,
+                                        wall_node_force=np.zeros(cell.n_nodes)))
+        self.wound = _wound_markers(s)
+        self.wound_area_initial = float(geometry.area(self.wound)) if self.wound is not None else None
+        self.wall: list[channelmod.WallLoad | None] = [None] * len(self.cells)
+        self.contact_force = np.zeros(len(self.cells))
+        self.penetration = np.zeros(len(self.cells))
+        # per-step trajectory (for speeds and transit phases): t, centre x, y, front, rear
+        self.track = np.full((self.n_steps + 1, len(self.cells), 5), np.nan)
+        self._track_now()
+
+    # ---------------------------------------------------------------- the step
+    def step(self) -> None:
+        s, dt = self.scenario, self.dt
+        tic = wallclock.perf_counter
+        t0 = tic()
+        sizes = [c.n_nodes for c in self.cells]
+        splits = np.cumsum(sizes)[:-1]
+        all_nodes = np.concatenate([c.nodes for c in self.cells]) if self.cells else np.zeros((0, 2))
+        located = coupling.locate(self.mesh, all_nodes) if len(all_nodes) else None
+        grad_c = v_nodes = None
+        if located is not None and self.signal is not None and isinstance(self.mechanism, cellmod.Chemotaxis):
+            grad_c = np.split(self.signal.gradient(located), splits)
+        if located is not None and self.substrate is not None:
+            v_nodes = np.split(self.substrate.velocity_at(located), splits)
+        t1 = tic()
+
+        mot = s.motility
+        displacements = []
+        touching = s.contact.enabled and len(self.cells) > 1
+        for i, cell in enumerate(self.cells):
+            active = cellmod.active_rate(cell, self.mechanism, None if grad_c is None else grad_c[i])
+            dx = cellmod.node_step(cell, dt, active, None if v_nodes is None else v_nodes[i],
+                                   mot.sigma_rw, self.rng, mot.noise)
+            if touching:
+                for k, other in enumerate(self.cells):
+                    if k != i:
+                        dx = contact.remove_normal_motion(cell.nodes, dx, other.nodes)
+            if self.channel is not None:
+                dx = channelmod.constrain_step(self.channel, cell.nodes, dx,
+                                               self.extra[i].wall_node_force, s.channel.mu_f)
+            displacements.append(dx)
+        if touching:
+            self._move_with_contact(displacements)
+        else:
+            for cell, dx in zip(self.cells, displacements):
+                cell.nodes = cell.nodes + dx
+        self._check_nodes()
+        t2 = tic()
+
+        points, forces = self._forces()
+        t3 = tic()
+        v = None
+        if self.substrate is not None:
+            if s.substrate.point_forces == "gaussian":
+                load = coupling.gaussian_load(self.mesh, points, forces, s.substrate.gaussian_width)
+            else:
+                load = coupling.point_load(self.mesh, coupling.locate(self.mesh, points), forces)
+            v = self.substrate.step(load)
+            self._carry(v)
+        t4 = tic()
+        if self.signal is not None:
+            self.signal.step(self.sources, self.rates, velocity=v)
+        t5 = tic()
+        self.step_index += 1
+        self.t = round(self.step_index * dt, 12)
+        self._behave()
+        self._check_health()
+        self._track_now()
+        t6 = tic()
+        for key, span in (("sense", t1 - t0), ("cells_contact", t2 - t1), ("forces", t3 - t2),
+                          ("substrate", t4 - t3), ("signal", t5 - t4), ("behaviours", t6 - t5)):
+            self.timings[key] = self.timings.get(key, 0.0) + span
+
+    def _move_with_contact(self, displacements: list[np.ndarray]) -> None:
+        """Move the cells one after the other, each against the others (see `contact`)."""
+        n = len(self.cells)
+        order = range(n) if self.step_index % 2 == 0 else reversed(range(n))
+        for i in order:
+            cell = self.cells[i]
+            others = [c.nodes for k, c in enumerate(self.cells) if k != i]
+            cell.nodes = contact.move_against(cell.nodes, cell.nodes + displacements[i], others)
+
+    # ---------------------------------------------------------------- forces
+    def _forces(self) -> tuple[np.ndarray, np.ndarray]:
+        """Point forces on the substrate (points (m, 2) um, forces (m, 2) kg um/min^2)."""
+        s = self.scenario
+        pts, frc = [], []
+        n = len(self.cells)
+        centres = [c.centre for c in self.cells]
+        phis = [c.orientation for c in self.cells]
+        equilibria = [geometry.rotate(c.xhat, phi) for c, phi in zip(self.cells, phis)]
+        self.contact_force[:] = 0.0
+        self.penetration[:] = 0.0
+        for i, cell in enumerate(self.cells):
+            mid, length, normal = geometry.segments(cell.nodes)
+            force = self.extra[i].traction * normal * length[:, None]    # pulling, Eq 7.4
+            if s.contact.enabled:
+                for k in range(n):
+                    if k == i:
+                        continue
+                    seg = contact.contact_segments(contact.contact_nodes(cell.nodes, self.cells[k].nodes))
+                    if not seg.any():
+                        continue
+                    d = contact.penetration_depth(centres[i], equilibria[i], centres[k], equilibria[k])
+                    e_star = contact.hertz_modulus(cell.E_c, cell.nu_c, self.cells[k].E_c, self.cells[k].nu_c)
+                    l_m = float(length[seg].sum())
+                    q = math.pi / 4 * d * e_star / l_m                          # Eq 7.7
+                    force[seg] = -q * normal[seg] * length[seg, None]          # Eq 7.5
+                    self.contact_force[i] += q * l_m
+                    self.penetration[i] = max(self.penetration[i], d)
+            if self.channel is not None:
+                c = s.channel
+                wall = channelmod.wall_forces(self.channel, cell.nodes, equilibria[i], centres[i],
+                                              cell.E_c, cell.nu_c,
+                                              E_wall=np.inf if c.E_wall is None else c.E_wall,
+                                              nu_wall=c.nu_wall)
+                self.wall[i] = wall
+                self.extra[i].wall_node_force = wall.node_force
+                force[wall.segments] = 0.0      # wall segments push (Eq 7.8), never pull
+                pts.append(wall.points)
+                frc.append(wall.forces)
+            pts.append(mid)
+            frc.append(force)
+        if not pts:
+            return np.zeros((0, 2)), np.zeros((0, 2))
+        return np.concatenate(pts), np.concatenate(frc)
+
+    # ---------------------------------------------------------------- carried by the tissue
+    def _carry(self, v: np.ndarray) -> None:
+        dt = self.dt
+        if self.cells:
+            centres = np.array([c.centre for c in self.cells])
+            grads = self.substrate.velocity_gradient_at(coupling.locate(self.mesh, centres))
+            for cell, extra, L in zip(self.cells, self.extra, grads):
+                m = cellmod.stretch_matrix(cell, L, dt)
+                extra.stretch = m @ extra.stretch
+                cell.set_template(extra.base @ extra.stretch.T)
+        if self.wound is not None:
+            self.wound = self.wound + dt * coupling.interpolate(
+                self.mesh, v, coupling.locate(self.mesh, self.wound))
+
+    # ---------------------------------------------------------------- behaviours
+    def _behave(self) -> None:
+        s = self.scenario
+        if len(self.sources) and self.engulfs.any():
+            for j in np.flatnonzero(self.engulfs & (self.rates > 0)):
+                for cell in self.cells:
+                    point = self.sources[j:j + 1]
+                    _, dist = contact.nearest_on_polygon(point, cell.nodes)
+                    if contact.inside(point, cell.nodes)[0] or dist[0] <= s.signal.engulf_distance:
+                        self.rates[j] = 0.0
+                        log.info("source %d engulfed at t = %.3g min", j, self.t)
+                        break
+        d = s.differentiation
+        if not d.enabled or self.signal is None:
+            return
+        centres = np.array([c.centre for c in self.cells])
+        c_at = self.signal.sample(coupling.locate(self.mesh, centres))
+        for i, (cell, extra) in enumerate(zip(self.cells, self.extra)):
+            if extra.t_w is None and s.cells[i].differentiates and c_at[i] > d.threshold:
+                extra.t_w = self.t
+                extra.origin = extra.base
+                extra.target = _shape_template(d.target, cell.n_nodes)
+                extra.phenotype = d.phenotype
+                cell.phenotype = d.phenotype
+                extra.traction_origin = extra.traction
+            if extra.t_w is not None:
+                w = 1.0 - math.exp(-d.lambda_w * (self.t - extra.t_w))           # Eq 7.15
+                extra.w = w
+                extra.base = shapes.blend(extra.origin, extra.target, w)
+                extra.traction = (1 - w) * extra.traction_origin + w * d.traction
+                cell.set_template(extra.base @ extra.stretch.T)
+
+    # ---------------------------------------------------------------- health
+    def _check_nodes(self) -> None:
+        """Refuse non-finite node positions before they reach the fields."""
+        for i, cell in enumerate(self.cells):
+            if not np.isfinite(cell.nodes).all():
+                raise SimulationError("a node position is not finite (NaN/inf)", self.step_index + 1,
+                                      self.t + self.dt, i)
+
+    def _check_health(self) -> None:
+        W, H = self.scenario.domain.width, self.scenario.domain.height
+        for i, cell in enumerate(self.cells):
+            x = cell.nodes
+            if not np.isfinite(x).all():
+                raise SimulationError("a node position is not finite (NaN/inf)", self.step_index, self.t, i)
+            if x[:, 0].min() < 0 or x[:, 0].max() > W or x[:, 1].min() < 0 or x[:, 1].max() > H:
+                raise SimulationError("a node left the domain", self.step_index, self.t, i)
+            if geometry.area(x) <= 0:
+                raise SimulationError("the cell polygon inverted (area <= 0)", self.step_index, self.t, i)
+        if self.substrate is not None and not np.isfinite(self.substrate.v).all():
+            raise SimulationError("the substrate velocity is not finite (NaN/inf)", self.step_index, self.t)
+        if self.signal is not None and not np.isfinite(self.signal.c).all():
+            raise SimulationError("the concentration is not finite (NaN/inf)", self.step_index, self.t)
+
+    def check_polygons(self) -> None:
+        """Self-intersection check of every cell (shapely; run at output times)."""
+        for i, cell in enumerate(self.cells):
+            if not geometry.is_simple(cell.nodes):
+                raise SimulationError("the cell polygon self-intersects", self.step_index, self.t, i)
+
+    # ---------------------------------------------------------------- records
+    def _track_now(self) -> None:
+        for i, cell in enumerate(self.cells):
+            x = cell.nodes
+            c = cell.centre
+            self.track[self.step_index, i] = (self.t, c[0], c[1], x[:, 0].max(), x[:, 0].min())
+
+    def phases(self, i: int = 0):
+        """Transit phases of cell i so far (MODEL.md 6), or None without a channel."""
+        if self.channel is None:
+            return None
+        tr = self.track[: self.step_index + 1, i]
+        ch = self.channel
+        return detect_phases(tr[:, 0], tr[:, 1], tr[:, 3], tr[:, 4], x_start=ch.x_start,
+                             s0=ch.snb_start, s1=ch.snb_end, x_end=ch.x_end,
+                             tolerance=self.scenario.phases.tolerance)
+
+    def transit_done(self) -> bool:
+        """True once every cell's front has reached the channel exit."""
+        if self.channel is None:
+            return False
+        fronts = self.track[self.step_index, :, 3]
+        return bool(np.all(fronts >= self.channel.x_end))
+
+    def max_fallback(self, i: int = 0) -> float:
+        tr = self.track[: self.step_index + 1, i]
+        return max_fallback(tr[:, 1], tr[:, 3], tr[:, 4], s0=self.channel.snb_start, s1=self.channel.snb_end)
+
+    def wound_area_ratio(self) -> float | None:
+        if self.wound is None:
+            return None
+        return float(geometry.area(self.wound)) / self.wound_area_initial
