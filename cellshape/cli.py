@@ -131,6 +131,15 @@ def _cmd_validate(args) -> int:
     raise AssertionError(args.what)
 
 
+def _cmd_bench(args) -> int:
+    from .bench import format_report, run_bench
+
+    names = args.scenarios.split(",") if args.scenarios else ("microtube_snb10", "migration")
+    report = run_bench(names, steps=args.steps, workers=args.workers)
+    print(json.dumps(report) if args.json else format_report(report))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="cellshape",
@@ -180,14 +189,46 @@ def build_parser() -> argparse.ArgumentParser:
                    help="measure the error only farther than this from every force point")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_validate)
+    p = sub.add_parser("bench", help="time the steps of real scenarios and report where time goes")
+    p.add_argument("--steps", type=int, default=150, help="steps timed per scenario (default 150)")
+    p.add_argument("--workers", type=int, default=None, help="Monte Carlo workers to project for")
+    p.add_argument("--scenarios", help="comma-separated shipped scenario names")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_bench)
     return parser
 
 
+def _single_threaded_blas() -> None:
+    """One BLAS thread per process unless the user says otherwise.
+
+    The meshes here are small (~10^4 unknowns): multithreaded OpenBLAS made the solver's
+    small products and SuperLU solves 2-100x slower on this 2-core class of machine, and
+    the Monte Carlo already uses one worker process per core.  Set before numpy loads.
+    """
+    import os
+
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(name, "1")
+
+
 def main(argv: list[str] | None = None) -> int:
+    _single_threaded_blas()
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
+    import warnings
+
+    from .scenario import ScenarioWarning
+
+    def one_line(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, ScenarioWarning):
+            print(f"cellshape: warning: {message}", file=sys.stderr)
+        else:
+            default_showwarning(message, category, filename, lineno, file, line)
+
+    default_showwarning = warnings.showwarning
+    warnings.showwarning = one_line
     try:
         return args.func(args)
     except ScenarioError as err:

@@ -14,6 +14,7 @@ import dataclasses
 import math
 import re
 import types
+import warnings
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,6 +38,10 @@ _Loader.add_implicit_resolver(
 
 def _yaml(text: str) -> Any:
     return yaml.load(text, Loader=_Loader)
+
+
+class ScenarioWarning(UserWarning):
+    """A scenario that loads but is probably not what the user wants (one line)."""
 
 
 class ScenarioError(ValueError):
@@ -145,6 +150,10 @@ class Substrate:
     rho: float = _f(0.0, non_negative, "density (kg/um^3); negligible at cell scale")
     alpha: float = _f(0.1, non_negative, "permanent-deformation rate (1/min); Table 7.1")
     point_forces: Literal["dirac", "gaussian"] = _f("dirac", None, "how point forces enter the load")
+    scheme: Literal["implicit", "lagged"] = _f(
+        "implicit", None, "eps x L products with the new L (MODEL.md 3) or last step's L "
+                          "(constant operator: one triangular solve per step)")
+    rtol: float = _f(1e-10, between(1e-14, 1e-2), "relative residual of the substrate solve (implicit scheme)")
     gaussian_width: float = _f(1.0, positive, "width of the smoothed delta (um), point_forces: gaussian")
 
 
@@ -398,7 +407,7 @@ class _Builder:
 # ---------------------------------------------------------------------------------------
 # Whole-scenario checks that no single field can make.
 
-def _check_scenario(s: Scenario, fail) -> None:
+def _check_scenario(s: Scenario, fail, warn) -> None:
     from . import geometry, shapes  # local: scenario loading must not pull in the FE stack
 
     W, H = s.domain.width, s.domain.height
@@ -436,6 +445,9 @@ def _check_scenario(s: Scenario, fail) -> None:
     for key, E_c in stiffness:
         if E_c * s.time.dt >= 2:
             fail(key, f"E_c * time.dt < 2 for a stable spring update (E_c dt = {E_c * s.time.dt:g})", E_c)
+        if E_c * s.time.dt >= 1:
+            warn(f"{key}: E_c * time.dt = {E_c * s.time.dt:g} >= 1: the spring update of Eq 7.12 "
+                 "overshoots the template each step (decaying oscillation); use a smaller time.dt")
 
     from shapely.geometry import Polygon
 
@@ -542,9 +554,14 @@ def from_data(data: Any, source: str = "<scenario>", overrides: typing.Sequence[
         raise ScenarioError(source, "(top level)", "a YAML mapping of scenario keys", data)
     for assignment in overrides:
         apply_override(data, assignment, source)
-    builder = _Builder(source if not overrides else f"{source} (with --set)")
+    where = source if not overrides else f"{source} (with --set)"
+    builder = _Builder(where)
     scenario = builder.build(Scenario, data)
-    _check_scenario(scenario, builder.fail)
+
+    def warn(message):
+        warnings.warn(f"{where}: {message}", ScenarioWarning, stacklevel=4)
+
+    _check_scenario(scenario, builder.fail, warn)
     return scenario
 
 

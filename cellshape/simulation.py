@@ -157,7 +157,8 @@ class Simulation:
         sp = s.substrate
         self.substrate = Substrate(
             self.mesh, SubstrateParams(E=sp.E_s, nu=sp.nu_s, mu_1=sp.mu_1, mu_2=sp.mu_2,
-                                       rho=sp.rho, alpha=sp.alpha), self.dt, fast=fast) \
+                                       rho=sp.rho, alpha=sp.alpha), self.dt, fast=fast,
+            scheme=sp.scheme, rtol=sp.rtol) \
             if sp.enabled else None
         self.sources = np.array([[src.x, src.y] for src in s.signal.sources], float).reshape(-1, 2)
         self.rates = np.array([src.k for src in s.signal.sources], float)
@@ -238,10 +239,16 @@ class Simulation:
             else:
                 load = coupling.point_load(self.mesh, coupling.locate(self.mesh, points), forces)
             v = self.substrate.step(load)
+            if not np.isfinite(v).all():
+                raise SimulationError("the substrate velocity is not finite (NaN/inf)",
+                                      self.step_index + 1, round((self.step_index + 1) * dt, 12))
             self._carry(v)
         t4 = tic()
         if self.signal is not None:
-            self.signal.step(self.sources, self.rates, velocity=v)
+            c = self.signal.step(self.sources, self.rates, velocity=v)
+            if not np.isfinite(c).all():
+                raise SimulationError("the concentration is not finite (NaN/inf)",
+                                      self.step_index + 1, round((self.step_index + 1) * dt, 12))
         t5 = tic()
         self.step_index += 1
         self.t = round(self.step_index * dt, 12)
@@ -371,10 +378,6 @@ class Simulation:
                 raise SimulationError("a node left the domain", self.step_index, self.t, i)
             if geometry.area(x) <= 0:
                 raise SimulationError("the cell polygon inverted (area <= 0)", self.step_index, self.t, i)
-        if self.substrate is not None and not np.isfinite(self.substrate.v).all():
-            raise SimulationError("the substrate velocity is not finite (NaN/inf)", self.step_index, self.t)
-        if self.signal is not None and not np.isfinite(self.signal.c).all():
-            raise SimulationError("the concentration is not finite (NaN/inf)", self.step_index, self.t)
 
     def check_polygons(self) -> None:
         """Self-intersection check of every cell (shapely; run at output times)."""

@@ -1,0 +1,157 @@
+"""`cellshape bench`: what one time step of a real scenario costs, and where it goes.
+
+For each benchmarked scenario (default: the shipped SNB10 microtube and migration files)
+the step is run a fixed number of times with a fixed seed, every output time recorded as
+`cellshape run` would (CSV rows written to a temporary directory), and reported:
+
+- per-step wall time: median and quartiles over the steps;
+- its split: sensing (point location and sampling of grad c and v at the nodes), cells
+  and contact (node step, walls, other cells), forces (traction, Hertz, load vector),
+  substrate solve, signal solve, behaviours and checks, output;
+- mesh sizes; the *floor*: one triangular solve with the stored factorisation of each
+  PDE on the same mesh (the irreducible linear algebra of a step); the ratio step/floor;
+- peak resident memory of this process; for a channel scenario the projected Monte Carlo
+  throughput with the local worker count (a transit of the measured mean length per
+  sample, `workers` samples in parallel).
+"""
+from __future__ import annotations
+
+import os
+import resource
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .runner import Recorder, columns_for
+from .output import RunWriter
+from .scenario import Scenario, load
+from .simulation import Simulation
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+PARTS = ["sense", "cells_contact", "forces", "substrate", "signal", "behaviours", "output"]
+
+
+def _peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def floor_ms(sim: Simulation, repeats: int = 50) -> float:
+    """Median time (ms) of one triangular solve per PDE with the stored factorisations."""
+    times = []
+    rhs = np.ones(sim.mesh.n_vertices)
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        if sim.signal is not None:
+            sim.signal._lu.solve(rhs)
+        if sim.substrate is not None:
+            sim.substrate.solve_floor()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(times))
+
+
+def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
+    """Time `steps` steps of scenario `s` (at most its own length)."""
+    sim = Simulation(s, seed=seed)
+    steps = min(steps, sim.n_steps)
+    with tempfile.TemporaryDirectory() as tmp:
+        writer = RunWriter(tmp, columns_for(s), s.dump())
+        rec = Recorder(sim, writer, keep_fields=False)
+        rec()
+        per_step, parts = [], {k: [] for k in PARTS}
+        every = s.time.output_every
+        for _ in range(steps):
+            before = dict(sim.timings)
+            t0 = time.perf_counter()
+            sim.step()
+            t1 = time.perf_counter()
+            if sim.step_index % every == 0:
+                rec()
+            t2 = time.perf_counter()
+            per_step.append(t2 - t0)
+            for k in PARTS[:-1]:
+                parts[k].append(sim.timings.get(k, 0.0) - before.get(k, 0.0))
+            parts["output"].append(t2 - t1)
+        writer.close({"status": "bench"})
+    ms = 1e3 * np.asarray(per_step)
+    q1, med, q3 = np.percentile(ms, [25, 50, 75])
+    fl = floor_ms(sim)
+    result = {
+        "scenario": s.name,
+        "steps": steps,
+        "cells": len(sim.cells),
+        "vertices": sim.mesh.n_vertices,
+        "elements": sim.mesh.n_elements,
+        "signal_dofs": sim.mesh.n_vertices if sim.signal is not None else 0,
+        "substrate_dofs": 2 * sim.mesh.n_vertices if sim.substrate is not None else 0,
+        "per_step_ms": float(med),
+        "per_step_q1_ms": float(q1),
+        "per_step_q3_ms": float(q3),
+        "mean_step_ms": float(ms.mean()),
+        "split_ms": {k: 1e3 * float(np.mean(v)) for k, v in parts.items()},
+        "floor_ms": fl,
+        "ratio": float(med / fl) if fl > 0 else float("nan"),
+    }
+    if sim.substrate is not None:
+        st = sim.substrate.stats
+        result["substrate_iterations_mean"] = st.total_iterations / max(st.steps, 1)
+        result["substrate_refactorisations"] = st.refactorisations
+    return result
+
+
+def projected_samples_per_hour(mean_step_ms: float, steps_per_sample: float, workers: int) -> float:
+    return workers * 3600.0 / (mean_step_ms * 1e-3 * steps_per_sample)
+
+
+def transit_steps(s: Scenario, seeds: int = 2) -> float:
+    """Mean number of steps of a full transit (the run stops at the exit)."""
+    from .runner import run
+
+    lengths = []
+    for seed in range(seeds):
+        summary, _ = run(s, None, seed=seed, gif=False, plots=False, progress=False)
+        lengths.append(summary["steps"])
+    return float(np.mean(lengths))
+
+
+def run_bench(names=("microtube_snb10", "migration"), steps: int = 150,
+              workers: int | None = None, transit_seeds: int = 2) -> dict:
+    workers = workers or os.cpu_count() or 1
+    report = {"workers": workers, "scenarios": []}
+    for name in names:
+        s = load(SCENARIO_DIR / f"{name}.yaml")
+        r = bench_scenario(s, steps)
+        if s.channel is not None:
+            n_steps = transit_steps(s, transit_seeds)
+            r["transit_steps"] = n_steps
+            r["samples_per_hour"] = projected_samples_per_hour(r["mean_step_ms"], n_steps, workers)
+            r["table_7_6_hours"] = 4 * 1400 / r["samples_per_hour"]
+        report["scenarios"].append(r)
+    report["peak_rss_mb"] = _peak_rss_mb()
+    head = report["scenarios"][0]
+    for key in ("per_step_ms", "floor_ms", "ratio", "samples_per_hour"):
+        report[key] = head.get(key)
+    return report
+
+
+def format_report(report: dict) -> str:
+    lines = []
+    for r in report["scenarios"]:
+        lines.append(f"{r['scenario']}: {r['steps']} steps, {r['cells']} cell(s), mesh "
+                     f"{r['vertices']} vertices / {r['elements']} triangles "
+                     f"({r['signal_dofs']} signal + {r['substrate_dofs']} substrate DOFs)")
+        lines.append(f"  per step: median {r['per_step_ms']:.2f} ms "
+                     f"(quartiles {r['per_step_q1_ms']:.2f} - {r['per_step_q3_ms']:.2f}); "
+                     f"floor {r['floor_ms']:.2f} ms; ratio {r['ratio']:.2f}")
+        split = ", ".join(f"{k} {v:.2f}" for k, v in r["split_ms"].items())
+        lines.append(f"  split (mean ms): {split}")
+        if "substrate_iterations_mean" in r:
+            lines.append(f"  substrate: {r['substrate_iterations_mean']:.2f} preconditioned "
+                         f"iterations per step, {r['substrate_refactorisations']} refactorisations")
+        if "samples_per_hour" in r:
+            lines.append(f"  Monte Carlo: {r['transit_steps']:.0f} steps per transit, "
+                         f"{r['samples_per_hour']:.0f} samples/hour on {report['workers']} workers; "
+                         f"Table 7.6 (4 x 1400): {r['table_7_6_hours']:.2f} h")
+    lines.append(f"peak memory {report['peak_rss_mb']:.0f} MB")
+    return "\n".join(lines)

@@ -1,0 +1,112 @@
+"""Numerical failure and interrupted runs keep everything computed so far (issue 8)."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cellshape import scenario
+from cellshape.output import read_timeseries
+from cellshape.runner import run
+from cellshape.substrate import Substrate
+
+ROOT = Path(__file__).parent.parent
+
+
+def _check_partial_files(out: Path, status: str) -> dict:
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == status
+    series = read_timeseries(out / "timeseries.csv")
+    arrays = np.load(out / "cells.npz")
+    n_cells = len([k for k in arrays.files if k.startswith("cell")])
+    assert len(series["t"]) == n_cells * len(arrays["t"])          # CSV and NPZ agree
+    assert np.array_equal(np.unique(series["t"]), arrays["t"])
+    assert summary["steps"] == round(arrays["t"][-1] / summary["dt"]) or status != "completed"
+    return summary
+
+
+def test_nan_in_the_substrate_stops_the_run_and_keeps_its_files(tmp_path, monkeypatch):
+    original = Substrate.step
+    calls = {"n": 0}
+
+    def poisoned(self, load):
+        calls["n"] += 1
+        v = original(self, load)
+        if calls["n"] == 7:
+            self.v[3] = np.nan
+        return self.v
+
+    monkeypatch.setattr(Substrate, "step", poisoned)
+    s = scenario.load(ROOT / "scenarios/two_cell_contact.yaml", ["time.t_end=2"])
+    summary, rec = run(s, tmp_path, gif=False, progress=False)
+    assert summary["status"] == "failed"
+    assert summary["reason"] == "the substrate velocity is not finite (NaN/inf) (step 7, t = 0.7 min)"
+    saved = _check_partial_files(tmp_path, "failed")
+    assert saved["reason"] == summary["reason"]
+    assert len(np.load(tmp_path / "cells.npz")["t"]) == 7          # t = 0 .. 0.6 recorded
+
+
+def test_cli_reports_a_failed_run_with_exit_code_1(tmp_path, monkeypatch, capsys):
+    from cellshape.cli import main
+
+    monkeypatch.setattr(Substrate, "step", lambda self, load: np.full_like(self.v, np.inf))
+    code = main(["run", str(ROOT / "scenarios/two_cell_contact.yaml"), "--out", str(tmp_path),
+                 "--set", "time.t_end=1", "--no-gif", "-q"])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "run failed: the substrate velocity is not finite (NaN/inf) (step 1, t = 0.1 min)" in err
+    _check_partial_files(tmp_path, "failed")
+
+
+def test_sigterm_leaves_a_consistent_interrupted_result(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cellshape", "run", str(ROOT / "scenarios/migration.yaml"),
+         "--out", str(out), "--set", "time.t_end=5000", "--no-gif", "-q"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        deadline = time.time() + 120
+        csv = out / "timeseries.csv"
+        while time.time() < deadline:
+            if csv.exists() and csv.read_text().count("\n") > 4 * 20:
+                break
+            time.sleep(0.2)
+        else:
+            pytest.fail("the run wrote no rows in 120 s")
+        proc.send_signal(signal.SIGTERM)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    assert stdout.startswith("interrupted")
+    summary = _check_partial_files(out, "interrupted")
+    assert 20 <= summary["steps"] < summary["steps_planned"]
+    assert (out / "csi_area.png").is_file()
+
+
+def test_stiff_spring_time_step_warns_and_loads():
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        s = scenario.from_data({"time": {"dt": 0.25}}, "x.yaml")
+    assert s.time.dt == 0.25
+    messages = [str(w.message) for w in caught if issubclass(w.category, scenario.ScenarioWarning)]
+    assert messages == ["x.yaml: cell_defaults.E_c: E_c * time.dt = 1.25 >= 1: the spring update "
+                        "of Eq 7.12 overshoots the template each step (decaying oscillation); use a "
+                        "smaller time.dt"]
+
+
+def test_node_leaving_the_domain_is_a_named_failure(tmp_path):
+    s = scenario.from_data({"cells": [{"centre": [6, 60]}], "motility": {"mechanism": "velocity",
+                            "V": 30, "direction": [-1, 0]}, "time": {"t_end": 2}}, "edge.yaml")
+    summary, _ = run(s, tmp_path, gif=False, plots=False, progress=False)
+    assert summary["status"] == "failed"
+    assert summary["reason"].startswith("a node left the domain (step ")
+    assert summary["reason"].endswith(", cell 0)")
