@@ -22,6 +22,41 @@ Wall rule (MODEL.md section 1, a decision of the project):
 Forces on the wall (Eq 7.8) follow the Hertz scaling of Eq 7.6-7.7; see
 :func:`wall_forces`.
 
+Friction (Eq 7.14), a decision of the project: ``|f_j|`` in
+``dx_j -= min(1, mu_f |f_j|) (dx_j . tau) tau`` is **Q_m at node j, the repelling force
+per unit membrane length** (kg/min^2, the units of the traction P of Eq 7.4;
+:attr:`WallLoad.node_force`).  Eq 7.8 is the quadrature of a line force -Q_m n on the
+contact part of the membrane, so the force "at" a membrane point x_j is the density Q_m n.  Three readings were measured on
+``scenarios/microtube_snb10.yaml`` (chemotaxis; values over the contact nodes, N = 40):
+
+====================================  =============  ==============  =================
+|f_j|                                 LC (mean/max)  SNB (mean/max)  N = 80 vs N = 40
+====================================  =============  ==============  =================
+A  lumped point force Q_m dGamma_j    0.66 / 1.04    2.1 / 3.1       halves (1/N)
+B  per-length force Q_m (chosen)      0.48 / 0.74    1.4 / 1.9       unchanged
+C  node Hertz force (pi/4) d_j E*     4.9 / 7.5      24 / 34         unchanged
+====================================  =============  ==============  =================
+
+* A, the literal point force, scales with the segment length: with mu_f = 1 the mean
+  speed wholly in the first LC is 4.15 um/min at N = 40 but 5.97 at N = 80 (3 seeds,
+  substrate off) - the friction depends on the discretisation.  B gives 5.58 and 5.43.
+* C makes mu_f |f_j| >= 1 in the SNB for mu_f >= ~0.04: the nodes on the barrier walls
+  stop and the cell never leaves the SNB (0/3 seeds exit within 80 min at mu_f = 0.04
+  and 0.06; at 0.03 the SNB passage takes 11.9 min instead of 6), which contradicts the
+  thesis's Monte Carlo over mu_f ~ U(0.03, 0.06) in which cells transit.
+* B is N-independent and makes the friction Amontons-Coulomb-like: the centre is slowed
+  by ~(1/N) sum_contact mu_f Q_m = mu_f (Hertz total) / perimeter, independent of N and
+  of the contact length.  At N = 40 it is 0.7 times A, so it keeps the thesis's magnitude.
+
+With B the friction is weak in the thesis's range: on 10 paired seeds (default scenario,
+substrate on) the transit (front entering the first LC to front at the exit) takes
+13.57 / 13.62 / 13.73 / 13.88 / 14.83 min for mu_f = 0 / 0.03 / 0.06 / 0.1 / 0.3; every
+pair is longer at 0.06 than at 0.03 (by +0.11 min on average), and the mean speed wholly
+in the first LC goes from 7.67 (mu_f = 0) to 7.63 (0.03) and 7.30 um/min (0.3), inside the
+thesis's 6-20 um/min.  The slowing in the SNB comes from the squeeze and the mobility
+reduction (CSI/CSI_0 + A/A_0)/2 of Eq 7.12, not from friction (the SNB passage takes
+about as long with mu_f = 0).
+
 Units: um, min, kg.  Stress 1 kg/(um min^2) = 277.78 Pa (:data:`KPA_PER_STRESS_UNIT`).
 """
 from __future__ import annotations
@@ -270,8 +305,9 @@ def constrain_step(channel: Channel, x, dx, forces_mag, mu_f,
     dx : (n, 2) array
         Unconstrained displacements (um).
     forces_mag : (n,) array or float
-        |f_j|, the node's repelling force on the wall (kg um/min^2), e.g.
-        :attr:`WallLoad.node_force`.
+        |f_j|, the node's repelling force on the wall per unit membrane length
+        (kg/min^2, like the traction P): :attr:`WallLoad.node_force` (the module
+        docstring says why the per-length force and not the lumped point force).
     mu_f : float or (n,) array
         Friction coefficient (thesis Table 7.1: 0.03).
     tol : float
@@ -332,9 +368,13 @@ class WallLoad:
     compression : (N,) float
         d_j = max(0, |B xhat_j| - |x_j - x_c|) (um), for every node.
     node_force : (N,) float
-        Per-node repelling force magnitude |f_j| for the friction of Eq 7.14: half of
-        each adjacent contact segment's |force| (lumping; sums to ``total_force``).
-        Note it scales with the segment length, i.e. with 1/N.
+        |f_j| of the friction rule Eq 7.14 (kg/min^2, like P): the repelling force per
+        unit membrane length Q_m at node j, the mean of its two adjacent segments' Q_m
+        (0 on segments out of contact).  Independent of N; see :func:`wall_forces` for
+        why this and not the lumped point force.
+    node_force_lumped : (N,) float
+        The point forces lumped to the nodes (kg um/min^2): half of each adjacent contact
+        segment's |force|; sums to ``total_force``.  Scales with the segment length, 1/N.
     contact_length : float
         |l_m|, total length of the contact segments, both walls (um).
     contact_length_sides : (2,) float
@@ -355,6 +395,7 @@ class WallLoad:
     node_contact: np.ndarray
     compression: np.ndarray
     node_force: np.ndarray
+    node_force_lumped: np.ndarray
     contact_length: float
     contact_length_sides: np.ndarray
     total_force: float
@@ -432,7 +473,8 @@ def wall_forces(channel: Channel, nodes, xhat_rot, centre, E_c: float, nu_c: flo
     q = np.divide(0.25 * np.pi * d_seg * e_star, l_side, out=np.zeros_like(d_seg),
                   where=seg_contact & (l_side > 0.0))
     mag = q * seg_len                                   # |force| per segment
-    node_force = 0.5 * (mag + np.roll(mag, 1))          # segments j-1 and j share node j
+    lumped = 0.5 * (mag + np.roll(mag, 1))              # segments j-1 and j share node j
+    density = 0.5 * (q + np.roll(q, 1))                 # Q_m at node j (friction, Eq 7.14)
     d_max = float(np.max(d[contact])) if np.any(contact) else 0.0
 
     segs = np.flatnonzero(seg_contact)
@@ -442,7 +484,8 @@ def wall_forces(channel: Channel, nodes, xhat_rot, centre, E_c: float, nu_c: flo
         forces=-(mag[segs])[:, None] * inward[segs],
         node_contact=contact,
         compression=d,
-        node_force=node_force,
+        node_force=density,
+        node_force_lumped=lumped,
         contact_length=l_lower + l_upper,
         contact_length_sides=np.array([l_lower, l_upper]),
         total_force=float(np.sum(mag)),

@@ -211,7 +211,7 @@ def test_symmetric_squeeze_has_zero_net_force_and_outward_forces():
     # contact lengths: both sides equal, node forces sum to the total
     lo, up = load.contact_length_sides
     assert lo == pytest.approx(up) and load.contact_length == pytest.approx(lo + up)
-    assert load.node_force.sum() == pytest.approx(load.total_force)
+    assert load.node_force_lumped.sum() == pytest.approx(load.total_force)
 
 
 @pytest.mark.parametrize("delta", [0.5, 2.0, 4.0])
@@ -230,6 +230,33 @@ def test_uniform_compression_gives_hertz_total_per_side(delta, e_wall):
     assert mag[upper].sum() == pytest.approx(hertz, rel=1e-12)
     assert mag[~upper].sum() == pytest.approx(hertz, rel=1e-12)
     assert load.total_force == pytest.approx(2 * hertz, rel=1e-12)
+
+
+def test_friction_force_is_the_per_length_force_and_independent_of_n():
+    """|f_j| of Eq 7.14 is Q_m, the repelling force per membrane length (MODEL.md s.1):
+    for a uniform compression it equals (pi/4) delta E* / |l_m| at every contact node
+    whose two segments touch the same wall, and it does not change with N, while the
+    lumped point force shrinks like 1/N (the reason it is not used for friction)."""
+    delta = 2.0
+    density, lumped = {}, {}
+    for n in (40, 80, 160):
+        ch, nodes, _ = squeezed_cell(n=n)
+        centre = nodes.mean(axis=0)
+        y = nodes - centre
+        xhat = y * (1.0 + delta / np.linalg.norm(y, axis=1))[:, None]
+        load = wall_forces(ch, nodes, xhat, centre, E_C, NU_C)
+        upper = nodes[:, 1] >= Y0
+        both = load.node_contact & np.roll(load.node_contact, 1) & np.roll(load.node_contact, -1)
+        both &= upper == np.roll(upper, 1)
+        q_side = np.pi / 4 * delta * load.e_star / load.contact_length_sides
+        expected = np.where(upper, q_side[1], q_side[0])
+        np.testing.assert_allclose(load.node_force[both], expected[both], rtol=1e-12)
+        density[n] = load.node_force[load.node_contact].mean()
+        lumped[n] = load.node_force_lumped[load.node_contact].mean()
+    assert density[160] == pytest.approx(density[40], rel=0.05)
+    assert density[80] == pytest.approx(density[40], rel=0.05)
+    assert lumped[80] / lumped[40] == pytest.approx(0.5, rel=0.1)
+    assert lumped[160] / lumped[40] == pytest.approx(0.25, rel=0.1)
 
 
 def test_effective_modulus():

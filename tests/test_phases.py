@@ -10,6 +10,8 @@ from cellshape.phases import (
     fallback_profile,
     max_fallback,
     phase3_probability,
+    sections,
+    window_speed,
 )
 
 # channel: first LC [0, 40], SNB [40, 50], second LC [50, 90]
@@ -229,3 +231,36 @@ def test_phase3_probability_recomputes_detection_for_any_tolerance():
     assert np.all(np.diff(p) <= 0)                       # larger tolerance, fewer phase 3
     np.testing.assert_allclose(se, np.sqrt(p * (1 - p) / 30))
     assert 0.0 < p[2] < 1.0                              # the sample is not degenerate
+
+
+def test_sections_partition_a_straight_transit():
+    t, c, front, rear = trajectory([0.0, 12.0], [-12.0, 108.0], 12.0)
+    m = sections(front, rear, **GEOM)
+    # wholly in LC1 for centre in [9, 31], overlapping the SNB for centre in [31, 59],
+    # wholly in LC2 for centre in [59, 81] (front/rear = centre +- 9)
+    near = lambda x: np.abs(c - x) < 1e-6  # noqa: E731
+    for key, (lo, hi) in (("lc1", (9, 31)), ("snb", (31, 59)), ("lc2", (59, 81))):
+        inside = (c > lo) & (c < hi)
+        assert np.all(m[key][inside])
+        assert not np.any(m[key][~inside & ~near(lo) & ~near(hi)])
+    np.testing.assert_array_equal(m["lc"], m["lc1"] | m["lc2"])
+
+
+def test_window_speed_recovers_drift_and_averages_noise():
+    rng = np.random.default_rng(3)
+    dt, v, sigma, window = 0.07, np.array([8.0, 0.0]), 1.0, 1.4
+    t = np.arange(4000) * dt
+    xy = np.cumsum(np.tile(v * dt, (t.size, 1)) + sigma * np.sqrt(dt) * rng.standard_normal((t.size, 2)), axis=0)
+    w = window_speed(t, xy, window)
+    half = int(round(0.5 * window / dt))
+    assert np.all(np.isnan(w[:half])) and np.all(np.isnan(w[-half:]))
+    # the windowed x-velocity has mean v and spread sigma / sqrt(window)
+    vx = (xy[2 * half:, 0] - xy[:-2 * half, 0]) / (2 * half * dt)
+    assert vx.mean() == pytest.approx(8.0, abs=0.1)
+    assert vx.std() == pytest.approx(sigma / np.sqrt(2 * half * dt), rel=0.15)
+    assert np.nanmean(w) == pytest.approx(np.hypot(8.0, 0.0), rel=0.02)
+    # the per-step speed is dominated by the noise
+    step = np.linalg.norm(np.diff(xy, axis=0), axis=1) / dt
+    assert step.std() > 3 * np.nanstd(w)
+    with pytest.raises(ValueError):
+        window_speed(t, xy, 0.5 * dt)

@@ -1,0 +1,32 @@
+"""The fast field solvers reproduce the straightforward reference path (issue 7).
+
+The reference path assembles every matrix with scikit-fem forms and solves with spsolve at
+every step; the fast path assembles once, reuses factorisations and applies the
+eps-dependent operator matrix-free.  Same seeded SNB10 transit, both paths: the node
+trajectories must agree to solver tolerance (1e-6 um) over the whole run.  The mesh is
+coarser than the shipped one (h = 4 um) only so that the reference path takes seconds.
+"""
+from pathlib import Path
+
+import numpy as np
+
+from cellshape import scenario
+from cellshape.simulation import Simulation
+
+ROOT = Path(__file__).parent.parent
+
+
+def test_fast_and_reference_paths_give_the_same_transit():
+    s = scenario.load(ROOT / "scenarios/microtube_snb10.yaml", ["mesh.h=4", "mesh.h_coarse=50"])
+    fast, reference = Simulation(s, seed=3, fast=True), Simulation(s, seed=3, fast=False)
+    worst = 0.0
+    for _ in range(fast.n_steps):
+        fast.step()
+        reference.step()
+        worst = max(worst, float(np.abs(fast.cells[0].nodes - reference.cells[0].nodes).max()))
+        if fast.transit_done():
+            break
+    assert fast.transit_done() and reference.transit_done()
+    assert fast.step_index > 150
+    assert worst < 1e-6
+    assert np.abs(fast.substrate.v).max() > 0          # the substrate really was loaded
