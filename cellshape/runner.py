@@ -26,6 +26,12 @@ from .simulation import KPA, Simulation, SimulationError
 log = logging.getLogger(__name__)
 
 
+#: The `speed` column is the centre's displacement over this trailing window (min) divided
+#: by its length: a per-step speed would mostly show the random walk (sigma_rw/sqrt(dt)
+#: ~ 3.8 um/min per component for dt = 0.07), a one-minute window sigma_rw/1 um/min.
+SPEED_WINDOW = 1.0
+
+
 class Interrupted(Exception):
     """Raised inside the loop when the user or the system asks the run to stop."""
 
@@ -82,7 +88,6 @@ class Recorder:
         self.fields: list[dict[str, np.ndarray]] = []
         self.wound: list[np.ndarray] = []
         self.sources_on: list[np.ndarray] = []
-        self._last_centre: dict[int, tuple[float, np.ndarray]] = {}
 
     def __call__(self) -> None:
         sim = self.sim
@@ -94,13 +99,14 @@ class Recorder:
             phase = int(phases.labels[-1])
         wound_ratio = sim.wound_area_ratio()
         rows = []
+        track = sim.track[: sim.step_index + 1]
+        back = max(0, sim.step_index - int(round(SPEED_WINDOW / sim.dt)))
         for i, (cell, extra) in enumerate(zip(sim.cells, sim.extra)):
             centre = cell.centre
             speed = float("nan")
-            if i in self._last_centre:
-                t_prev, c_prev = self._last_centre[i]
-                speed = float(np.linalg.norm(centre - c_prev) / (t - t_prev))
-            self._last_centre[i] = (t, centre)
+            if sim.step_index > back:
+                past = track[back, i, 1:3]
+                speed = float(np.linalg.norm(centre - past) / (t - track[back, i, 0]))
             area = cell.area
             row = [t, i, extra.phenotype, centre[0], centre[1], area, cell.perimeter, cell.csi,
                    area / extra.area_initial, speed, extra.traction, sim.contact_force[i]]
