@@ -25,6 +25,13 @@
 # step against ~16 ms for h = 1.5 and ~40 ms for h = 1 (2 cores, loaded), i.e. 2-3 s a
 # run.  Use --set mesh.h=1.5 for finer substrate fields (VTK output).
 #
+# Substrate: the lagged scheme (eps x L products with last step's L: a constant operator,
+# one triangular solve a step) instead of MODEL.md's implicit one (~2-4 preconditioned
+# iterations a step).  Over a whole seeded transit the node positions of the two schemes
+# differ by at most 8e-5 um (v <= 0.1 um/min, u <= 0.015 um here), at 5.7 against 9.3 ms
+# a step (measured with both in one run, seed 3).  --set substrate.scheme=implicit for
+# MODEL.md's scheme.
+#
 # Horizon: the default transit takes ~14 min (front entering to front at the exit,
 # 13.6 +- 0.4 over seeds); the slowest corner of the Monte Carlo of Table 7.5 (V = 6,
 # mu_m = 0.6, mu_f = 0.06, also with E_c = 1) exits at 38-41 min, so t_end = 60.  The
@@ -35,6 +42,7 @@ seed: 1
 time: {dt: 0.07, t_end: 60.0, output_every: 1}
 domain: {width: 400, height: 400}
 mesh: {h: 2.0, h_coarse: 40}
+substrate: {scheme: lagged}
 signal:
   D: 874.5
   sources:
