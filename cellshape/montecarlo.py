@@ -759,7 +759,7 @@ class _Bar:
     def __init__(self, total: int, done: int, failed: int, enabled: bool | None, stream=None):
         self.total, self.done0, self.done, self.failed = total, done, done, failed
         self.stream = sys.stderr if stream is None else stream
-        self.enabled = stream.isatty() if enabled is None else enabled
+        self.enabled = self.stream.isatty() if enabled is None else enabled
         self.start = wallclock.perf_counter()
         self.first = None            # time of the first result: the rate excludes start-up
         self.last = 0.0

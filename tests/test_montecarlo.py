@@ -517,3 +517,17 @@ def test_one_sample_of_the_thesis_monte_carlo_runs_through(tmp_path):
     tolerance = mc.variants["v6_20"].tolerance
     assert out["phase3"] == (out["max_fallback"] > tolerance)
     assert out["transit_complete"] and all(out["phase_durations"][p] is not None for p in "124")
+
+
+def test_progress_bar_follows_the_terminal_by_default():
+    import io
+
+    from cellshape.montecarlo import _Bar
+
+    assert _Bar(10, 0, 0, None).enabled == sys.stderr.isatty()
+    stream = io.StringIO()
+    bar = _Bar(3, 0, 0, True, stream=stream)
+    for failed in (False, True, False):
+        bar.update(failed)
+    bar.close()
+    assert "3/3 samples, 1 failed" in stream.getvalue()
