@@ -10,8 +10,10 @@ state only what differs.  Units: um, min, kg; stresses in kg/(um min^2) (= 277.7
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
+import os
 import re
 import types
 import warnings
@@ -36,8 +38,62 @@ _Loader.add_implicit_resolver(
     list("-+0123456789"))
 
 
+def _no_duplicates(loader, node, deep=False):
+    seen = set()
+    for key_node, _ in node.value:
+        if isinstance(key_node, yaml.ScalarNode) and key_node.tag != "tag:yaml.org,2002:merge":
+            key = loader.construct_object(key_node)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"found duplicate key {key!r}", key_node.start_mark)
+            seen.add(key)
+    return yaml.SafeLoader.construct_mapping(loader, node, deep)
+
+
+_Loader.construct_mapping = _no_duplicates
+
+
+class _Dumper(yaml.SafeDumper):
+    """Quotes the strings that _Loader would read as numbers (``'1e5'``)."""
+
+
+_Dumper.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+)$"""),
+    list("-+0123456789"))
+
+_LINE_BREAKS = "\n\r\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029"
+
+
+def _one_line(text) -> str:
+    text = str(text)
+    return " ".join(text.split()) if any(c in text for c in _LINE_BREAKS) else text
+
+
 def _yaml(text: str) -> Any:
-    return yaml.load(text, Loader=_Loader)
+    """Parse YAML; whatever the constructor chokes on comes out as a yaml.YAMLError."""
+    try:
+        return yaml.load(text, Loader=_Loader)
+    except yaml.YAMLError:
+        raise
+    except RecursionError:
+        raise yaml.MarkedYAMLError(problem="nested too deeply") from None
+    except (ValueError, TypeError, KeyError, AttributeError, OverflowError) as err:
+        raise yaml.MarkedYAMLError(problem=_one_line(f"a value that cannot be read: {err}")) from None
+
+
+def _parse(text: str, source: str) -> Any:
+    """YAML text -> plain data, with the alias cap; errors as one-line ScenarioErrors."""
+    try:
+        aliases = sum(isinstance(e, yaml.AliasEvent) for e in yaml.parse(text, Loader=_Loader))
+        if aliases > MAX_YAML_ALIASES:
+            raise ScenarioError(source, "", f"at most {MAX_YAML_ALIASES} YAML aliases", aliases)
+        return _yaml(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = _one_line(getattr(err, "problem", None) or "unreadable")
+        raise ScenarioError(source, "", f"valid YAML ({problem}{where})") from None
 
 
 class ScenarioWarning(UserWarning):
@@ -56,9 +112,56 @@ class ScenarioError(ValueError):
         super().__init__(message)
 
 
+class _Enough(Exception):
+    pass
+
+
+def _repr_prefix(value: Any, limit: int) -> str:
+    """The first `limit` characters of repr(value), without building the rest (alias bombs)."""
+    out: list = []
+    size = 0
+
+    def emit(text):
+        nonlocal size
+        out.append(text)
+        size += len(text)
+        if size > limit:
+            raise _Enough
+
+    def walk(v):
+        if isinstance(v, (list, tuple)):
+            emit("[" if isinstance(v, list) else "(")
+            for i, x in enumerate(v):
+                emit(", " if i else "")
+                walk(x)
+            emit("]" if isinstance(v, list) else ("," if len(v) == 1 else "") + ")")
+        elif isinstance(v, dict):
+            emit("{")
+            for i, (k, x) in enumerate(v.items()):
+                emit(", " if i else "")
+                walk(k)
+                emit(": ")
+                walk(x)
+            emit("}")
+        elif isinstance(v, int) and not isinstance(v, bool) and v.bit_length() > 14000:
+            emit(f"<an integer of about {int(v.bit_length() * 0.30103)} digits>")
+        else:
+            emit(repr(v))
+    try:
+        walk(value)
+    except _Enough:
+        pass
+    return "".join(out)
+
+
 def _show(value: Any) -> str:
-    text = repr(value)
+    text = _repr_prefix(value, 61)
     return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _label(key: Any) -> str:
+    text = str(key)
+    return repr(text) if not text or any(c in text for c in _LINE_BREAKS) else text
 
 
 # ---------------------------------------------------------------------------------------
@@ -292,7 +395,7 @@ class Scenario:
 
     def dump(self) -> str:
         """The scenario as YAML, every value explicit: `load` of it gives the same object."""
-        return yaml.safe_dump(self.to_dict(), sort_keys=False)
+        return yaml.dump(self.to_dict(), Dumper=_Dumper, sort_keys=False)
 
 
 def _plain(obj):
@@ -326,7 +429,7 @@ class _Builder:
         fields = {f.name: f for f in dataclasses.fields(cls)}
         for key in data:
             if not isinstance(key, str) or key not in fields:
-                self.fail(_join(path, str(key)), f"one of the keys {', '.join(fields)} (unknown key)")
+                self.fail(_join(path, _label(key)), f"one of the keys {', '.join(fields)} (unknown key)")
         values = {}
         for name, value in data.items():
             f = fields[name]
@@ -399,7 +502,7 @@ class _Builder:
         if not isinstance(value, dict):
             self.fail(key, "a mapping with kind: " + " | ".join(kinds), value)
         kind = value.get("kind", getattr(default, "kind", None))
-        if kind not in kinds:
+        if not isinstance(kind, str) or kind not in kinds:
             self.fail(_join(key, "kind"), "one of " + ", ".join(repr(k) for k in kinds), kind)
         return self.build(kinds[kind], {**value, "kind": kind}, key)
 
@@ -438,6 +541,12 @@ def _check_scenario(s: Scenario, fail, warn) -> None:
             fail("channel", f"a channel inside the domain [0, {W:g}] x [0, {H:g}]")
         if c.snb_width > c.lc_width:
             fail("channel.snb_width", f"a width <= channel.lc_width ({c.lc_width:g})", c.snb_width)
+    shaped = [(f"cells[{i}].shape", c.shape) for i, c in enumerate(s.cells)]
+    for key, shape in shaped + [("differentiation.target", s.differentiation.target)]:
+        if shape.kind == "hypocycloid":
+            k = shape.a / shape.b
+            if abs(k - round(k)) > 1e-9 * k or round(k) < 3:
+                fail(key, f"a hypocycloid with a/b an integer >= 3 (a/b = {k:g})")
     if s.motility.mechanism == "velocity" and math.hypot(*s.motility.direction) == 0:
         fail("motility.direction", "a non-zero vector", list(s.motility.direction))
     stiffness = [("cell_defaults.E_c", s.cell_defaults.E_c)]
@@ -475,38 +584,34 @@ def _check_scenario(s: Scenario, fail, warn) -> None:
 def _read_yaml(path: Path) -> Any:
     source = str(path)
     try:
-        raw = path.read_bytes()
+        with path.open("rb") as stream:
+            raw = stream.read(MAX_FILE_BYTES + 1)
+            size = os.fstat(stream.fileno()).st_size
     except OSError as err:
         raise ScenarioError(source, "", "a readable file", err.strerror) from None
     if len(raw) > MAX_FILE_BYTES:
-        raise ScenarioError(source, "", f"a scenario file under {MAX_FILE_BYTES} bytes", f"{len(raw)} bytes")
+        got = f"{size} bytes" if size > MAX_FILE_BYTES else f"more than {MAX_FILE_BYTES} bytes"
+        raise ScenarioError(source, "", f"a scenario file under {MAX_FILE_BYTES} bytes", got)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise ScenarioError(source, "", "UTF-8 text (this looks like a binary file)") from None
     if not text.strip():
         raise ScenarioError(source, "", "a YAML mapping (the file is empty)")
-    try:
-        aliases = sum(isinstance(e, yaml.AliasEvent) for e in yaml.parse(text, Loader=_Loader))
-        if aliases > MAX_YAML_ALIASES:
-            raise ScenarioError(source, "", f"at most {MAX_YAML_ALIASES} YAML aliases", aliases)
-        return _yaml(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(err, "problem", None) or "unreadable"
-        raise ScenarioError(source, "", f"valid YAML ({problem}{where})") from None
+    return _parse(text, source)
 
 
 def _parse_path(path: str, source: str) -> list:
     """'cells[1].shape.a' or 'cells.1.shape.a' -> ['cells', 1, 'shape', 'a']."""
     parts: list = []
     for piece in path.split("."):
+        if not piece:
+            raise ScenarioError(source, path, "a key path like cells[1].shape.a")
         name, *indices = piece.split("[")
         if name:
-            parts.append(int(name) if name.isdigit() else name)
+            parts.append(int(name) if name.isascii() and name.isdigit() else name)
         for index in indices:
-            if not index.endswith("]") or not index[:-1].isdigit():
+            if not index.endswith("]") or not (index[:-1].isascii() and index[:-1].isdigit()):
                 raise ScenarioError(source, path, "a key path like cells[1].shape.a")
             parts.append(int(index[:-1]))
     if not parts or any(p == "" for p in parts):
@@ -516,7 +621,7 @@ def _parse_path(path: str, source: str) -> list:
 
 def apply_override(data: dict, assignment: str, source: str) -> dict:
     """Apply one ``key.path=value`` (value read as YAML) to plain scenario data, in place."""
-    origin = f"{source} (--set {assignment})"
+    origin = f"{source} (--set {_one_line(assignment)})"
     if "=" not in assignment:
         raise ScenarioError(origin, "", "an override of the form key.path=value")
     path, text = assignment.split("=", 1)
@@ -541,7 +646,10 @@ def apply_override(data: dict, assignment: str, source: str) -> dict:
         else:
             if isinstance(part, str) and node.get(part) is None:
                 node[part] = {}
-            node = node[part]
+            child = node[part]
+            if isinstance(child, (dict, list)):  # copy on write: aliases and the caller's data stay
+                child = node[part] = copy.copy(child)
+            node = child
         walked = label
     return data
 
@@ -552,6 +660,8 @@ def from_data(data: Any, source: str = "<scenario>", overrides: typing.Sequence[
         data = {}
     if not isinstance(data, dict):
         raise ScenarioError(source, "(top level)", "a YAML mapping of scenario keys", data)
+    if overrides:
+        data = dict(data)
     for assignment in overrides:
         apply_override(data, assignment, source)
     where = source if not overrides else f"{source} (with --set)"
@@ -573,8 +683,4 @@ def load(path: str | Path, overrides: typing.Sequence[str] = ()) -> Scenario:
 
 def loads(text: str, source: str = "<string>", overrides: typing.Sequence[str] = ()) -> Scenario:
     """As `load`, from YAML text."""
-    try:
-        data = _yaml(text)
-    except yaml.YAMLError as err:
-        raise ScenarioError(source, "", f"valid YAML ({getattr(err, 'problem', err)})") from None
-    return from_data(data, source, overrides)
+    return from_data(_parse(text, source), source, overrides)
