@@ -9,10 +9,15 @@ the step is run a fixed number of times with a fixed seed, every output time rec
   and contact (node step, walls, other cells), forces (traction, Hertz, load vector),
   substrate solve, signal solve, behaviours and checks, output;
 - mesh sizes; the *floor*: one triangular solve with the stored factorisation of each
-  PDE on the same mesh (the irreducible linear algebra of a step); the ratio step/floor;
+  PDE on the same mesh (the irreducible linear algebra of a step), timed back to back;
+  the ratio step/floor; and the same solves as they cost inside the steps (median per
+  step of the triangular solves' time: the factors, ~7 MB for SNB10, are then partly out
+  of cache, so they take longer than in the floor's back-to-back loop);
+- the set-up time of a `Simulation` (mesh, assembly, factorisations), paid once a run
+  (timed on a second construction: the first also imports scikit-fem, once a process);
 - peak resident memory of this process; for a channel scenario the projected Monte Carlo
   throughput with the local worker count (a transit of the measured mean length per
-  sample, `workers` samples in parallel).
+  sample, `workers` samples in parallel), without and with the set-up time per sample.
 """
 from __future__ import annotations
 
@@ -51,21 +56,57 @@ def floor_ms(sim: Simulation, repeats: int = 50) -> float:
     return 1e3 * float(np.median(times))
 
 
+class _TimedSolves:
+    """Stands in for a stored factorisation and adds up the time of its ``solve`` calls."""
+
+    def __init__(self, lu) -> None:
+        self.lu, self.total = lu, 0.0
+
+    def solve(self, rhs):
+        t0 = time.perf_counter()
+        x = self.lu.solve(rhs)
+        self.total += time.perf_counter() - t0
+        return x
+
+
+def _time_solves(sim: Simulation) -> list[_TimedSolves]:
+    """Wrap the solvers' factorisations (again if a refactorisation replaced one)."""
+    out = []
+    for solver in (sim.substrate, sim.signal):
+        if solver is not None and getattr(solver, "_lu", None) is not None:
+            if not isinstance(solver._lu, _TimedSolves):
+                solver._lu = _TimedSolves(solver._lu)
+            out.append(solver._lu)
+    return out
+
+
+def _untime_solves(sim: Simulation) -> None:
+    for solver in (sim.substrate, sim.signal):
+        if solver is not None and isinstance(getattr(solver, "_lu", None), _TimedSolves):
+            solver._lu = solver._lu.lu
+
+
 def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
     """Time `steps` steps of scenario `s` (at most its own length)."""
+    Simulation(s, seed=seed)  # the first one also pays for imports (skfem), once a process
+    t_setup = time.perf_counter()
     sim = Simulation(s, seed=seed)
+    setup_ms = 1e3 * (time.perf_counter() - t_setup)
     steps = min(steps, sim.n_steps)
     with tempfile.TemporaryDirectory() as tmp:
         writer = RunWriter(tmp, columns_for(s), s.dump())
         rec = Recorder(sim, writer, keep_fields=False)
         rec()
-        per_step, parts = [], {k: [] for k in PARTS}
+        per_step, parts, solves = [], {k: [] for k in PARTS}, []
         every = s.time.output_every
         for _ in range(steps):
             before = dict(sim.timings)
+            timed = _time_solves(sim)
+            in_solves = sum(t.total for t in timed)
             t0 = time.perf_counter()
             sim.step()
             t1 = time.perf_counter()
+            solves.append(sum(t.total for t in _time_solves(sim)) - in_solves)
             if sim.step_index % every == 0:
                 rec()
             t2 = time.perf_counter()
@@ -74,6 +115,7 @@ def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
                 parts[k].append(sim.timings.get(k, 0.0) - before.get(k, 0.0))
             parts["output"].append(t2 - t1)
         writer.close({"status": "bench"})
+    _untime_solves(sim)
     ms = 1e3 * np.asarray(per_step)
     q1, med, q3 = np.percentile(ms, [25, 50, 75])
     fl = floor_ms(sim)
@@ -92,6 +134,8 @@ def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
         "split_ms": {k: 1e3 * float(np.mean(v)) for k, v in parts.items()},
         "floor_ms": fl,
         "ratio": float(med / fl) if fl > 0 else float("nan"),
+        "solves_in_step_ms": 1e3 * float(np.median(solves)),
+        "setup_ms": setup_ms,
     }
     if sim.substrate is not None:
         st = sim.substrate.stats
@@ -127,6 +171,11 @@ def run_bench(names=("microtube_snb10", "migration"), steps: int = 150,
             r["transit_steps"] = n_steps
             r["samples_per_hour"] = projected_samples_per_hour(r["mean_step_ms"], n_steps, workers)
             r["table_7_6_hours"] = 4 * 1400 / r["samples_per_hour"]
+            # the same with each sample's set-up (a new Simulation per sample)
+            per_sample_step_ms = r["mean_step_ms"] + r["setup_ms"] / n_steps
+            r["samples_per_hour_with_setup"] = projected_samples_per_hour(per_sample_step_ms,
+                                                                          n_steps, workers)
+            r["table_7_6_hours_with_setup"] = 4 * 1400 / r["samples_per_hour_with_setup"]
         report["scenarios"].append(r)
     report["peak_rss_mb"] = _peak_rss_mb()
     head = report["scenarios"][0]
@@ -143,7 +192,9 @@ def format_report(report: dict) -> str:
                      f"({r['signal_dofs']} signal + {r['substrate_dofs']} substrate DOFs)")
         lines.append(f"  per step: median {r['per_step_ms']:.2f} ms "
                      f"(quartiles {r['per_step_q1_ms']:.2f} - {r['per_step_q3_ms']:.2f}); "
-                     f"floor {r['floor_ms']:.2f} ms; ratio {r['ratio']:.2f}")
+                     f"floor {r['floor_ms']:.2f} ms; ratio {r['ratio']:.2f}; the same solves "
+                     f"inside the steps {r['solves_in_step_ms']:.2f} ms; set-up "
+                     f"{r['setup_ms']:.0f} ms")
         split = ", ".join(f"{k} {v:.2f}" for k, v in r["split_ms"].items())
         lines.append(f"  split (mean ms): {split}")
         if "substrate_iterations_mean" in r:
@@ -152,6 +203,7 @@ def format_report(report: dict) -> str:
         if "samples_per_hour" in r:
             lines.append(f"  Monte Carlo: {r['transit_steps']:.0f} steps per transit, "
                          f"{r['samples_per_hour']:.0f} samples/hour on {report['workers']} workers; "
-                         f"Table 7.6 (4 x 1400): {r['table_7_6_hours']:.2f} h")
+                         f"Table 7.6 (4 x 1400): {r['table_7_6_hours']:.2f} h "
+                         f"({r['table_7_6_hours_with_setup']:.2f} h with each sample's set-up)")
     lines.append(f"peak memory {report['peak_rss_mb']:.0f} MB")
     return "\n".join(lines)

@@ -75,6 +75,11 @@ per node."""
 
 def _as_template(xhat, n_nodes: int | None) -> np.ndarray:
     """Validate a template, return it centred, as a read-only float copy."""
+    return _template_measures(xhat, n_nodes)[0]
+
+
+def _template_measures(xhat, n_nodes: int | None) -> tuple[np.ndarray, float, float]:
+    """(centred read-only template, its area A_0 (um^2), its CSI_0), validated."""
     xhat = np.array(xhat, dtype=float)
     if xhat.ndim != 2 or xhat.shape[1] != 2 or xhat.shape[0] < 3:
         raise ValueError(f"a template must have shape (N, 2) with N >= 3; got {xhat.shape}")
@@ -83,16 +88,17 @@ def _as_template(xhat, n_nodes: int | None) -> np.ndarray:
             f"template has {xhat.shape[0]} nodes but the cell has {n_nodes}; "
             "a template must have one offset per boundary node"
         )
-    if not np.all(np.isfinite(xhat)):
+    if not np.isfinite(xhat).all():
         raise ValueError("template contains non-finite offsets")
-    xhat -= xhat.mean(axis=0)
-    if not geometry.area(xhat) > 0.0:
+    xhat -= xhat.sum(axis=0) / xhat.shape[0]  # the node mean (as xhat.mean(axis=0))
+    a, p = geometry.area_perimeter(xhat)
+    if not a > 0.0:
         raise ValueError(
             "template must be a counter-clockwise polygon of positive area "
-            f"(signed area {geometry.area(xhat):.6g} um^2); reverse its node order"
+            f"(signed area {a:.6g} um^2); reverse its node order"
         )
     xhat.setflags(write=False)
-    return xhat
+    return xhat, float(a), float(4.0 * np.pi * a / p ** 2)
 
 
 @dataclass(eq=False)
@@ -159,9 +165,9 @@ class Cell:
                 )
         elif name == "xhat":
             nodes = self.__dict__.get("nodes")
-            value = _as_template(value, None if nodes is None else nodes.shape[0])
-            object.__setattr__(self, "area_0", float(geometry.area(value)))
-            object.__setattr__(self, "csi_0", float(geometry.csi(value)))
+            value, area_0, csi_0 = _template_measures(value, None if nodes is None else nodes.shape[0])
+            object.__setattr__(self, "area_0", area_0)
+            object.__setattr__(self, "csi_0", csi_0)
         elif name in ("area_0", "csi_0"):
             raise AttributeError(f"{name} is derived from the template; use set_template")
         object.__setattr__(self, name, value)
@@ -231,7 +237,13 @@ class Cell:
     @property
     def shape_factor(self) -> float:
         """(CSI/CSI_0 + A/A_0)/2 of the current polygon (dimensionless); 1 at rest."""
-        return float(shape_factor(self.csi, self.area, self.csi_0, self.area_0))
+        a, csi = self.area_csi()
+        return float(shape_factor(csi, a, self.csi_0, self.area_0))
+
+    def area_csi(self) -> tuple[float, float]:
+        """(A, CSI) of the current polygon in one pass (um^2, dimensionless)."""
+        a, p = geometry.area_perimeter(self.nodes)
+        return float(a), float(4.0 * np.pi * a / p ** 2)
 
 
 # --------------------------------------------------------------------------------------
@@ -364,7 +376,8 @@ class Chemotaxis:
         if grad_c is None:
             raise ValueError("chemotaxis needs grad_c at the cell's nodes (array or callable)")
         g = _sample(grad_c, cell.nodes, "grad_c")
-        beta = mobility(self.beta_0, cell.mu_m, cell.csi, cell.area, cell.csi_0, cell.area_0)
+        a, csi = cell.area_csi()
+        beta = mobility(self.beta_0, cell.mu_m, csi, a, cell.csi_0, cell.area_0)
         return active_chemotaxis(g, beta, self.gamma)
 
 
@@ -454,6 +467,7 @@ def node_step(
     sigma_rw: float,
     rng: np.random.Generator | None,
     noise: str = "per_cell",
+    phi: float | None = None,
 ) -> np.ndarray:
     """Displacement dx_j of one Euler-Maruyama step of Eq 7.12 (um), shape (N, 2).
 
@@ -481,6 +495,9 @@ def node_step(
     noise : {"per_cell", "per_node"}
         One increment per cell shared by its nodes (default, MODEL.md), or independent
         per node.  The centre of a per-node cell diffuses N times more slowly in MSD.
+    phi : float, optional
+        The orientation of Eq 7.11 (rad) if the caller has it already; default: fitted
+        to the current nodes.
 
     Returns
     -------
@@ -491,7 +508,7 @@ def node_step(
         raise ValueError(f"dt must be positive (min); got {dt!r}")
     if noise not in NOISE_MODES:
         raise ValueError(f"noise must be one of {NOISE_MODES}; got {noise!r}")
-    rate = spring_rate(cell)
+    rate = spring_rate(cell, phi)
     if active is not None:
         rate = rate + _sample(active, cell.nodes, "active")
     if substrate_velocity is not None:
@@ -540,7 +557,7 @@ def stretch_matrix(cell: Cell, grad_v, dt: float, phi: float | None = None) -> n
         raise ValueError(f"grad_v must be a 2x2 velocity gradient; got shape {L.shape}")
     if phi is None:
         phi = geometry.orientation(cell.xhat, cell.nodes)
-    b = geometry.rotation(phi)
+    b = geometry.rotation(float(phi))
     return np.eye(2) + dt * (b.T @ (0.5 * (L + L.T)) @ b)
 
 

@@ -133,6 +133,7 @@ class Channel:
     sections: tuple[tuple[float, float], ...] | None = None
     _edges: np.ndarray = field(init=False, repr=False, compare=False)
     _widths: np.ndarray = field(init=False, repr=False, compare=False)
+    _half_pad: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.sections is None:
@@ -163,6 +164,8 @@ class Channel:
             object.__setattr__(self, "sections", secs)  # normalise lists to tuples
         object.__setattr__(self, "_edges", edges)
         object.__setattr__(self, "_widths", widths)
+        # half widths padded with inf for the reservoir and the outlet (see `half_width`)
+        object.__setattr__(self, "_half_pad", 0.5 * np.concatenate([[np.inf], widths, [np.inf]]))
 
     # ----------------------------------------------------------------- constructors
     @classmethod
@@ -240,10 +243,20 @@ class Channel:
 
     def half_width(self, x) -> np.ndarray:
         """w(x)/2 (um); inf outside the channel."""
-        return 0.5 * self.width(x)
+        x = np.asarray(x, dtype=float)
+        hpad = self._half_pad
+        e = self._edges
+        w = np.minimum(hpad[np.searchsorted(e, x, side="right")],
+                       hpad[np.searchsorted(e, x, side="left")])
+        return w if w.ndim else float(w)
 
 
 # --------------------------------------------------------------------------- walls
+def _norm(t: np.ndarray) -> np.ndarray:
+    """Row norms of (n, 2) vectors (``np.linalg.norm(t, axis=1)``, same arithmetic)."""
+    return np.sqrt(t[:, 0] * t[:, 0] + t[:, 1] * t[:, 1])
+
+
 def _points(x) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     if x.ndim != 2 or x.shape[1] != 2:
@@ -258,8 +271,13 @@ def in_contact(channel: Channel, x, tol: float = CONTACT_TOL) -> np.ndarray:
     or past the exit never touch (no walls there).
     """
     x = _points(x)
-    hw = channel.half_width(x[:, 0])
-    return channel.contains(x[:, 0]) & (np.abs(x[:, 1] - channel.y_axis) >= hw - tol)
+    return _in_contact(channel, x[:, 0], x[:, 1], tol)
+
+
+def _in_contact(channel: Channel, x: np.ndarray, y: np.ndarray, tol: float) -> np.ndarray:
+    # outside [x_start, x_end] the half width is inf, so the comparison is False there:
+    # the channel test is implied
+    return np.abs(y - channel.y_axis) >= channel.half_width(x) - tol
 
 
 def wall_normal(channel: Channel, x) -> np.ndarray:
@@ -322,17 +340,21 @@ def constrain_step(channel: Channel, x, dx, forces_mag, mu_f,
     dx = np.array(dx, dtype=float)
     if dx.shape != x.shape:
         raise ValueError(f"dx shape {dx.shape} differs from x shape {x.shape}")
-    contact = in_contact(channel, x, tol)
-    n = wall_normal(channel, x)
-    dn = np.einsum("ij,ij->i", dx, n)
-    dx -= np.where(contact & (dn > 0.0), dn, 0.0)[:, None] * n
+    x0, y0 = x[:, 0], x[:, 1]
+    contact = _in_contact(channel, x0, y0, tol)
+    # n_ob = (0, +-1) (wall_normal): dx . n_ob = +-dx_y, and removing (dx . n_ob) n_ob where
+    # it points into the wall changes dx_y only
+    sign = np.where(y0 >= channel.y_axis, 1.0, -1.0)
+    dn = dx[:, 1] * sign
+    dx[:, 1] -= np.where(contact & (dn > 0.0), dn, 0.0) * sign
     damp = np.minimum(1.0, np.asarray(mu_f, dtype=float) * np.abs(np.asarray(forces_mag, dtype=float)))
     dx[:, 0] -= np.where(contact, damp, 0.0) * dx[:, 0]
-    x_new = x[:, 0] + dx[:, 0]
+    x_new = x0 + dx[:, 0]
     hw = channel.half_width(x_new)
-    y_new = x[:, 1] + dx[:, 1]
-    y_clamped = np.clip(y_new, channel.y_axis - hw, channel.y_axis + hw)
-    dx[:, 1] = np.where(channel.contains(x_new), y_clamped - x[:, 1], dx[:, 1])
+    y_new = y0 + dx[:, 1]
+    y_clamped = np.minimum(np.maximum(y_new, channel.y_axis - hw), channel.y_axis + hw)
+    e = channel._edges
+    dx[:, 1] = np.where((x_new >= e[0]) & (x_new <= e[-1]), y_clamped - y0, dx[:, 1])
     return dx
 
 
@@ -451,21 +473,24 @@ def wall_forces(channel: Channel, nodes, xhat_rot, centre, E_c: float, nu_c: flo
     xc = np.asarray(centre, dtype=float).reshape(2)
     e_star = effective_modulus(E_c, nu_c, E_wall, nu_wall)
 
-    d = np.maximum(0.0, np.linalg.norm(xh, axis=1) - np.linalg.norm(x - xc, axis=1))
-    contact = in_contact(channel, x, tol)
+    d = np.maximum(0.0, _norm(xh) - _norm(x - xc))
+    contact = _in_contact(channel, x[:, 0], x[:, 1], tol)
 
-    x_next = np.roll(x, -1, axis=0)
+    x_next = np.concatenate((x[1:], x[:1]))            # x_{j+1 mod N}
     tvec = x_next - x
-    seg_len = np.linalg.norm(tvec, axis=1)
+    seg_len = _norm(tvec)
     mid = 0.5 * (x + x_next)
     signed_area = 0.5 * np.sum(x[:, 0] * x_next[:, 1] - x_next[:, 0] * x[:, 1])
     orient = 1.0 if signed_area >= 0.0 else -1.0
-    inward = orient * np.stack([-tvec[:, 1], tvec[:, 0]], axis=1)
+    inward = np.empty_like(tvec)
+    inward[:, 0] = -tvec[:, 1]
+    inward[:, 1] = tvec[:, 0]
+    inward *= orient
     inward = np.divide(inward, seg_len[:, None], out=np.zeros_like(inward),
                        where=seg_len[:, None] > 0.0)
 
-    seg_contact = contact | np.roll(contact, -1)
-    d_seg = 0.5 * (d + np.roll(d, -1))
+    seg_contact = contact | np.concatenate((contact[1:], contact[:1]))
+    d_seg = 0.5 * (d + np.concatenate((d[1:], d[:1])))
     upper = mid[:, 1] >= channel.y_axis
     l_lower = float(np.sum(seg_len[seg_contact & ~upper]))
     l_upper = float(np.sum(seg_len[seg_contact & upper]))
@@ -473,9 +498,9 @@ def wall_forces(channel: Channel, nodes, xhat_rot, centre, E_c: float, nu_c: flo
     q = np.divide(0.25 * np.pi * d_seg * e_star, l_side, out=np.zeros_like(d_seg),
                   where=seg_contact & (l_side > 0.0))
     mag = q * seg_len                                   # |force| per segment
-    lumped = 0.5 * (mag + np.roll(mag, 1))              # segments j-1 and j share node j
-    density = 0.5 * (q + np.roll(q, 1))                 # Q_m at node j (friction, Eq 7.14)
-    d_max = float(np.max(d[contact])) if np.any(contact) else 0.0
+    lumped = 0.5 * (mag + np.concatenate((mag[-1:], mag[:-1])))  # segments j-1 and j share node j
+    density = 0.5 * (q + np.concatenate((q[-1:], q[:-1])))       # Q_m at node j (friction, Eq 7.14)
+    d_max = float(np.max(d[contact])) if contact.any() else 0.0
 
     segs = np.flatnonzero(seg_contact)
     return WallLoad(

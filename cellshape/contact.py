@@ -27,6 +27,11 @@ import shapely
 CONTACT_TOL = 1e-3  # um
 
 
+def _next(x: np.ndarray) -> np.ndarray:
+    """Rows shifted by one, ``x[(j + 1) % M]`` (``np.roll(x, -1, axis=0)``, cheaper)."""
+    return np.concatenate((x[1:], x[:1]))
+
+
 def hertz_modulus(E_1: float, nu_1: float, E_2: float = np.inf, nu_2: float = 0.0) -> float:
     """E* of Eq 7.6 (kg/(um min^2)); E_2 = inf is a rigid obstacle, E* = E_1/(1-nu_1^2)."""
     inv = (1 - nu_1**2) / E_1 + (0.0 if np.isinf(E_2) else (1 - nu_2**2) / E_2)
@@ -40,7 +45,7 @@ def nearest_on_polygon(points: np.ndarray, polygon: np.ndarray, with_segment: bo
     polygon segment (joining vertices j, j+1) the nearest point lies on.
     """
     a = polygon
-    b = np.roll(polygon, -1, axis=0)
+    b = _next(polygon)
     ab = b - a                                          # (M, 2)
     ap = points[:, None, :] - a[None, :, :]             # (n, M, 2)
     ab2 = np.einsum("mk,mk->m", ab, ab)
@@ -56,7 +61,7 @@ def nearest_on_polygon(points: np.ndarray, polygon: np.ndarray, with_segment: bo
 
 def outward_normals(polygon: np.ndarray) -> np.ndarray:
     """Unit outward normals (M, 2) of the segments of a counter-clockwise polygon."""
-    e = np.roll(polygon, -1, axis=0) - polygon
+    e = _next(polygon) - polygon
     n = np.c_[e[:, 1], -e[:, 0]]
     length = np.linalg.norm(n, axis=1, keepdims=True)
     return n / np.where(length > 0, length, 1.0)
@@ -73,7 +78,7 @@ def first_crossing(start: np.ndarray, end: np.ndarray, polygon: np.ndarray) -> n
     Paths that do not meet it get s = nan.  Vectorised over paths (n) x segments (M).
     """
     a = polygon
-    e = np.roll(polygon, -1, axis=0) - a                # (M, 2)
+    e = _next(polygon) - a                # (M, 2)
     d = end - start                                     # (n, 2)
     det = d[:, None, 0] * (-e[None, :, 1]) - d[:, None, 1] * (-e[None, :, 0])
     w = a[None, :, :] - start[:, None, :]               # (n, M, 2)
@@ -88,7 +93,19 @@ def first_crossing(start: np.ndarray, end: np.ndarray, polygon: np.ndarray) -> n
 
 
 def _bbox_overlap(a: np.ndarray, b: np.ndarray, pad: float) -> bool:
-    return bool(np.all(a.min(0) - pad <= b.max(0)) and np.all(b.min(0) - pad <= a.max(0)))
+    """Whether the bounding boxes of point sets a and b, grown by pad (um), overlap."""
+    a_lo, a_hi = a.min(0), a.max(0)
+    b_lo, b_hi = b.min(0), b.max(0)
+    return bool(a_lo[0] - pad <= b_hi[0] and a_lo[1] - pad <= b_hi[1]
+                and b_lo[0] - pad <= a_hi[0] and b_lo[1] - pad <= a_hi[1])
+
+
+def _in_box(points: np.ndarray, polygon: np.ndarray, pad: float) -> np.ndarray:
+    """Indices of the points inside the polygon's bounding box grown by pad (um): the only
+    ones that can lie within pad of the polygon, or inside it."""
+    lo, hi = polygon.min(0) - pad, polygon.max(0) + pad
+    return np.flatnonzero((points[:, 0] >= lo[0]) & (points[:, 0] <= hi[0])
+                          & (points[:, 1] >= lo[1]) & (points[:, 1] <= hi[1]))
 
 
 def remove_normal_motion(nodes_i: np.ndarray, dx: np.ndarray, nodes_k: np.ndarray,
@@ -97,11 +114,15 @@ def remove_normal_motion(nodes_i: np.ndarray, dx: np.ndarray, nodes_k: np.ndarra
     of the displacement that points into k (n_ob: k's outward normal there)."""
     if not _bbox_overlap(nodes_i, nodes_k, tol):
         return dx
-    _, dist, seg = nearest_on_polygon(nodes_i, nodes_k, with_segment=True)
-    touching = dist <= tol
-    if not touching.any():
+    near = _in_box(nodes_i, nodes_k, tol)   # the others are farther than tol from k
+    if not len(near):
         return dx
-    n_out = outward_normals(nodes_k)[seg[touching]]
+    _, dist, seg = nearest_on_polygon(nodes_i[near], nodes_k, with_segment=True)
+    hit = dist <= tol
+    if not hit.any():
+        return dx
+    touching = near[hit]
+    n_out = outward_normals(nodes_k)[seg[hit]]
     dn = np.einsum("ij,ij->i", dx[touching], n_out)
     dx = dx.copy()
     dx[touching] -= np.minimum(dn, 0.0)[:, None] * n_out
@@ -187,22 +208,26 @@ def overlapping_pairs(nodes: list[np.ndarray]) -> list[tuple[int, int]]:
 
 def contact_nodes(nodes_i: np.ndarray, nodes_k: np.ndarray, tol: float = CONTACT_TOL) -> np.ndarray:
     """Mask of cell i's nodes within `tol` of cell k's polygon (or inside it)."""
+    mask = np.zeros(len(nodes_i), dtype=bool)
     if not _bbox_overlap(nodes_i, nodes_k, tol):
-        return np.zeros(len(nodes_i), dtype=bool)
-    _, dist = nearest_on_polygon(nodes_i, nodes_k)
-    return (dist <= tol) | inside(nodes_i, nodes_k)
+        return mask
+    near = _in_box(nodes_i, nodes_k, tol)   # the others are neither within tol nor inside
+    if len(near):
+        _, dist = nearest_on_polygon(nodes_i[near], nodes_k)
+        mask[near] = (dist <= tol) | inside(nodes_i[near], nodes_k)
+    return mask
 
 
 def contact_segments(node_mask: np.ndarray) -> np.ndarray:
     """Segments j (joining nodes j, j+1) with an end node in contact."""
-    return node_mask | np.roll(node_mask, -1)
+    return node_mask | _next(node_mask)
 
 
 def ray_extent(offsets: np.ndarray, direction: np.ndarray) -> float:
     """Distance from the origin to a star-shaped polygon `offsets` (M, 2) along `direction`."""
     u = direction / np.linalg.norm(direction)
     a = offsets
-    b = np.roll(offsets, -1, axis=0)
+    b = _next(offsets)
     # Solve s u = a + r (b - a) for s >= 0, r in [0, 1] (2x2 systems, vectorised).
     e = b - a
     det = u[0] * (-e[:, 1]) - u[1] * (-e[:, 0])

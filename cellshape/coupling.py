@@ -12,7 +12,8 @@ them, fully vectorised:
 - :func:`gaussian_load` is the smoothed alternative of thesis Part II (Chapter 5), each
   delta replaced by the Gaussian ``delta_eps(x) = exp(-|x|^2 / (2 eps^2)) / (2 pi eps^2)``;
 - :class:`GradientRecovery` gives a continuous nodal gradient of a P1 field (needed for
-  the chemotactic drive ``grad c`` at cell nodes, MODEL.md section 4).
+  the chemotactic drive ``grad c`` at cell nodes, MODEL.md section 4); ``at`` evaluates
+  it at a few located points without recovering it on the whole mesh.
 
 Lengths in um; forces in whatever unit the caller uses (kg um / min^2 for the substrate).
 """
@@ -61,6 +62,10 @@ class Located:
         """Vertex indices of each point's triangle, shape (n, 3)."""
         return mesh.t[:, self.elements].T
 
+    def __getitem__(self, rows) -> "Located":
+        """The located points ``rows`` (a slice or an index array), as a new Located."""
+        return Located(self.elements[rows], self.bary[rows])
+
 
 def _points(points, name: str = "points") -> np.ndarray:
     pts = np.asarray(points, dtype=float)
@@ -77,9 +82,11 @@ def _points(points, name: str = "points") -> np.ndarray:
 def _cell_coords(lines: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Grid-cell index and local coordinate in [0, 1] of (already clamped) coordinates x."""
     n = lines.size - 1
-    i = np.clip(np.searchsorted(lines, x, side="right") - 1, 0, n - 1)
-    r = (x - lines[i]) / (lines[i + 1] - lines[i])
-    return i, np.clip(r, 0.0, 1.0)
+    i = np.searchsorted(lines, x, side="right") - 1
+    np.minimum(np.maximum(i, 0, out=i), n - 1, out=i)   # np.clip, without its overhead
+    lo = lines[i]
+    r = (x - lo) / (lines[i + 1] - lo)
+    return i, np.minimum(np.maximum(r, 0.0, out=r), 1.0, out=r)
 
 
 def locate(mesh: GridMesh, points) -> Located:
@@ -95,21 +102,20 @@ def locate(mesh: GridMesh, points) -> Located:
     comes from ``np.searchsorted`` on the grid lines, the half from comparing the local
     coordinates (r, s) in [0, 1]^2 (upper-left half if s > r), and the weights are
     ``(1 - r, r - s, s)`` for the lower half ``(v00, v10, v11)`` and ``(1 - s, r, s - r)``
-    for the upper half ``(v00, v11, v01)``.
+    for the upper half ``(v00, v11, v01)``.  One call for all the points of a step (cell
+    nodes, force points, centres, markers) is much cheaper than one call per kind: the
+    cost is almost all per call, not per point.
     """
     pts = _points(points)
     x0, x1, y0, y1 = mesh.bounds
-    x = np.clip(pts[:, 0], x0, x1)
-    y = np.clip(pts[:, 1], y0, y1)
-    i, r = _cell_coords(mesh.xs, x)
-    j, s = _cell_coords(mesh.ys, y)
+    i, r = _cell_coords(mesh.xs, np.minimum(np.maximum(pts[:, 0], x0), x1))
+    j, s = _cell_coords(mesh.ys, np.minimum(np.maximum(pts[:, 1], y0), y1))
     upper = s > r
-    bary = np.where(
-        upper[:, None],
-        np.stack([1.0 - s, r, s - r], axis=1),
-        np.stack([1.0 - r, r - s, s], axis=1),
-    )
-    return Located(mesh.element_index(i, j, upper), bary)
+    bary = np.empty((pts.shape[0], 3))
+    bary[:, 0] = 1.0 - np.maximum(r, s)             # 1 - s (upper), 1 - r (lower)
+    bary[:, 1] = np.where(upper, r, r - s)
+    bary[:, 2] = np.where(upper, s - r, s)
+    return Located(2 * (i + mesh.nx * j) + upper, bary)
 
 
 def interpolate(mesh: GridMesh, nodal, located: Located) -> np.ndarray:
@@ -309,6 +315,41 @@ class GradientRecovery:
              (np.concatenate([2 * Gx.row, 2 * Gy.row + 1]), np.concatenate([Gx.col, Gy.col]))),
             shape=(2 * nv, nv),
         )
+
+        # the same rows padded to a fixed width, for evaluation at a few vertices (`at`)
+        Gc = self.G.tocsr()
+        Gc.sort_indices()
+        counts = np.diff(Gc.indptr)
+        width = int(counts.max()) if counts.size else 0
+        slot = np.arange(Gc.nnz) - np.repeat(Gc.indptr[:-1], counts)
+        rows = np.repeat(np.arange(2 * nv), counts)
+        cols_pad = np.zeros((2 * nv, width), dtype=np.int64)
+        vals_pad = np.zeros((2 * nv, width))
+        cols_pad[rows, slot] = Gc.indices
+        vals_pad[rows, slot] = Gc.data
+        # (nv, 2 width): the x-row's entries, then the y-row's
+        self._cols = cols_pad.reshape(nv, 2 * width)
+        self._vals = vals_pad.reshape(nv, 2, width)
+
+    def at(self, f, located: Located) -> np.ndarray:
+        """Recovered gradient of the nodal field ``f`` at located points, P1-interpolated.
+
+        The same values as ``interpolate(mesh, recover(f), located)`` (up to rounding), but
+        the recovery is evaluated only at the vertices of the points' triangles (a few
+        dozen rows of ``G`` instead of the whole mesh).  ``f`` (nv,) gives (n, 2);
+        ``f`` (nv, k) gives (n, k, 2) with ``[:, i, j] = d f_i / d x_j``.
+        """
+        f = np.asarray(f, dtype=float)
+        verts = self.mesh.t[:, located.elements]                 # (3, n)
+        width = self._vals.shape[2]
+        vals = self._vals[verts]                                  # (3, n, 2, width)
+        fv = f[self._cols[verts]]                                 # (3, n, 2 width[, k])
+        if f.ndim == 1:
+            g = np.einsum("andw,andw->and", vals, fv.reshape(vals.shape))   # (3, n, 2)
+            return np.einsum("and,na->nd", g, located.bary)
+        fv = fv.reshape(vals.shape + f.shape[1:])                 # (3, n, 2, width, k)
+        g = np.einsum("andw,andwk->ankd", vals, fv)               # (3, n, k, 2)
+        return np.einsum("ankd,na->nkd", g, located.bary)
 
     def recover(self, f) -> np.ndarray:
         """Recovered nodal gradient (nv, 2) of the nodal P1 field ``f`` (nv,)."""

@@ -28,6 +28,7 @@ import shapely
 
 __all__ = [
     "area",
+    "area_perimeter",
     "signed_area",
     "perimeter",
     "csi",
@@ -53,8 +54,17 @@ def _polygon(x) -> np.ndarray:
 
 
 def _next(x: np.ndarray) -> np.ndarray:
-    """Nodes shifted by one along the node axis: ``x_{j+1 mod N}``."""
-    return np.roll(x, -1, axis=-2)
+    """Nodes shifted by one along the node axis: ``x_{j+1 mod N}``.
+
+    The same array as ``np.roll(x, -1, axis=-2)``, built by one concatenation (about a
+    sixth of ``np.roll``'s cost on a 40-node cell; these helpers run several times a step).
+    """
+    return np.concatenate((x[..., 1:, :], x[..., :1, :]), axis=-2)
+
+
+def _norm2(t: np.ndarray) -> np.ndarray:
+    """|t| over the last axis of length 2: sqrt(t_x^2 + t_y^2), as ``np.linalg.norm(t, axis=-1)``."""
+    return np.sqrt(t[..., 0] * t[..., 0] + t[..., 1] * t[..., 1])
 
 
 def area(x) -> np.ndarray | float:
@@ -97,7 +107,7 @@ def perimeter(x) -> np.ndarray | float:
         l(dOmega_C) in um.
     """
     x = _polygon(x)
-    p = np.sum(np.linalg.norm(_next(x) - x, axis=-1), axis=-1)
+    p = np.sum(_norm2(_next(x) - x), axis=-1)
     return p[()] if np.ndim(p) == 0 else p
 
 
@@ -116,8 +126,21 @@ def csi(x) -> np.ndarray | float:
     -------
     float or ndarray of shape (...)
     """
+    a, p = area_perimeter(x)
+    return 4.0 * np.pi * a / p ** 2
+
+
+def area_perimeter(x) -> tuple:
+    """(A, l): the signed area (um^2) and the perimeter (um) of ``x`` (..., N, 2) in one pass.
+
+    The same values as :func:`area` and :func:`perimeter` (identical arithmetic), for
+    callers that need both (the shape factor of Eq 7.12's mobility, the CSI).
+    """
     x = _polygon(x)
-    return 4.0 * np.pi * area(x) / perimeter(x) ** 2
+    y = _next(x)
+    a = 0.5 * np.sum(x[..., 0] * y[..., 1] - x[..., 1] * y[..., 0], axis=-1)
+    p = np.sum(_norm2(y - x), axis=-1)
+    return (a[()] if np.ndim(a) == 0 else a), (p[()] if np.ndim(p) == 0 else p)
 
 
 def centre(x) -> np.ndarray:
@@ -132,7 +155,8 @@ def centre(x) -> np.ndarray:
     -------
     ndarray of shape (..., 2)
     """
-    return _polygon(x).mean(axis=-2)
+    x = _polygon(x)
+    return x.sum(axis=-2) / x.shape[-2]  # (the same arithmetic as x.mean(axis=-2))
 
 
 def segments(x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -162,9 +186,12 @@ def segments(x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     x = _polygon(x)
     y = _next(x)
     t = y - x
-    lengths = np.linalg.norm(t, axis=-1)
+    lengths = _norm2(t)
     safe = np.where(lengths > 0, lengths, 1.0)
-    normals = np.stack([-t[..., 1], t[..., 0]], axis=-1) / safe[..., None]
+    normals = np.empty_like(t)
+    normals[..., 0] = -t[..., 1]
+    normals[..., 1] = t[..., 0]
+    normals /= safe[..., None]
     return 0.5 * (x + y), lengths, normals
 
 
@@ -182,7 +209,9 @@ def rotation(phi) -> np.ndarray:
     """
     phi = np.asarray(phi, dtype=float)
     c, s = np.cos(phi), np.sin(phi)
-    return np.stack([np.stack([c, -s], axis=-1), np.stack([s, c], axis=-1)], axis=-2)
+    b = np.empty(phi.shape + (2, 2))
+    b[..., 0, 0], b[..., 0, 1], b[..., 1, 0], b[..., 1, 1] = c, -s, s, c
+    return b
 
 
 def rotate(points, phi) -> np.ndarray:
@@ -226,7 +255,7 @@ def orientation(xhat, x) -> np.ndarray | float:
     """
     xhat = _polygon(xhat)
     x = _polygon(x)
-    y = x - x.mean(axis=-2, keepdims=True)
+    y = x - x.sum(axis=-2, keepdims=True) / x.shape[-2]
     d = np.sum(xhat[..., 0] * y[..., 0] + xhat[..., 1] * y[..., 1], axis=-1)
     c = np.sum(xhat[..., 0] * y[..., 1] - xhat[..., 1] * y[..., 0], axis=-1)
     phi = np.arctan2(c, d)

@@ -26,6 +26,11 @@ for D ~ 200 um^2/min.  Point sources are taken at their positions and rates of t
 time level (the caller passes them); a source outside the domain is clamped to the
 nearest boundary point (:func:`cellshape.coupling.locate`).
 
+Cost (issue 7): on a :class:`GridMesh` the convection load is an array stencil
+(`_GridConvection`, the same sums as `_Convection`), skipped where v = 0 (it is exactly
+zero there), and the point-source load is cached while the sources and rates stay the
+same; the recovered grad c is evaluated only at the vertices around the sampled points.
+
 Units: lengths um, time min, D um^2/min, kappa 1/um, source rates k_s in
 (concentration unit) um^2 / min (a delta has units 1/um^2).  ``c`` is in the
 concentration unit of the caller (e.g. the thesis's dimensionless units).
@@ -98,10 +103,52 @@ class _Convection:
         X = np.empty((c.size, 5))
         X[:, 0] = c
         X[:, 1:3] = v
-        X[:, 3:5] = c[:, None] * v
+        np.multiply(c[:, None], v, out=X[:, 3:5])
         Y = self.S @ X  # (ne, 5) sums over each triangle's vertices
-        integral = Y[:, 0:1] * Y[:, 1:3] + Y[:, 3:5]  # (ne, 2) = 12 int_e c v / |e|
-        return self.B @ integral.T.ravel()
+        integral = np.empty((2, Y.shape[0]))  # 12 int_e c v / |e|, components x then y
+        np.multiply(Y[:, 0], Y[:, 1], out=integral[0])
+        integral[0] += Y[:, 3]
+        np.multiply(Y[:, 0], Y[:, 2], out=integral[1])
+        integral[1] += Y[:, 4]
+        return self.B @ integral.ravel()
+
+
+class _GridConvection:
+    """:class:`_Convection` as array stencils on a tensor grid (same sums, up to rounding).
+
+    On a :class:`GridMesh` rectangle (i, j) of size hx x hy holds the lower-right triangle
+    (v00, v10, v11) and the upper-left one (v00, v11, v01), both of area hx hy / 2, with
+    ``24 |e| grad phi`` = ``(-hy, 0), (hy, -hx), (0, hx)`` and ``(0, -hx), (hy, 0),
+    (-hy, hx)`` at their vertices in that order.  The vertex sums of c, v and c v over
+    each triangle are slices of the (ny+1, nx+1) vertex arrays, and the scatter back to
+    the vertices is six slice additions.
+    """
+
+    def __init__(self, mesh: GridMesh) -> None:
+        self.nx, self.ny = mesh.nx, mesh.ny
+        self.hy24 = (np.diff(mesh.ys) / 24.0)[:, None]   # (ny, 1)
+        self.hx24 = (np.diff(mesh.xs) / 24.0)[None, :]   # (1, nx)
+
+    def __call__(self, c: np.ndarray, v: np.ndarray) -> np.ndarray:
+        nx, ny = self.nx, self.ny
+        X = np.empty((5, ny + 1, nx + 1))          # c, v_x, v_y, c v_x, c v_y at the vertices
+        X[0] = c.reshape(ny + 1, nx + 1)
+        X[1:3] = v.reshape(ny + 1, nx + 1, 2).transpose(2, 0, 1)
+        np.multiply(X[0], X[1:3], out=X[3:5])
+        both = X[:, :-1, :-1] + X[:, 1:, 1:]       # v00 + v11, shared by the two halves
+        lo = both + X[:, :-1, 1:]                  # sums over (v00, v10, v11)
+        up = both + X[:, 1:, :-1]                  # sums over (v00, v11, v01)
+        # 12 int_e c v / |e| = (sum c)(sum v) + sum c v, then times 24 |e| grad phi / 24
+        ax_l = self.hy24 * (lo[0] * lo[1] + lo[3])
+        ay_l = self.hx24 * (lo[0] * lo[2] + lo[4])
+        ax_u = self.hy24 * (up[0] * up[1] + up[3])
+        ay_u = self.hx24 * (up[0] * up[2] + up[4])
+        out = np.zeros((ny + 1, nx + 1))
+        out[:-1, :-1] -= ax_l + ay_u               # v00
+        out[:-1, 1:] += ax_l - ay_l                # v10 (lower only)
+        out[1:, 1:] += ay_l + ax_u                 # v11
+        out[1:, :-1] += ay_u - ax_u                # v01 (upper only)
+        return out.ravel()
 
 
 def convection_load(mesh: GridMesh, c, v) -> np.ndarray:
@@ -158,7 +205,9 @@ class Signal:
             self.A = (self.M / self.dt + self._steady_matrix).tocsc()
             self._lu = spla.splu(self.A, permc_spec="MMD_AT_PLUS_A")
             self._steady_lu = None
-            self._convection = _Convection(mesh)
+            self._convection = _GridConvection(mesh) if isinstance(mesh, GridMesh) else _Convection(mesh)
+            self._M_dt = (self.M / self.dt).tocsr()  # M / dt, applied to c^n every step
+        self._source_cache: tuple | None = None  # (sources bytes, rates bytes, load)
 
     # the factorised matrix depends on these, so they are read-only
     D = property(lambda self: self._D, doc="Diffusion coefficient (um^2/min).")
@@ -181,6 +230,10 @@ class Signal:
     # ------------------------------------------------------------ stepping
     def source_load(self, sources, rates) -> np.ndarray:
         """Nodal load ``sum_s k_s phi_i(x_s)`` of point sources (m, 2) (um) with rates (m,)."""
+        return self._source_load(sources, rates).copy()
+
+    def _source_load(self, sources, rates) -> np.ndarray:
+        """:meth:`source_load` as a read-only array, cached for the last (sources, rates)."""
         rates = np.asarray(rates, dtype=float).ravel()
         nv = self.mesh.n_vertices
         if rates.size == 0:
@@ -188,10 +241,18 @@ class Signal:
         pts = np.asarray(sources, dtype=float).reshape(-1, 2)
         if pts.shape[0] != rates.size:
             raise ValueError(f"{pts.shape[0]} sources but {rates.size} rates")
+        key = (pts.tobytes(), rates.tobytes())
+        cached = self._source_cache
+        if cached is not None and cached[0] == key:
+            return cached[1]  # sources rarely move or switch: located and loaded once
         on = rates != 0.0
         if not on.any():
-            return np.zeros(nv)
-        return point_load(self.mesh, locate(self.mesh, pts[on]), rates[on])
+            load = np.zeros(nv)
+        else:
+            load = point_load(self.mesh, locate(self.mesh, pts[on]), rates[on])
+        load.setflags(write=False)
+        self._source_cache = (key, load)
+        return load
 
     def step(self, sources=None, rates=None, velocity=None, extra_load=None) -> np.ndarray:
         """Advance one time step dt; returns the new ``c``.
@@ -207,8 +268,9 @@ class Signal:
             sources, rates = np.zeros((0, 2)), np.zeros(0)
         v = None if velocity is None else np.asarray(velocity, dtype=float).reshape(-1, 2)
         if self.fast:
-            rhs = self.M @ self.c / self.dt + self.source_load(sources, rates)
-            if v is not None:
+            rhs = self._M_dt @ self.c
+            rhs += self._source_load(sources, rates)
+            if v is not None and v.any():  # the convection load is exactly 0 where v = 0
                 rhs += self._convection(self.c, v)
             if extra_load is not None:
                 rhs += extra_load
@@ -285,5 +347,11 @@ class Signal:
         return self._grad_cache
 
     def gradient(self, located: Located) -> np.ndarray:
-        """Recovered (continuous, P1-interpolated) grad c at located points, shape (n, 2)."""
-        return interpolate(self.mesh, self.nodal_gradient(), located)
+        """Recovered (continuous, P1-interpolated) grad c at located points, shape (n, 2).
+
+        The recovery is evaluated only at the vertices of the points' triangles
+        (:meth:`GradientRecovery.at`) unless the whole nodal gradient is already cached.
+        """
+        if self._grad_cache is not None:
+            return interpolate(self.mesh, self._grad_cache, located)
+        return self.recovery.at(self._c, located)

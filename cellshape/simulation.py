@@ -17,6 +17,13 @@ One step of length dt (thesis section 7.2, MODEL.md sections 1-5), data flowing 
 The fields live on a fixed Eulerian mesh (see `signal` and `substrate`), so nothing is
 reassembled or refactorised in the loop.  One `numpy.random.Generator`, seeded from the
 scenario (or the caller), drives all randomness.
+
+Cost (issue 7): each step computes every cell's centre, orientation and rotated template
+once (`_Frame`) for the forces, the contact depth and the carry; locates all the points
+it samples on the mesh in one call (nodes, force points, centres, wound markers); skips
+pairs of cells whose bounding boxes do not meet (the contact functions would return at
+once for them); and skips work whose result is exactly zero (the carry where v = 0, the
+zero midpoint forces of a cell with P = 0 and no cell contact).
 """
 from __future__ import annotations
 
@@ -25,6 +32,7 @@ import logging
 import math
 import time as wallclock
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -122,6 +130,14 @@ class CellExtra:
     wall_node_force: np.ndarray | None = None
 
 
+class _Frame(NamedTuple):
+    """A cell's centre x_c (um), orientation phi (rad, Eq 7.11) and B(phi) xhat (N, 2) (um)."""
+
+    centre: np.ndarray
+    phi: float
+    equilibrium: np.ndarray
+
+
 # ---------------------------------------------------------------------------------------
 
 class Simulation:
@@ -189,6 +205,8 @@ class Simulation:
         self.penetration = np.zeros(len(self.cells))
         # per-step trajectory (for speeds and transit phases): t, centre x, y, front, rear
         self.track = np.full((self.n_steps + 1, len(self.cells), 5), np.nan)
+        self._offsets = np.cumsum([0] + [c.n_nodes for c in self.cells])
+        self._located: tuple[np.ndarray, coupling.Located] | None = None  # nodes, their location
         self._track_now()
 
     # ---------------------------------------------------------------- the step
@@ -196,28 +214,28 @@ class Simulation:
         s, dt = self.scenario, self.dt
         tic = wallclock.perf_counter
         t0 = tic()
-        sizes = [c.n_nodes for c in self.cells]
-        splits = np.cumsum(sizes)[:-1]
-        all_nodes = np.concatenate([c.nodes for c in self.cells]) if self.cells else np.zeros((0, 2))
-        located = coupling.locate(self.mesh, all_nodes) if len(all_nodes) else None
+        cells = self.cells
+        offsets = self._offsets
+        located = self._node_location()
         grad_c = v_nodes = None
         if located is not None and self.signal is not None and isinstance(self.mechanism, cellmod.Chemotaxis):
-            grad_c = np.split(self.signal.gradient(located), splits)
-        if located is not None and self.substrate is not None:
-            v_nodes = np.split(self.substrate.velocity_at(located), splits)
+            grad_c = self.signal.gradient(located)
+        if located is not None and self.substrate is not None and self.substrate.v.any():
+            v_nodes = self.substrate.velocity_at(located)   # (v = 0 would add exact zeros)
         t1 = tic()
 
         mot = s.motility
         displacements = []
-        touching = s.contact.enabled and len(self.cells) > 1
-        for i, cell in enumerate(self.cells):
-            active = cellmod.active_rate(cell, self.mechanism, None if grad_c is None else grad_c[i])
-            dx = cellmod.node_step(cell, dt, active, None if v_nodes is None else v_nodes[i],
+        touching = s.contact.enabled and len(cells) > 1
+        near = self._near_pairs(contact.CONTACT_TOL) if touching else None
+        for i, cell in enumerate(cells):
+            rows = slice(offsets[i], offsets[i + 1])
+            active = cellmod.active_rate(cell, self.mechanism, None if grad_c is None else grad_c[rows])
+            dx = cellmod.node_step(cell, dt, active, None if v_nodes is None else v_nodes[rows],
                                    mot.sigma_rw, self.rng, mot.noise)
             if touching:
-                for k, other in enumerate(self.cells):
-                    if k != i:
-                        dx = contact.remove_normal_motion(cell.nodes, dx, other.nodes)
+                for k in near[i]:   # the other cells whose boxes reach this one (Eq 7.13)
+                    dx = contact.remove_normal_motion(cell.nodes, dx, cells[k].nodes)
             if self.channel is not None:
                 dx = channelmod.constrain_step(self.channel, cell.nodes, dx,
                                                self.extra[i].wall_node_force, s.channel.mu_f)
@@ -225,24 +243,27 @@ class Simulation:
         if touching:
             self._move_with_contact(displacements)
         else:
-            for cell, dx in zip(self.cells, displacements):
+            for cell, dx in zip(cells, displacements):
                 cell.nodes = cell.nodes + dx
         self._check_nodes()
         t2 = tic()
 
-        points, forces = self._forces()
+        frames = self._frames()
+        points, forces = self._forces(frames)
+        gaussian = s.substrate.point_forces == "gaussian"
+        loc_points, loc_centres, loc_wound = self._locate_step(frames, None if gaussian else points)
         t3 = tic()
         v = None
         if self.substrate is not None:
-            if s.substrate.point_forces == "gaussian":
+            if gaussian:
                 load = coupling.gaussian_load(self.mesh, points, forces, s.substrate.gaussian_width)
             else:
-                load = coupling.point_load(self.mesh, coupling.locate(self.mesh, points), forces)
+                load = coupling.point_load(self.mesh, loc_points, forces)
             v = self.substrate.step(load)
             if not np.isfinite(v).all():
                 raise SimulationError("the substrate velocity is not finite (NaN/inf)",
                                       self.step_index + 1, round((self.step_index + 1) * dt, 12))
-            self._carry(v)
+            self._carry(v, frames, loc_centres, loc_wound)
         t4 = tic()
         if self.signal is not None:
             c = self.signal.step(self.sources, self.rates, velocity=v)
@@ -252,46 +273,135 @@ class Simulation:
         t5 = tic()
         self.step_index += 1
         self.t = round(self.step_index * dt, 12)
-        self._behave()
+        self._behave(loc_centres)
         self._check_health()
         self._track_now()
         t6 = tic()
+        timings = self.timings
         for key, span in (("sense", t1 - t0), ("cells_contact", t2 - t1), ("forces", t3 - t2),
                           ("substrate", t4 - t3), ("signal", t5 - t4), ("behaviours", t6 - t5)):
-            self.timings[key] = self.timings.get(key, 0.0) + span
+            timings[key] = timings.get(key, 0.0) + span
+
+    def _locate_step(self, frames: list["_Frame"], points: np.ndarray | None):
+        """One point location for all that is sampled on the mesh until the nodes move again:
+        the force points (if given and the substrate is on), the cell centres (carry,
+        differentiation), the wound markers and the nodes themselves (sensing at the start
+        of the next step, see `_node_location`).  Returns (points, centres, wound) as
+        Located (None where absent)."""
+        nodes = np.concatenate([c.nodes for c in self.cells]) if self.cells else np.zeros((0, 2))
+        centres = np.array([f.centre for f in frames]).reshape(-1, 2)
+        with_points = points is not None and self.substrate is not None
+        parts = [nodes, centres] + ([points] if with_points else [])
+        if self.wound is not None:
+            parts.append(self.wound)
+        ends = np.cumsum([0] + [len(q) for q in parts])
+        located = coupling.locate(self.mesh, np.concatenate(parts))
+        where = [located[ends[k]:ends[k + 1]] for k in range(len(parts))]
+        self._located = (nodes, where[0])
+        return (where[2] if with_points else None, where[1],
+                where[-1] if self.wound is not None else None)
+
+    def _node_location(self) -> coupling.Located | None:
+        """Located nodes of every cell (concatenated in cell order), or None without cells.
+
+        The last step located the nodes it left (in its one `coupling.locate` call); that
+        location is reused while the nodes are unchanged.
+        """
+        if not self.cells:
+            return None
+        nodes = np.concatenate([c.nodes for c in self.cells])
+        cached = self._located
+        if cached is not None and cached[0].shape == nodes.shape and np.array_equal(cached[0], nodes):
+            return cached[1]
+        return coupling.locate(self.mesh, nodes)
+
+    def _boxes(self) -> np.ndarray:
+        """Bounding boxes of the cells, (n, 2, 2): [i, 0] = (x_min, y_min), [i, 1] = maxima (um)."""
+        box = np.empty((len(self.cells), 2, 2))
+        for i, c in enumerate(self.cells):
+            box[i, 0] = c.nodes.min(axis=0)
+            box[i, 1] = c.nodes.max(axis=0)
+        return box
+
+    def _near_pairs(self, pad: float, box: np.ndarray | None = None) -> list[list[int]]:
+        """For each cell, the other cells whose bounding box, grown by pad (um), meets its own.
+
+        The contact functions make the same test first and do nothing for other pairs, so
+        skipping those pairs here changes nothing; it only saves their calls.
+        """
+        box = self._boxes() if box is None else box
+        lo, hi = box[:, 0], box[:, 1]
+        meet = np.all(lo[:, None, :] - pad <= hi[None, :, :], axis=2)
+        meet &= meet.T
+        np.fill_diagonal(meet, False)
+        return [np.flatnonzero(row).tolist() for row in meet]
 
     def _move_with_contact(self, displacements: list[np.ndarray]) -> None:
-        """Move the cells one after the other, each against the others (see `contact`)."""
+        """Move the cells one after the other, each against the others (see `contact`).
+
+        Only the other cells whose boxes meet the box of the moving cell's start and end
+        positions are passed as obstacles (`contact.move_against` ignores the rest).
+        """
         n = len(self.cells)
         order = range(n) if self.step_index % 2 == 0 else reversed(range(n))
+        box = self._boxes()
         for i in order:
             cell = self.cells[i]
-            others = [c.nodes for k, c in enumerate(self.cells) if k != i]
-            cell.nodes = contact.move_against(cell.nodes, cell.nodes + displacements[i], others)
+            start = cell.nodes
+            end = start + displacements[i]
+            lo = np.minimum(box[i, 0], end.min(axis=0))
+            hi = np.maximum(box[i, 1], end.max(axis=0))
+            meet = np.all(lo <= box[:, 1], axis=1) & np.all(box[:, 0] <= hi, axis=1)
+            meet[i] = False
+            others = [self.cells[k].nodes for k in np.flatnonzero(meet)]
+            cell.nodes = contact.move_against(start, end, others) if others else end
+            box[i, 0] = cell.nodes.min(axis=0)
+            box[i, 1] = cell.nodes.max(axis=0)
 
     # ---------------------------------------------------------------- forces
-    def _forces(self) -> tuple[np.ndarray, np.ndarray]:
-        """Point forces on the substrate (points (m, 2) um, forces (m, 2) kg um/min^2)."""
+    def _frames(self) -> list["_Frame"]:
+        """Each cell's centre, orientation (Eq 7.11) and rotated template B(phi) xhat, once
+        per step for the forces, the contact depth and the carry (the nodes do not move
+        between them)."""
+        frames = []
+        for c in self.cells:
+            phi = float(geometry.orientation(c.xhat, c.nodes))
+            centre = c.nodes.sum(axis=0) / c.n_nodes   # the node mean, as geometry.centre
+            frames.append(_Frame(centre, phi, geometry.rotate(c.xhat, phi)))
+        return frames
+
+    def _forces(self, frames: list["_Frame"] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Point forces on the substrate (points (m, 2) um, forces (m, 2) kg um/min^2).
+
+        Traction P n dGamma at every segment midpoint (Eq 7.4), replaced by the Hertz
+        repulsion on segments touching another cell (Eq 7.5-7.7); a cell's wall segments
+        push (Eq 7.8) and do not pull.  A cell with P = 0 and no cell contact exerts only
+        its wall forces: its zero midpoint forces are left out (they add nothing to the
+        load).
+        """
         s = self.scenario
+        frames = self._frames() if frames is None else frames
         pts, frc = [], []
-        n = len(self.cells)
-        centres = [c.centre for c in self.cells]
-        phis = [c.orientation for c in self.cells]
-        equilibria = [geometry.rotate(c.xhat, phi) for c, phi in zip(self.cells, phis)]
+        cells = self.cells
         self.contact_force[:] = 0.0
         self.penetration[:] = 0.0
-        for i, cell in enumerate(self.cells):
-            mid, length, normal = geometry.segments(cell.nodes)
-            force = self.extra[i].traction * normal * length[:, None]    # pulling, Eq 7.4
-            if s.contact.enabled:
-                for k in range(n):
-                    if k == i:
-                        continue
-                    seg = contact.contact_segments(contact.contact_nodes(cell.nodes, self.cells[k].nodes))
-                    if not seg.any():
-                        continue
-                    d = contact.penetration_depth(centres[i], equilibria[i], centres[k], equilibria[k])
-                    e_star = contact.hertz_modulus(cell.E_c, cell.nu_c, self.cells[k].E_c, self.cells[k].nu_c)
+        near = self._near_pairs(contact.CONTACT_TOL) if s.contact.enabled and len(cells) > 1 else None
+        for i, cell in enumerate(cells):
+            touching = []
+            if near is not None:
+                for k in near[i]:
+                    seg = contact.contact_segments(contact.contact_nodes(cell.nodes, cells[k].nodes))
+                    if seg.any():
+                        touching.append((k, seg))
+            traction = self.extra[i].traction
+            force = None
+            if traction != 0.0 or touching:
+                mid, length, normal = geometry.segments(cell.nodes)
+                force = traction * normal * length[:, None]    # pulling, Eq 7.4
+                for k, seg in touching:
+                    d = contact.penetration_depth(frames[i].centre, frames[i].equilibrium,
+                                                  frames[k].centre, frames[k].equilibrium)
+                    e_star = contact.hertz_modulus(cell.E_c, cell.nu_c, cells[k].E_c, cells[k].nu_c)
                     l_m = float(length[seg].sum())
                     q = math.pi / 4 * d * e_star / l_m                          # Eq 7.7
                     force[seg] = -q * normal[seg] * length[seg, None]          # Eq 7.5
@@ -299,44 +409,61 @@ class Simulation:
                     self.penetration[i] = max(self.penetration[i], d)
             if self.channel is not None:
                 c = s.channel
-                wall = channelmod.wall_forces(self.channel, cell.nodes, equilibria[i], centres[i],
-                                              cell.E_c, cell.nu_c,
+                wall = channelmod.wall_forces(self.channel, cell.nodes, frames[i].equilibrium,
+                                              frames[i].centre, cell.E_c, cell.nu_c,
                                               E_wall=np.inf if c.E_wall is None else c.E_wall,
                                               nu_wall=c.nu_wall)
                 self.wall[i] = wall
                 self.extra[i].wall_node_force = wall.node_force
-                force[wall.segments] = 0.0      # wall segments push (Eq 7.8), never pull
+                if force is not None:
+                    force[wall.segments] = 0.0      # wall segments push (Eq 7.8), never pull
                 pts.append(wall.points)
                 frc.append(wall.forces)
-            pts.append(mid)
-            frc.append(force)
+            if force is not None:
+                pts.append(mid)
+                frc.append(force)
         if not pts:
             return np.zeros((0, 2)), np.zeros((0, 2))
         return np.concatenate(pts), np.concatenate(frc)
 
     # ---------------------------------------------------------------- carried by the tissue
-    def _carry(self, v: np.ndarray) -> None:
+    def _carry(self, v: np.ndarray, frames: list["_Frame"], loc_centres: coupling.Located,
+               loc_wound: coupling.Located | None) -> None:
+        """Carry the templates (stretch by sym grad v at the centre) and the wound markers.
+
+        Where grad v = 0 the stretch is exactly I (templates unchanged) and where v = 0 the
+        markers do not move, so those cases are skipped.
+        """
         dt = self.dt
+        if not v.any():
+            return
         if self.cells:
-            centres = np.array([c.centre for c in self.cells])
-            grads = self.substrate.velocity_gradient_at(coupling.locate(self.mesh, centres))
-            for cell, extra, L in zip(self.cells, self.extra, grads):
-                m = cellmod.stretch_matrix(cell, L, dt)
+            grads = self.substrate.velocity_gradient_at(loc_centres)
+            for cell, extra, L, frame in zip(self.cells, self.extra, grads, frames):
+                if not L.any():
+                    continue
+                m = cellmod.stretch_matrix(cell, L, dt, phi=frame.phi)
                 extra.stretch = m @ extra.stretch
                 cell.set_template(extra.base @ extra.stretch.T)
         if self.wound is not None:
-            self.wound = self.wound + dt * coupling.interpolate(
-                self.mesh, v, coupling.locate(self.mesh, self.wound))
+            self.wound = self.wound + dt * coupling.interpolate(self.mesh, v, loc_wound)
 
     # ---------------------------------------------------------------- behaviours
-    def _behave(self) -> None:
+    def _behave(self, loc_centres: coupling.Located | None = None) -> None:
         s = self.scenario
         if len(self.sources) and self.engulfs.any():
+            reach = s.signal.engulf_distance
             for j in np.flatnonzero(self.engulfs & (self.rates > 0)):
+                point = self.sources[j:j + 1]
                 for cell in self.cells:
-                    point = self.sources[j:j + 1]
+                    # a source farther than `reach` from the cell's bounding box is neither
+                    # inside the cell nor within `reach` of its boundary
+                    gap = np.maximum(np.maximum(cell.nodes.min(axis=0) - point[0],
+                                                point[0] - cell.nodes.max(axis=0)), 0.0)
+                    if math.hypot(gap[0], gap[1]) > reach:
+                        continue
                     _, dist = contact.nearest_on_polygon(point, cell.nodes)
-                    if contact.inside(point, cell.nodes)[0] or dist[0] <= s.signal.engulf_distance:
+                    if contact.inside(point, cell.nodes)[0] or dist[0] <= reach:
                         self.rates[j] = 0.0
                         log.info("source %d engulfed at t = %.3g min", j, self.t)
                         break
@@ -344,7 +471,9 @@ class Simulation:
         if not d.enabled or self.signal is None:
             return
         centres = np.array([c.centre for c in self.cells])
-        c_at = self.signal.sample(coupling.locate(self.mesh, centres))
+        if loc_centres is None or len(loc_centres) != len(centres):
+            loc_centres = coupling.locate(self.mesh, centres)
+        c_at = self.signal.sample(loc_centres)
         for i, (cell, extra) in enumerate(zip(self.cells, self.extra)):
             if extra.t_w is None and s.cells[i].differentiates and c_at[i] > d.threshold:
                 extra.t_w = self.t
@@ -372,9 +501,10 @@ class Simulation:
         W, H = self.scenario.domain.width, self.scenario.domain.height
         for i, cell in enumerate(self.cells):
             x = cell.nodes
-            if not np.isfinite(x).all():
+            lo, hi = x.min(axis=0), x.max(axis=0)    # NaN and inf propagate into these
+            if not (math.isfinite(lo[0] + lo[1]) and math.isfinite(hi[0] + hi[1])):
                 raise SimulationError("a node position is not finite (NaN/inf)", self.step_index, self.t, i)
-            if x[:, 0].min() < 0 or x[:, 0].max() > W or x[:, 1].min() < 0 or x[:, 1].max() > H:
+            if lo[0] < 0 or hi[0] > W or lo[1] < 0 or hi[1] > H:
                 raise SimulationError("a node left the domain", self.step_index, self.t, i)
             if geometry.area(x) <= 0:
                 raise SimulationError("the cell polygon inverted (area <= 0)", self.step_index, self.t, i)
@@ -387,10 +517,13 @@ class Simulation:
 
     # ---------------------------------------------------------------- records
     def _track_now(self) -> None:
+        row = self.track[self.step_index]
         for i, cell in enumerate(self.cells):
             x = cell.nodes
-            c = cell.centre
-            self.track[self.step_index, i] = (self.t, c[0], c[1], x[:, 0].max(), x[:, 0].min())
+            row[i, 0] = self.t
+            row[i, 1:3] = x.sum(axis=0) / x.shape[0]   # the centre (node mean)
+            row[i, 3] = x[:, 0].max()
+            row[i, 4] = x[:, 0].min()
 
     def phases(self, i: int = 0):
         """Transit phases of cell i so far (MODEL.md 6), or None without a channel."""

@@ -65,11 +65,21 @@ into a fixed CSR pattern (COO->CSR map precomputed) and refactorised when a solv
 ``refactor_after`` iterations or fails to converge.  The reference path (``fast=False``)
 assembles the whole operator with scikit-fem forms every step, calls ``spsolve`` and
 updates the strain in tensor form (:func:`strain_update`), convection edge by edge.
+
+Cost of a lagged step (issue 7; the same arithmetic up to rounding): the free DOFs are
+numbered in a fill-reducing order (minimum degree on the vertex graph, both DOFs of a
+vertex together; :func:`_fill_reducing_order`), which shrinks L + U of K0 from 673k to
+561k nonzeros on the SNB10 mesh; on a :class:`cellshape.mesh.GridMesh` the gradient
+L = B v and the upwind transport are array stencils (:class:`_GridKernels`) instead of
+sparse products; the product terms of eps with L^n are formed once for the stress and
+the strain update; the residual check is evaluated only when read
+(:class:`SolveStats`); and a substrate at rest (v = eps = L = 0) under zero load skips
+the arithmetic of a step whose every term is exactly zero.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -135,14 +145,40 @@ class SolveStats:
     ``||b - K v|| / ||b||``) describe the last step; ``refactorisations`` (after the
     initial factorisation), ``total_iterations`` and ``steps`` are cumulative;
     ``substeps`` is the number of convection sub-steps of the last step.
+
+    The lagged scheme's residual (one product with K0 and two norms, ~10% of a step) is
+    evaluated only when ``residual`` is read: the step stores the solve's right-hand side
+    and solution, nothing else changes.
     """
 
     iterations: int = 0
-    residual: float = 0.0
+    residual_value: float = field(default=0.0, repr=False)
     refactorisations: int = 0
     total_iterations: int = 0
     steps: int = 0
     substeps: int = 1
+    _pending: object = field(default=None, repr=False, compare=False)
+
+    @property
+    def residual(self) -> float:
+        """``||b - K v|| / ||b||`` of the last step's solve."""
+        if self._pending is not None:
+            self.residual_value = float(self._pending())
+            self._pending = None
+        return self.residual_value
+
+    @residual.setter
+    def residual(self, value: float) -> None:
+        self.residual_value = float(value)
+        self._pending = None
+
+    def defer_residual(self, evaluate) -> None:
+        """Set the residual to ``evaluate()``, called on first read."""
+        self._pending = evaluate
+
+    def __getstate__(self) -> dict:
+        self.residual  # evaluate before pickling (the closure holds the solver's arrays)
+        return self.__dict__.copy()
 
 
 # ------------------------------------------------------------------------ P1 geometry
@@ -207,6 +243,129 @@ def _mesh_arrays(mesh):
         return np.asarray(mesh.p, float), np.asarray(mesh.t), mesh.boundary_nodes(), mesh
     return (np.asarray(mesh.p, float), np.asarray(mesh.t), np.asarray(mesh.boundary_vertices),
             mesh.skfem)
+
+
+def _fill_reducing_order(t: np.ndarray, free_idx: np.ndarray, nv: int) -> np.ndarray:
+    """The free DOFs ``free_idx`` (vector P1, 2 per vertex) in a fill-reducing order.
+
+    Minimum degree (SuperLU's MMD on A^T + A) applied to the graph of the free
+    *vertices* (two triangles' vertices are adjacent when they share a triangle), and each
+    vertex's two DOFs kept next to each other.  On the SNB10 mesh (88 x 40 grid, 6786
+    free DOFs) the LU of K0 then has 561k nonzeros in L + U, against 673k for MMD on the
+    DOF matrix (which, pruned of its exact-zero entries, is ordered worse) and 587k-606k
+    for nested dissection built from the grid lines; fewer nonzeros is a proportionally
+    cheaper triangular solve (and factorisation).
+    """
+    verts = free_idx[::2] // 2
+    if free_idx.size != 2 * verts.size or np.any(free_idx[::2] != 2 * verts) \
+            or np.any(free_idx[1::2] != 2 * verts + 1):
+        return free_idx  # not whole vertices: keep the natural order
+    local = -np.ones(nv, dtype=np.int64)
+    local[verts] = np.arange(verts.size)
+    lt = local[t]  # (3, ne), -1 at constrained vertices
+    a = np.concatenate([lt[0], lt[1], lt[2], lt[1], lt[2], lt[0]])
+    b = np.concatenate([lt[1], lt[2], lt[0], lt[0], lt[1], lt[2]])
+    keep = (a >= 0) & (b >= 0)
+    n = verts.size
+    graph = sp.csr_matrix((-np.ones(keep.sum()), (a[keep], b[keep])), shape=(n, n))
+    graph.sum_duplicates()
+    graph.data[:] = -1.0
+    degree = -np.asarray(graph.sum(axis=1)).ravel()
+    graph = (graph + sp.diags(degree + 1.0)).tocsc()  # an M-matrix: factorises without pivoting
+    order = spla.splu(graph, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                      options={"SymmetricMode": True}).perm_c
+    vo = verts[np.argsort(order)]
+    return np.stack([2 * vo, 2 * vo + 1], axis=1).ravel()
+
+
+class _GridKernels:
+    """The fast step's element operators as array stencils on a tensor grid (GridMesh).
+
+    On :class:`cellshape.mesh.GridMesh` (rectangle (i, j) split into the lower-right
+    triangle (v00, v10, v11) and the upper-left one (v00, v11, v01); vertex and element
+    arrays reshape to (ny+1, nx+1) and (ny, nx, 2)) the P1 gradient of a triangle is a
+    difference along one grid line divided by that line's spacing, so
+
+    * ``grad``: L = B v (the sparse gradient operator) is four differences of v;
+    * ``fluxes``, ``upwind_rate``, ``inflow``: the edge fluxes q_f = |f| n_f . (v_a + v_b)/2
+      and the upwind jumps are taken per edge family (the rectangle diagonals, the vertical
+      and the horizontal grid edges).
+
+    Same arithmetic as the sparse operators up to rounding (the tests compare them); no
+    index arrays are streamed, so a step touches less memory.  (The load B^T (|e| S) stays
+    a sparse product: as a stencil of strided slices it measured slower.)
+    """
+
+    def __init__(self, mesh) -> None:
+        self.nx, self.ny = nx, ny = mesh.nx, mesh.ny
+        hx, hy = np.diff(mesh.xs), np.diff(mesh.ys)
+        self.inv_hx = 1.0 / hx                      # (nx,)
+        self.inv_hy = (1.0 / hy)[:, None]           # (ny, 1)
+        # edge families: diagonal (lower -> upper, normal (-hy, hx)), vertical at x_i,
+        # i = 1..nx-1 (lower of i-1 -> upper of i, normal (hy, 0)), horizontal at y_j,
+        # j = 1..ny-1 (upper of j-1 -> lower of j, normal (0, hx)); normals scaled by |f|
+        self.dhx = 0.5 * hx[None, :]                # (1, nx)
+        self.dhy = 0.5 * hy[:, None]                # (ny, 1)
+
+    def grad(self, v: np.ndarray) -> np.ndarray:
+        """Element gradients (4, ne), components (00, 01, 10, 11), of nodal v (nv, 2)."""
+        nx, ny = self.nx, self.ny
+        F = v.reshape(ny + 1, nx + 1, 2).transpose(2, 0, 1)       # (2, ny+1, nx+1) view
+        DX = (F[:, :, 1:] - F[:, :, :-1]) * self.inv_hx              # (2, ny+1, nx)
+        DY = (F[:, 1:] - F[:, :-1]) * self.inv_hy                    # (2, ny, nx+1)
+        L = np.empty((2, 2, ny, nx, 2))                              # [k, d/dx_j, j, i, half]
+        L[:, 0, :, :, 0] = DX[:, :-1]     # lower (v00, v10, v11): (v10 - v00) / hx
+        L[:, 0, :, :, 1] = DX[:, 1:]      # upper (v00, v11, v01): (v11 - v01) / hx
+        L[:, 1, :, :, 0] = DY[:, :, 1:]   # lower: (v11 - v10) / hy
+        L[:, 1, :, :, 1] = DY[:, :, :-1]  # upper: (v01 - v00) / hy
+        return L.reshape(4, -1)
+
+    def fluxes(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Edge fluxes |f| n_f . (v_a + v_b)/2 of nodal v (nv, 2): diagonal (ny, nx),
+        vertical (ny, nx-1), horizontal (ny-1, nx), each from its first to its second
+        element (see the class docstring)."""
+        nx, ny = self.nx, self.ny
+        F = v.reshape(ny + 1, nx + 1, 2)
+        s = F[:-1, :-1] + F[1:, 1:]                                  # v00 + v11
+        q_d = self.dhx * s[..., 1] - self.dhy * s[..., 0]
+        q_v = self.dhy * (F[:-1, 1:-1, 0] + F[1:, 1:-1, 0])
+        q_h = self.dhx * (F[1:-1, :-1, 1] + F[1:-1, 1:, 1])
+        return q_d, q_v, q_h
+
+    def upwind_rate(self, E: np.ndarray, fam) -> np.ndarray:
+        """sum over inflow edges of |q_f| (eps_e - eps_upwind), (3, ne), for components
+        E (3, ne) and the families' [q+, q-] pairs ``fam``."""
+        nx, ny = self.nx, self.ny
+        E = E.reshape(3, ny, nx, 2)
+        lower = np.ascontiguousarray(E[..., 0])
+        upper = np.ascontiguousarray(E[..., 1])
+        (pd, md), (pv, mv), (ph, mh) = fam
+        jd = upper - lower                                # diagonal: upper - lower
+        jv = upper[:, :, 1:] - lower[:, :, :-1]           # vertical: right upper - left lower
+        jh = lower[:, 1:] - upper[:, :-1]                 # horizontal: top lower - bottom upper
+        into_upper = pd * jd
+        into_upper[:, :, 1:] += pv * jv
+        into_upper[:, :-1] -= mh * jh
+        into_lower = md * jd                              # (negated below)
+        into_lower[:, :, :-1] += mv * jv
+        into_lower[:, 1:] -= ph * jh
+        rate = np.empty((3, ny, nx, 2))
+        np.negative(into_lower, out=rate[..., 0])
+        rate[..., 1] = into_upper
+        return rate.reshape(3, -1)
+
+    def inflow(self, fam) -> np.ndarray:
+        """sum over inflow edges of |q_f| per element, (ne,)."""
+        nx, ny = self.nx, self.ny
+        (pd, md), (pv, mv), (ph, mh) = fam
+        out = np.zeros((ny, nx, 2))
+        out[..., 1] += pd
+        out[..., 0] += md
+        out[:, 1:, 1] += pv
+        out[:, :-1, 0] += mv
+        out[1:, :, 0] += ph
+        out[:-1, :, 1] += mh
+        return out.reshape(-1)
 
 
 def _to_tensor(ec: np.ndarray) -> np.ndarray:
@@ -295,15 +454,23 @@ class Substrate:
         self._c = 1.0 / (1.0 + self.params.alpha * self.dt)
         self._k2mu = self._c * self.dt * 2.0 * mu  # c dt 2 mu
         self._klam = self._c * self.dt * lam  # c dt lambda
+        self._c2mu = self._c * 2.0 * mu  # c 2 mu
+        self._clam = self._c * lam  # c lambda
 
         free = np.ones(self.n_dofs, dtype=bool)
         free[2 * bnd] = False
         free[2 * bnd + 1] = False
-        self._free_idx = np.flatnonzero(free)
+        # the free DOFs, numbered in a fill-reducing order: every free-DOF vector and
+        # matrix (K0, the LU, B restricted to the free columns) uses this order
+        self._free_idx = _fill_reducing_order(t, np.flatnonzero(free), nv) if self.fast \
+            else np.flatnonzero(free)
         self._nf = self._free_idx.size
 
         self._setup_gradient_operator()
         self._setup_convection()
+        from cellshape.mesh import GridMesh
+
+        self._grid = _GridKernels(mesh) if self.fast and isinstance(mesh, GridMesh) else None
         self._mass = self._mass_matrix() if self.params.rho > 0 else None
 
         # state
@@ -313,7 +480,6 @@ class Substrate:
         self._e = np.zeros((3, ne))  # strain components (xx, xy, yy)
         self._Lc = np.zeros((4, ne))  # last velocity gradient (00, 01, 10, 11)
         self.time = 0.0
-        self._grad_cache = None
         self._recovery = None
         self.stats = SolveStats()
 
@@ -372,6 +538,12 @@ class Substrate:
         self._BT = B.T.tocsr()
         self._Bf = B[:, self._free_idx].tocsr()
         self._BfT = self._Bf.T.tocsr()
+        # load int S : grad w of a symmetric P0 stress given by its components (xx, xy, yy),
+        # areas folded in, free rows only: (nf, 3 ne)
+        BTa = (self._BfT @ sp.diags(np.tile(self._area, 4))).tocsc()
+        self._SfT = sp.hstack([BTa[:, :ne], BTa[:, ne:2 * ne] + BTa[:, 2 * ne:3 * ne],
+                               BTa[:, 3 * ne:]]).tocsr()
+        self._SfT.sort_indices()
 
     def _elastic_flat(self, ec: np.ndarray) -> np.ndarray:
         """C : eps = 2 mu eps + lambda tr(eps) I, as (4, ne) components from (3, ne)."""
@@ -445,38 +617,82 @@ class Substrate:
                          2 * self._cf[1], 2 * self._cf[1] + 1], axis=1).ravel()
         vals = 0.5 * np.stack([self._cn[0], self._cn[1], self._cn[0], self._cn[1]], axis=1).ravel()
         self._Q = sp.csr_matrix((vals, (rows, cols)), shape=(nfi, self.n_dofs))
-        # fixed CSR pattern of the off-diagonal upwind couplings: entry (e2, e1) carries the
-        # flux into e2, entry (e1, e2) the flux into e1 (two elements share at most one edge)
-        pat = sp.csr_matrix((np.arange(1, 2 * nfi + 1, dtype=float),
-                             (np.concatenate([e2, e1]), np.concatenate([e1, e2]))), shape=(ne, ne))
-        self._off_perm = pat.data.astype(np.int64) - 1  # CSR slot -> index in [into2, into1]
-        self._off_indices, self._off_indptr = pat.indices, pat.indptr
+        # fixed operators of the fast transport on the flattened components (3 ne,):
+        # D3: differences d_f = eps_e2 - eps_e1 across each interior edge, per component;
+        # S3: scatter of [q+ d; q- d] (per component) as +q+ d into e2 and -q- d into e1,
+        # so that (S3 @ W) is the upwind rate sum_{f in} |q_f| (eps_e - eps_upwind);
+        # Sabs: the inflow sum_{f in} |q_f| of [q+; q-] (only when the Courant bound fails)
+        f = np.arange(nfi)
+        D = sp.csr_matrix((np.r_[np.ones(nfi), -np.ones(nfi)], (np.r_[f, f], np.r_[e2, e1])),
+                          shape=(nfi, ne))
+        S = sp.csr_matrix((np.r_[np.ones(nfi), -np.ones(nfi)], (np.r_[e2, e1], np.r_[f, nfi + f])),
+                          shape=(ne, 2 * nfi))
+        self._D3 = sp.block_diag([D] * 3, format="csr")
+        self._S3 = sp.block_diag([S] * 3, format="csr")
+        self._Sabs = abs(S).tocsr()
+        self._dt_area = self.dt / self._area
+        self._dt_area_max = float(self._dt_area.max())
 
     def _convect(self, ec: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Components (3, ne) of eps - dt (v . grad) eps, first-order upwind with the edge fluxes of v.
 
         ``(v . grad) eps ~ sum_f q_f (eps_f - eps_e) / |e|`` with q_f the outward flux and
         eps_f the upwind value: only inflow edges contribute,
-        ``rate_e = (inflow_e eps_e - sum_{f in} |q_f| eps_neighbour) / |e|``.
+        ``rate_e = sum_{f in} |q_f| (eps_e - eps_neighbour) / |e|``.  Four products with
+        fixed sparse matrices: the fluxes ``q = Q v``, the jumps ``D3 eps`` across the
+        edges, their upwind scatter ``S3 [q+ jump; q- jump]`` and (only if the bound
+        ``3 max|q| dt / min|e| <= 0.9`` on the Courant number fails) the inflows.
         """
+        if self._grid is not None:
+            return self._convect_grid(ec, v)
         q = self._Q @ v.reshape(-1)
-        into = np.concatenate([np.maximum(q, 0.0), np.maximum(-q, 0.0)])  # into e2, into e1
-        inflow = (np.bincount(self._ce2, into[:q.size], self.n_elements)
-                  + np.bincount(self._ce1, into[q.size:], self.n_elements))
-        courant = float(np.max(inflow / self._area)) * self.dt
-        if courant == 0.0:
+        qmax = float(np.max(np.abs(q))) if q.size else 0.0
+        if qmax == 0.0:
             self.stats.substeps = 1
             return ec
-        nsub = max(1, math.ceil(courant / 0.9))
+        nfi = q.size
+        qq = np.empty(2 * nfi)                    # [q+, q-]: flux into e2, into e1
+        np.maximum(q, 0.0, out=qq[:nfi])
+        np.subtract(qq[:nfi], q, out=qq[nfi:])    # max(q, 0) - q = max(-q, 0), exactly
+        # every element has at most 3 inflow edges, so the Courant number is at most
+        if 3.0 * qmax * self._dt_area_max <= 0.9:
+            nsub = 1
+        else:
+            inflow = self._Sabs @ qq
+            nsub = max(1, math.ceil(float(np.max(inflow * self._dt_area)) / 0.9))
         self.stats.substeps = nsub
-        off = sp.csr_matrix((into[self._off_perm], self._off_indices, self._off_indptr),
-                            shape=(self.n_elements, self.n_elements))
-        scale = (self.dt / nsub) / self._area
-        diag = 1.0 - scale * inflow
-        e = np.ascontiguousarray(ec.T)  # (ne, 3)
+        scale = self._dt_area if nsub == 1 else self._dt_area / nsub
+        qq = qq.reshape(1, 2, nfi)
+        e = ec
         for _ in range(nsub):  # convection sub-steps, not a loop over elements
-            e = diag[:, None] * e + scale[:, None] * (off @ e)
-        return np.ascontiguousarray(e.T)
+            jump = (self._D3 @ e.ravel()).reshape(3, 1, nfi)
+            rate = (self._S3 @ (qq * jump).ravel()).reshape(3, -1)
+            e = e - scale * rate
+        return e
+
+    def _convect_grid(self, ec: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """:meth:`_convect` with the grid stencils of :class:`_GridKernels` (same scheme)."""
+        g = self._grid
+        fam = []
+        qmax = 0.0
+        for q in g.fluxes(v):  # the three edge families
+            qp = np.maximum(q, 0.0)
+            fam.append((qp, qp - q))  # (q+, q-): max(q, 0) - q = max(-q, 0), exactly
+            if q.size:
+                qmax = max(qmax, float(q.max()), -float(q.min()))
+        if qmax == 0.0:
+            self.stats.substeps = 1
+            return ec
+        if 3.0 * qmax * self._dt_area_max <= 0.9:  # at most 3 inflow edges per element
+            nsub = 1
+        else:
+            nsub = max(1, math.ceil(float(np.max(g.inflow(fam) * self._dt_area)) / 0.9))
+        self.stats.substeps = nsub
+        scale = self._dt_area if nsub == 1 else self._dt_area / nsub
+        e = ec
+        for _ in range(nsub):  # convection sub-steps, not a loop over elements
+            e = e - scale * g.upwind_rate(e, fam)
+        return e
 
     # ------------------------------------------------------------------ assembly
     def _mass_matrix(self) -> sp.csr_matrix:
@@ -528,11 +744,14 @@ class Substrate:
         """The full system matrix K(eps) over the free DOFs (CSR, fast path only).
 
         ``eps`` (ne, 2, 2) defaults to the current strain.  Assembled by vectorised numpy
-        into the fixed pattern.
+        into the fixed pattern.  Rows and columns are the free DOFs in increasing order
+        (the solver works in a fill-reducing order of them internally).
         """
         if not self.fast:
             raise RuntimeError("Substrate.operator is available on the fast path (fast=True) only")
-        return self._assemble(self._e if eps is None else Substrate._components(eps))
+        K = self._assemble(self._e if eps is None else Substrate._components(eps))
+        natural = np.argsort(self._free_idx)  # internal (fill-reducing) -> increasing DOF order
+        return K[natural][:, natural].tocsr()
 
     def _assemble(self, ec: np.ndarray) -> sp.csr_matrix:
         """K0 + the eps-dependent part for strain components ec (3, ne), fixed CSR pattern."""
@@ -545,7 +764,9 @@ class Substrate:
         return np.stack([e[:, 0, 0], 0.5 * (e[:, 0, 1] + e[:, 1, 0]), e[:, 1, 1]])
 
     def _factorise(self, ec: np.ndarray) -> None:
-        self._lu = spla.splu(self._assemble(ec).tocsc(), permc_spec="MMD_AT_PLUS_A")
+        """Sparse LU of K(eps); the free DOFs are already in a fill-reducing order
+        (:func:`_fill_reducing_order`), so SuperLU keeps the columns as they are."""
+        self._lu = spla.splu(self._assemble(ec).tocsc(), permc_spec="NATURAL")
         self.stats.refactorisations += 1
 
     def _apply(self, x: np.ndarray, ec: np.ndarray) -> np.ndarray:
@@ -570,24 +791,23 @@ class Substrate:
                              f"got {load.shape}")
         if not self.fast:
             return self._reference_step(load)
+        if not load.any() and self._at_rest():
+            return self._rest_step()
         ec = self._convect(self._e, self.v) if self.convection else self._e
-        known = self._c * self._elastic_flat(ec)  # stress terms known before the solve
         if self.scheme == "lagged":
-            known += self._eps_stress_flat(self._Lc, ec)
+            return self._lagged_step(load, ec)
+        known = self._c * self._elastic_flat(ec)  # stress terms known before the solve
         b = load.reshape(-1) - self._load_of_stress(known)
         if self._mass is not None:
             rho = self.params.rho
             b += (rho / self.dt) * (self._mass @ self.v.reshape(-1)) - rho * self._inertia_load(self.v)
-        if self.scheme == "lagged":
-            vf = self._solve_constant(b[self._free_idx])
-        else:
-            vf = self._solve_fast(b[self._free_idx], ec)
+        vf = self._solve_fast(b[self._free_idx], ec)
         vflat = np.zeros(self.n_dofs)
         vflat[self._free_idx] = vf
-        Lc = (self._B @ vflat).reshape(4, -1)
-        # eps^{n+1} = c (eps* + dt [skw(Lp) eps* - eps* skw(Lp) - tr(eps*) sym(Lp) + sym(L)]),
-        # Lp = L^{n+1} (implicit) or L^n (lagged)
-        Lp = Lc if self.scheme == "implicit" else self._Lc
+        Lc = (self._Bf @ vf).reshape(4, -1)
+        # eps^{n+1} = c (eps* + dt [skw(L) eps* - eps* skw(L) - tr(eps*) sym(L) + sym(L)]),
+        # L = L^{n+1}
+        Lp = Lc
         w = 0.5 * (Lp[1] - Lp[2])
         tre = ec[0] + ec[2]
         dt = self.dt
@@ -596,14 +816,79 @@ class Substrate:
             ec[1] + dt * (w * (ec[2] - ec[0]) + 0.5 * (Lc[1] + Lc[2] - tre * (Lp[1] + Lp[2]))),
             ec[2] + dt * (-2.0 * w * ec[1] - tre * Lp[3] + Lc[3]),
         ])
+        return self._advance(vflat, Lc)
+
+    def _lagged_step(self, load: np.ndarray, ec: np.ndarray) -> np.ndarray:
+        """The rest of a lagged step after the transport: one solve with K0.
+
+        With Lp = L^n and X = skw(Lp) eps* - eps* skw(Lp) - tr(eps*) sym(Lp) (components
+        xx, xy, yy), the strain update is eps^{n+1} = c (Y + dt sym(L^{n+1})) with
+        Y = eps* + dt X, and the part of sigma^{n+1} known before the solve is c C : Y;
+        X is formed once and serves both.
+        """
+        dt, c = self.dt, self._c
+        L0, L1, L2, L3 = self._Lc
+        e0, e1, e2 = ec
+        tre = e0 + e2
+        Y = np.empty_like(ec)
+        skew2 = L1 - L2                                   # 2 skw(Lp)_01
+        we1 = skew2 * e1
+        np.subtract(we1, tre * L0, out=Y[0])              # X_xx = 2 w e01 - tr(eps) Lp_00
+        Y[1] = 0.5 * (skew2 * (e2 - e0) - tre * (L1 + L2))  # X_xy = w (e11 - e00) - tr(eps) sym(Lp)_01
+        np.negative(we1, out=Y[2])
+        Y[2] -= tre * L3                                  # X_yy = -2 w e01 - tr(eps) Lp_11
+        Y *= dt
+        Y += ec                                           # Y = eps* + dt X
+        # sigma known = c C : Y = c (2 mu Y + lam tr(Y) I), components (xx, xy, yy)
+        S = self._c2mu * Y
+        trY = self._clam * (Y[0] + Y[2])
+        S[0] += trY
+        S[2] += trY
+        b = load.reshape(-1)[self._free_idx] - self._SfT @ S.ravel()
+        if self._mass is not None:
+            rho = self.params.rho
+            b += ((rho / self.dt) * (self._mass @ self.v.reshape(-1))
+                  - rho * self._inertia_load(self.v))[self._free_idx]
+        vf = self._solve_constant(b)
+        vflat = np.zeros(self.n_dofs)
+        vflat[self._free_idx] = vf
+        Lc = self._grid.grad(vflat) if self._grid is not None else (self._Bf @ vf).reshape(4, -1)
+        e = Y
+        e *= c
+        cdt = c * dt
+        e[0] += cdt * Lc[0]
+        e[1] += (0.5 * cdt) * (Lc[1] + Lc[2])
+        e[2] += cdt * Lc[3]
+        self._e = e
+        return self._advance(vflat, Lc)
+
+    def _advance(self, vflat: np.ndarray, Lc: np.ndarray) -> np.ndarray:
+        """Store v^{n+1} (flat, all DOFs) and L^{n+1}; u += dt v; the clock."""
         self._Lc = Lc
         self._v_prev = self.v
         self.v = vflat.reshape(-1, 2)
-        self.u = self.u + dt * self.v
-        self._grad_cache = None
-        self.time += dt
+        self.u = self.u + self.dt * self.v
+        self.time += self.dt
         self.stats.steps += 1
         return self.v
+
+    def _at_rest(self) -> bool:
+        """v^n = 0, eps^n = 0 and L^n = 0 exactly: with no load the step changes nothing."""
+        return not (self.v.any() or self._e.any() or self._Lc.any())
+
+    def _rest_step(self) -> np.ndarray:
+        """The step of a substrate at rest under zero load, without the arithmetic.
+
+        Every term of the step is then exactly zero (b = 0, so v^{n+1} = 0; eps and L stay
+        0; u is unchanged), so this is the same step; the solver statistics count it as
+        its scheme would (one solve for "lagged", none for "implicit").
+        """
+        st = self.stats
+        st.iterations = 1 if self.scheme == "lagged" else 0
+        st.residual = 0.0
+        st.total_iterations += st.iterations
+        st.substeps = 1
+        return self._advance(np.zeros(self.n_dofs), np.zeros_like(self._Lc))
 
     def _inertia_load(self, v: np.ndarray) -> np.ndarray:
         """int [(v . grad) v + v div v] . w, one-point quadrature (centroid), flattened."""
@@ -703,7 +988,6 @@ class Substrate:
         self._v_prev = self.v
         self.v = v
         self.u = self.u + self.dt * v
-        self._grad_cache = None
         self.time += self.dt
         return self.v
 
@@ -711,9 +995,14 @@ class Substrate:
         """K0 v = b with the stored factorisation of the constant operator (lagged scheme)."""
         st = self.stats
         x = self._lu.solve(b)
-        nb = _norm(b)
+        K0 = self._K0
+
+        def residual() -> float:
+            nb = _norm(b)
+            return _norm(b - K0 @ x) / nb if nb > 0 else 0.0
+
         st.iterations = 1
-        st.residual = _norm(b - self._K0 @ x) / nb if nb > 0 else 0.0
+        st.defer_residual(residual)
         st.total_iterations += 1
         return x
 
@@ -835,14 +1124,12 @@ class Substrate:
 
         ``[:, i, j] = d v_i / d x_j`` from the nodal gradient recovery of
         :class:`cellshape.coupling.GradientRecovery` (area-weighted averages of the element
-        gradients), interpolated with P1; exact for linear v.
+        gradients), interpolated with P1; exact for linear v.  ``located`` is a
+        :class:`cellshape.coupling.Located` of this mesh.
         """
-        from cellshape.coupling import GradientRecovery, interpolate
+        from cellshape.coupling import GradientRecovery
 
-        if self._grad_cache is None:
-            if self._recovery is None:
-                self._recovery = GradientRecovery(self.mesh)
-            gx = self._recovery.recover(self.v[:, 0])
-            gy = self._recovery.recover(self.v[:, 1])
-            self._grad_cache = np.concatenate([gx, gy], axis=1)  # (nv, 4): 00, 01, 10, 11
-        return interpolate(self.mesh, self._grad_cache, located).reshape(-1, 2, 2)
+        if self._recovery is None:
+            self._recovery = GradientRecovery(self.mesh)
+        # the recovery is evaluated only at the vertices of the points' triangles
+        return self._recovery.at(self.v, located)

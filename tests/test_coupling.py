@@ -279,3 +279,37 @@ def test_gradient_recovery_converges_for_smooth_field():
     assert np.all(rates > 1.4), rates  # recovered gradient: better than first order
     assert np.all(np.abs(rates_p0 - 1.0) < 0.15), rates_p0  # raw P0 gradient: first order
     assert errs[-1] < 0.2 * errs_p0[-1]
+
+
+@pytest.mark.parametrize("name", MESHES)
+def test_local_gradient_recovery_equals_the_global_one(name):
+    """GradientRecovery.at (rows of G at the points' vertices only) == interpolate(recover)."""
+    mesh = MESHES[name]()
+    rng = np.random.default_rng(3)
+    x0, x1, y0, y1 = mesh.bounds
+    pts = np.column_stack([rng.uniform(x0, x1, 300), rng.uniform(y0, y1, 300)])
+    pts[:4] = [[x0, y0], [x1, y1], [x0, y1], mesh.p[:, mesh.n_vertices // 2]]  # corners, a vertex
+    loc = locate(mesh, pts)
+    rec = GradientRecovery(mesh)
+    f = rng.standard_normal(mesh.n_vertices)
+    F = rng.standard_normal((mesh.n_vertices, 2))
+    g = interpolate(mesh, rec.recover(f), loc)
+    np.testing.assert_allclose(rec.at(f, loc), g, rtol=0, atol=1e-13 * np.abs(g).max())
+    G = np.stack([interpolate(mesh, rec.recover(F[:, k]), loc) for k in range(2)], axis=1)
+    np.testing.assert_allclose(rec.at(F, loc), G, rtol=0, atol=1e-13 * np.abs(G).max())
+    # and it is exact for a linear vector field: [:, i, j] = d F_i / d x_j
+    x, y = mesh.p
+    lin = np.column_stack([1.0 + 0.5 * x - 2.0 * y, 0.25 * x + 3.0 * y])
+    np.testing.assert_allclose(rec.at(lin, loc), np.tile([[0.5, -2.0], [0.25, 3.0]], (300, 1, 1)),
+                               atol=1e-11)
+
+
+def test_located_points_slice_like_arrays():
+    mesh = MESHES["graded"]()
+    pts = np.random.default_rng(4).uniform(10.0, 60.0, size=(20, 2))
+    loc = locate(mesh, pts)
+    part = loc[5:9]
+    again = locate(mesh, pts[5:9])
+    assert len(part) == 4
+    np.testing.assert_array_equal(part.elements, again.elements)
+    np.testing.assert_array_equal(part.bary, again.bary)

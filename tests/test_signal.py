@@ -205,3 +205,39 @@ def test_fast_path_equals_reference_path(make_mesh):
     loc = locate(mesh, src)
     np.testing.assert_allclose(fast.gradient(loc), ref.gradient(loc),
                                atol=1e-9 * np.abs(ref.gradient(loc)).max())
+
+
+def test_grid_convection_equals_the_sparse_one_and_is_exact():
+    """The tensor-grid stencil of int c v . grad phi_i == the sparse element sums, and both
+    equal the exact integral for linear c and v (checked against quadrature)."""
+    from cellshape.signal import _Convection, _GridConvection
+
+    mesh = graded_grid(50.0, 40.0, 1.0, 6.0, x_band=(15, 30), y_band=(18, 24))
+    rng = np.random.default_rng(12)
+    c = rng.random(mesh.n_vertices)
+    v = rng.standard_normal((mesh.n_vertices, 2))
+    sparse = _Convection(mesh)(c, v)
+    grid = _GridConvection(mesh)(c, v)
+    np.testing.assert_allclose(grid, sparse, rtol=0, atol=1e-13 * np.abs(sparse).max())
+    basis = Basis(mesh.skfem, ElementTriP1(), intorder=3)
+
+    @LinearForm
+    def form(w, p):
+        return p["c"] * (p["vx"] * w.grad[0] + p["vy"] * w.grad[1])
+
+    exact = form.assemble(basis, c=basis.interpolate(c), vx=basis.interpolate(v[:, 0]),
+                          vy=basis.interpolate(v[:, 1]))
+    np.testing.assert_allclose(grid, exact, rtol=0, atol=1e-12 * np.abs(exact).max())
+
+
+def test_source_load_is_cached_per_sources_and_rates():
+    mesh = uniform_grid(20.0, 20.0, 2.0)
+    sig = Signal(mesh, 10.0, 1.0, dt=0.1)
+    src = np.array([[5.0, 5.0], [13.3, 7.1]])
+    a = sig.source_load(src, [1.0, 2.0])
+    assert a.flags.writeable and np.isclose(a.sum(), 3.0)   # partition of unity
+    a[:] = 0.0                                                # a copy: the cache is intact
+    np.testing.assert_array_equal(sig.source_load(src, [1.0, 2.0]).sum(), 3.0)
+    assert np.isclose(sig.source_load(src, [1.0, 0.0]).sum(), 1.0)   # rates changed: new load
+    moved = sig.source_load(src + 1.0, [1.0, 0.0])
+    assert not np.array_equal(moved, sig.source_load(src, [1.0, 0.0]))

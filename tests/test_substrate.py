@@ -319,3 +319,87 @@ def test_pickle_round_trip_continues_identically(small, scheme):
         s.step(load)
         t.step(load)
     assert rel(t.v, s.v) < 1e-9 and rel(t.u, s.u) < 1e-12
+
+
+# ------------------------------------------------------------------ fast-step kernels
+def test_grid_kernels_equal_the_sparse_operators():
+    """The tensor-grid stencils (gradient, upwind transport with sub-cycling) == the sparse
+    operators they replace, on a graded grid with random fields."""
+    mesh = graded_grid(60.0, 40.0, 1.0, 8.0, x_band=(20, 35), y_band=(15, 25))
+    s = Substrate(mesh, SubstrateParams(), 0.1, scheme="lagged")
+    assert s._grid is not None
+    rng = np.random.default_rng(5)
+    v = rng.standard_normal((mesh.n_vertices, 2))
+    v[mesh.boundary_vertices] = 0.0
+    L = (s._B @ v.ravel()).reshape(4, -1)
+    assert rel(s._grid.grad(v.ravel()), L) < 1e-14
+    e = 1e-2 * rng.standard_normal((3, mesh.n_elements))
+    for scale in (1e-2, 40.0):          # Courant bound met (1 sub-step) and failed (several)
+        grid = s._grid
+        s._grid = None
+        sparse = s._convect(e, scale * v)
+        n_sparse = s.stats.substeps
+        s._grid = grid
+        stencil = s._convect(e, scale * v)
+        assert s.stats.substeps == n_sparse
+        assert rel(stencil - e, sparse - e) < 1e-12
+    assert n_sparse > 1
+    # a uniform strain is not changed by its transport (every upwind jump is zero)
+    uniform = np.repeat([[1e-2], [-3e-3], [5e-3]], mesh.n_elements, axis=1)
+    assert np.array_equal(s._convect(uniform, 40.0 * v), uniform)
+
+
+def test_fill_reducing_order_shrinks_the_factorisation():
+    """The vertex-block minimum-degree order of the free DOFs: fewer L+U nonzeros than
+    SuperLU's own MMD on the DOF matrix, and the same solution."""
+    import scipy.sparse.linalg as spla
+
+    mesh = graded_grid(120.0, 120.0, 2.0, 20.0, x_band=(40, 80), y_band=(50, 70))
+    s = Substrate(mesh, SubstrateParams(), 0.1, scheme="lagged")
+    K = s.operator()                               # increasing DOF order
+    own = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A")
+    assert s._lu.L.nnz + s._lu.U.nnz < 0.95 * (own.L.nnz + own.U.nnz)
+    b = np.random.default_rng(6).standard_normal(K.shape[0])
+    natural = np.argsort(s._free_idx)       # internal position of each DOF in increasing order
+    b_internal = np.empty_like(b)
+    b_internal[natural] = b
+    x = s._lu.solve(b_internal)[natural]
+    assert rel(x, own.solve(b)) < 1e-10
+
+
+@pytest.mark.parametrize("scheme", ["implicit", "lagged"])
+def test_rest_step_is_the_full_step(small, scheme):
+    """A substrate at rest under zero load takes the short cut; it is exactly the step the
+    arithmetic would take, and the steps after it are unchanged."""
+    a = Substrate(small, SubstrateParams(), 0.1, scheme=scheme)
+    b = Substrate(small, SubstrateParams(), 0.1, scheme=scheme)
+    b._at_rest = lambda: False                     # b always does the arithmetic
+    zero = np.zeros((small.n_vertices, 2))
+    for _ in range(3):
+        a.step(zero)
+        b.step(zero)
+        assert np.array_equal(a.v, b.v) and np.array_equal(a.u, b.u)
+        assert np.array_equal(a.eps, b.eps) and a.time == b.time
+    assert not a.v.any() and not a._e.any()
+    assert a.stats.total_iterations == (3 if scheme == "lagged" else 0)
+    F = ring_load(small, (10.0, 10.0))
+    for _ in range(4):
+        a.step(F)
+        b.step(F)
+    assert np.array_equal(a.v, b.v) and np.array_equal(a.eps, b.eps)
+    assert np.abs(a.v).max() > 0
+
+
+def test_lazy_residual_and_pickling(small):
+    """The lagged scheme's residual is evaluated when read (the same number as computed
+    directly); a pickled substrate (factorisation rebuilt) steps on identically."""
+    import pickle
+
+    s = Substrate(small, SubstrateParams(), 0.1, scheme="lagged")
+    for k in range(3):
+        s.step(ring_load(small, (9.0 + 0.5 * k, 10.0)))
+    t = pickle.loads(pickle.dumps(s))
+    assert 0.0 < s.stats.residual < 1e-12
+    assert t.stats.residual == s.stats.residual
+    F = ring_load(small, (11.0, 10.0))
+    assert np.array_equal(s.step(F), t.step(F))

@@ -1,0 +1,43 @@
+"""`cellshape bench` (issue 7): the per-step split adds up, the solves timed inside the
+steps are part of the step, and the Monte Carlo projection follows from the step cost."""
+from pathlib import Path
+
+import numpy as np
+
+from cellshape import bench, scenario
+
+ROOT = Path(__file__).parent.parent
+
+
+def test_bench_scenario_accounts_for_the_step():
+    s = scenario.load(ROOT / "scenarios/microtube_snb10.yaml", ["mesh.h=4", "mesh.h_coarse=50"])
+    r = bench.bench_scenario(s, 60)
+    assert r["steps"] == 60 and r["cells"] == 1
+    assert 0 < r["per_step_q1_ms"] <= r["per_step_ms"] <= r["per_step_q3_ms"]
+    # the parts are timed inside the step: their sum is the mean step (up to the clock calls)
+    total = sum(r["split_ms"].values())
+    assert abs(total - r["mean_step_ms"]) < 0.05 * r["mean_step_ms"] + 0.05
+    # the triangular solves inside the steps are a part of them; the floor is two solves
+    assert 0 < r["solves_in_step_ms"] < r["per_step_q3_ms"]
+    assert r["floor_ms"] > 0 and np.isclose(r["ratio"], r["per_step_ms"] / r["floor_ms"])
+    assert r["setup_ms"] > 0
+
+
+def test_solve_timing_wraps_and_unwraps_the_factorisations():
+    s = scenario.load(ROOT / "scenarios/microtube_snb10.yaml", ["mesh.h=4", "mesh.h_coarse=50"])
+    sim = bench.Simulation(s, seed=0)
+    raw = type(sim.signal._lu)
+    timed = bench._time_solves(sim)
+    assert len(timed) == 2
+    for _ in range(3):
+        sim.step()
+    # the cell is still in the reservoir: no wall contact, no load, the substrate at rest
+    # takes no solve; the signal solves every step
+    assert timed[0].total == 0.0 and not sim.substrate.v.any()
+    assert timed[1].total > 0
+    bench._untime_solves(sim)
+    assert type(sim.signal._lu) is raw and type(sim.substrate._lu) is raw
+
+
+def test_projection_is_workers_over_sample_time():
+    assert np.isclose(bench.projected_samples_per_hour(4.0, 250, 2), 2 * 3600 / (4e-3 * 250))
