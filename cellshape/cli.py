@@ -36,15 +36,22 @@ def _cmd_run(args) -> int:
     scenario = load(args.scenario, args.overrides)
     out = args.out or f"results/{scenario.name}"
 
-    def on_term(signum, frame):
-        raise Interrupted()
+    import threading
 
-    previous = signal.signal(signal.SIGTERM, on_term)
+    stop = threading.Event()
+
+    def on_signal(signum, frame):
+        if stop.is_set():          # a second Ctrl-C: stop at once
+            raise Interrupted()
+        stop.set()                 # the loop ends after the step in progress
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
         summary, _ = run(scenario, out, seed=args.seed, gif=not args.no_gif, vtk=args.vtk,
-                         progress=None if not args.quiet else False)
+                         progress=None if not args.quiet else False, stop=stop)
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     status = summary["status"]
     print(f"{status}: {summary['steps']} steps, t = {summary['t_end']:.4g} min, "
           f"{summary['wall_time_s']:.1f} s wall; results in {out}/")

@@ -76,13 +76,21 @@ class RunWriter:
         self._csv.writerow(columns)
         self.times: list[float] = []
         self.nodes: list[list[np.ndarray]] = []
+        self._csv_file.flush()
+        self._committed = self._csv_file.tell()   # CSV bytes of complete output times
 
     def record(self, t: float, rows: list[list], nodes: list[np.ndarray]) -> None:
-        """One output time: CSV rows (one per cell) and each cell's nodes (N_i, 2)."""
+        """One output time: CSV rows (one per cell) and each cell's nodes (N_i, 2).
+
+        An exception in the middle (Ctrl-C) leaves a part-written output time; `close`
+        cuts the CSV back to the last complete one, so CSV and NPZ always agree.
+        """
+        frame = [n.copy() for n in nodes]
         self._csv.writerows([[_csv_value(v) for v in row] for row in rows])
         self._csv_file.flush()
         self.times.append(t)
-        self.nodes.append([n.copy() for n in nodes])
+        self.nodes.append(frame)
+        self._committed = self._csv_file.tell()
 
     def write_arrays(self) -> None:
         arrays = {"t": np.asarray(self.times, dtype=float)}
@@ -96,6 +104,11 @@ class RunWriter:
     def close(self, summary: dict) -> None:
         """Flush the CSV, write cells.npz and summary.json (even for a failed run)."""
         if not self._csv_file.closed:
+            self._csv_file.flush()
+            if len(self.nodes) > len(self.times):
+                self.nodes = self.nodes[: len(self.times)]
+            if self._csv_file.tell() != self._committed or len(self.times) != len(self.nodes):
+                self._csv_file.truncate(self._committed)
             self._csv_file.close()
         self.write_arrays()
         write_json_atomic(self.dir / "summary.json", summary)

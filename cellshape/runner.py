@@ -190,11 +190,13 @@ def summarise(sim: Simulation, rec: Recorder, status: str, reason: str | None, w
 
 def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | None = None,
         gif: bool = True, plots: bool = True, vtk: bool = False, progress: bool | None = None,
-        fast: bool = True) -> tuple[dict, Recorder]:
+        fast: bool = True, stop=None) -> tuple[dict, Recorder]:
     """Run `scenario` to its end, writing the result files into `out_dir` (if given).
 
     Returns (summary, recorder).  Never raises for a numerical failure or an interrupt:
     the summary's ``status`` says what happened (``completed``, ``failed``, ``interrupted``).
+    `stop`, e.g. a `threading.Event` set by a signal handler, is checked after every step
+    and output: the run then ends there, between two complete output times.
     """
     start = wallclock.perf_counter()
     sim = Simulation(scenario, seed=seed, fast=fast)
@@ -216,6 +218,8 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
             bar.update(sim.step_index)
             if done:
                 break
+            if stop is not None and stop.is_set():
+                raise Interrupted()
     except SimulationError as err:
         status, reason = "failed", str(err)
         log.error("run failed: %s", err)

@@ -110,3 +110,27 @@ def test_node_leaving_the_domain_is_a_named_failure(tmp_path):
     assert summary["status"] == "failed"
     assert summary["reason"].startswith("a node left the domain (step ")
     assert summary["reason"].endswith(", cell 0)")
+
+
+def test_ctrl_c_inside_an_output_write_keeps_csv_and_npz_consistent(tmp_path, monkeypatch):
+    """A KeyboardInterrupt between writing an output time's CSV rows and its nodes (the
+    worst moment) still leaves files that agree: the part-written time is cut off."""
+    from cellshape import output
+
+    original = output.RunWriter.record
+    calls = {"n": 0}
+
+    def interrupted_record(self, t, rows, nodes):
+        calls["n"] += 1
+        if calls["n"] == 6:
+            self._csv.writerows([[output._csv_value(v) for v in row] for row in rows[:1]])
+            self._csv_file.flush()
+            raise KeyboardInterrupt
+        return original(self, t, rows, nodes)
+
+    monkeypatch.setattr(output.RunWriter, "record", interrupted_record)
+    s = scenario.load(ROOT / "scenarios/two_cell_contact.yaml", ["time.t_end=2"])
+    summary, _ = run(s, tmp_path, gif=False, plots=False, progress=False)
+    assert summary["status"] == "interrupted"
+    _check_partial_files(tmp_path, "interrupted")
+    assert len(np.load(tmp_path / "cells.npz")["t"]) == 5
