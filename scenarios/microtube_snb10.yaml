@@ -21,15 +21,15 @@
 #
 # Mesh: h = 2 um in the band along the channel, 40 um far from it.  Cell-level results
 # do not depend on h: on seeds 0-3 the transit times agree to 0.01 min and the CSI,
-# pressure and speed numbers to <1% for h = 1, 1.5, 2 and 3 um; h = 2 costs ~10 ms a
-# step against ~16 ms for h = 1.5 and ~40 ms for h = 1 (2 cores, loaded), i.e. 2-3 s a
-# run.  Use --set mesh.h=1.5 for finer substrate fields (VTK output).
+# pressure and speed numbers to <1% for h = 1, 1.5, 2 and 3 um; h = 2 is the cheapest of
+# those that resolve the SNB (cellshape bench: median 2.5 ms a step on a quiet 2-core
+# machine, ~0.7 s a transit).  Use --set mesh.h=1.5 for finer substrate fields (VTK output).
 #
 # Substrate: the lagged scheme (eps x L products with last step's L: a constant operator,
 # one triangular solve a step) instead of MODEL.md's implicit one (~2-4 preconditioned
 # iterations a step).  Over a whole seeded transit the node positions of the two schemes
 # differ by at most 8e-5 um (v <= 0.1 um/min, u <= 0.015 um here), at 5.7 against 9.3 ms
-# a step (measured with both in one run, seed 3).  --set substrate.scheme=implicit for
+# a step before the later optimisations (measured with both in one run, seed 3).  --set substrate.scheme=implicit for
 # MODEL.md's scheme.
 #
 # Horizon: the default transit takes ~14 min (front entering to front at the exit,
