@@ -33,9 +33,13 @@ def _next(x: np.ndarray) -> np.ndarray:
 
 
 def hertz_modulus(E_1: float, nu_1: float, E_2: float = np.inf, nu_2: float = 0.0) -> float:
-    """E* of Eq 7.6 (kg/(um min^2)); E_2 = inf is a rigid obstacle, E* = E_1/(1-nu_1^2)."""
-    inv = (1 - nu_1**2) / E_1 + (0.0 if np.isinf(E_2) else (1 - nu_2**2) / E_2)
-    return 1.0 / inv
+    """E* of Eq 7.6 (kg/(um min^2)) of two bodies; E_2 = inf is a rigid obstacle.
+
+    The same formula as the wall's (`channel.effective_modulus`), which it calls.
+    """
+    from .channel import effective_modulus
+
+    return effective_modulus(E_1, nu_1, E_2, nu_2)
 
 
 def nearest_on_polygon(points: np.ndarray, polygon: np.ndarray, with_segment: bool = False):
