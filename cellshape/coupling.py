@@ -28,6 +28,8 @@ import scipy.sparse as sp
 
 from cellshape.mesh import GridMesh
 
+from ._jit import kernel
+
 __all__ = [
     "Located",
     "locate",
@@ -79,14 +81,26 @@ def _points(points, name: str = "points") -> np.ndarray:
     return pts
 
 
-def _cell_coords(lines: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Grid-cell index and local coordinate in [0, 1] of (already clamped) coordinates x."""
-    n = lines.size - 1
-    i = np.searchsorted(lines, x, side="right") - 1
-    np.minimum(np.maximum(i, 0, out=i), n - 1, out=i)   # np.clip, without its overhead
-    lo = lines[i]
-    r = (x - lo) / (lines[i + 1] - lo)
-    return i, np.minimum(np.maximum(r, 0.0, out=r), 1.0, out=r)
+@kernel
+def _locate(px, py, xs, ys, elements, bary):
+    """Rectangle by binary search on each grid line array (the last line <= the clamped
+    coordinate, clipped to the last rectangle), local coordinates (r, s) in [0, 1]^2,
+    the half (upper if s > r) and the barycentric weights; see :func:`locate`."""
+    nx, ny = xs.size - 1, ys.size - 1
+    for k in range(px.size):
+        x = min(max(px[k], xs[0]), xs[nx])
+        y = min(max(py[k], ys[0]), ys[ny])
+        i = np.searchsorted(xs, x, side="right") - 1
+        i = min(max(i, 0), nx - 1)
+        j = np.searchsorted(ys, y, side="right") - 1
+        j = min(max(j, 0), ny - 1)
+        r = min(max((x - xs[i]) / (xs[i + 1] - xs[i]), 0.0), 1.0)
+        s = min(max((y - ys[j]) / (ys[j + 1] - ys[j]), 0.0), 1.0)
+        upper = s > r
+        elements[k] = 2 * (i + nx * j) + (1 if upper else 0)
+        bary[k, 0] = 1.0 - max(r, s)             # 1 - s (upper), 1 - r (lower)
+        bary[k, 1] = r if upper else r - s
+        bary[k, 2] = s - r if upper else s
 
 
 def locate(mesh: GridMesh, points) -> Located:
@@ -99,23 +113,30 @@ def locate(mesh: GridMesh, points) -> Located:
     infinite coordinates raise ``ValueError``.
 
     The grid layout (see :mod:`cellshape.mesh`) makes this exact: the rectangle (i, j)
-    comes from ``np.searchsorted`` on the grid lines, the half from comparing the local
+    comes from a binary search on the grid lines, the half from comparing the local
     coordinates (r, s) in [0, 1]^2 (upper-left half if s > r), and the weights are
     ``(1 - r, r - s, s)`` for the lower half ``(v00, v10, v11)`` and ``(1 - s, r, s - r)``
-    for the upper half ``(v00, v11, v01)``.  One call for all the points of a step (cell
-    nodes, force points, centres, markers) is much cheaper than one call per kind: the
-    cost is almost all per call, not per point.
+    for the upper half ``(v00, v11, v01)``.  One compiled pass over the points
+    (:func:`_locate`); one call for all the points of a step (cell nodes, force points,
+    centres, markers) saves the per-call cost.
     """
     pts = _points(points)
-    x0, x1, y0, y1 = mesh.bounds
-    i, r = _cell_coords(mesh.xs, np.minimum(np.maximum(pts[:, 0], x0), x1))
-    j, s = _cell_coords(mesh.ys, np.minimum(np.maximum(pts[:, 1], y0), y1))
-    upper = s > r
-    bary = np.empty((pts.shape[0], 3))
-    bary[:, 0] = 1.0 - np.maximum(r, s)             # 1 - s (upper), 1 - r (lower)
-    bary[:, 1] = np.where(upper, r, r - s)
-    bary[:, 2] = np.where(upper, s - r, s)
-    return Located(2 * (i + mesh.nx * j) + upper, bary)
+    n = pts.shape[0]
+    elements = np.empty(n, dtype=np.int64)
+    bary = np.empty((n, 3))
+    _locate(np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1]), mesh.xs, mesh.ys,
+            elements, bary)
+    return Located(elements, bary)
+
+
+@kernel
+def _interpolate(f, t, elements, bary, out):
+    """out[n, k] = sum_a bary[n, a] f[t[a, elements[n]], k] (f and out 2-D)."""
+    for n in range(elements.size):
+        e = elements[n]
+        for k in range(f.shape[1]):
+            out[n, k] = (bary[n, 0] * f[t[0, e], k] + bary[n, 1] * f[t[1, e], k]
+                         + bary[n, 2] * f[t[2, e], k])
 
 
 def interpolate(mesh: GridMesh, nodal, located: Located) -> np.ndarray:
@@ -123,13 +144,13 @@ def interpolate(mesh: GridMesh, nodal, located: Located) -> np.ndarray:
 
     ``nodal`` has shape (nv,) or (nv, k); returns (n,) or (n, k).
     """
-    f = np.asarray(nodal)
+    f = np.asarray(nodal, dtype=float)
     if f.shape[0] != mesh.n_vertices:
         raise ValueError(f"nodal field has {f.shape[0]} rows, mesh has {mesh.n_vertices} vertices")
-    verts = mesh.t[:, located.elements]  # (3, n)
-    if f.ndim == 1:
-        return np.einsum("kn,nk->n", f[verts], located.bary)
-    return np.einsum("kn...,nk->n...", f[verts], located.bary)
+    f2 = np.ascontiguousarray(f.reshape(f.shape[0], -1))
+    out = np.empty((len(located), f2.shape[1]))
+    _interpolate(f2, mesh.t, located.elements, located.bary, out)
+    return out.reshape((len(located),) + f.shape[1:])
 
 
 def interpolation_matrix(mesh: GridMesh, located: Located) -> sp.csr_matrix:
@@ -156,15 +177,22 @@ def point_load(mesh: GridMesh, located: Located, forces) -> np.ndarray:
     n = len(located)
     if F.shape[0] != n or F.ndim not in (1, 2):
         raise ValueError(f"forces must have shape ({n},) or ({n}, k), got {F.shape}")
-    verts = mesh.t[:, located.elements].T.ravel()  # (3n,), row-major over (point, vertex)
-    nv = mesh.n_vertices
-    if F.ndim == 1:
-        return np.bincount(verts, weights=(located.bary * F[:, None]).ravel(), minlength=nv)
-    w = located.bary[:, :, None] * F[:, None, :]  # (n, 3, k)
-    out = np.empty((nv, F.shape[1]))
-    for c in range(F.shape[1]):  # loop over components only (k = 2)
-        out[:, c] = np.bincount(verts, weights=w[:, :, c].ravel(), minlength=nv)
-    return out
+    F2 = np.ascontiguousarray(F.reshape(n, F.shape[1] if F.ndim == 2 else 1))
+    out = np.zeros((mesh.n_vertices, F2.shape[1]))
+    _point_load(F2, mesh.t, located.elements, located.bary, out)
+    return out.reshape((mesh.n_vertices,) + F.shape[1:])
+
+
+@kernel
+def _point_load(F, t, elements, bary, out):
+    """out[t[a, elements[n]], k] += bary[n, a] F[n, k] (the transpose of _interpolate)."""
+    for n in range(elements.size):
+        e = elements[n]
+        for a in range(3):
+            w = bary[n, a]
+            v = t[a, e]
+            for k in range(F.shape[1]):
+                out[v, k] += w * F[n, k]
 
 
 # --------------------------------------------------------------- smoothed load
@@ -277,6 +305,25 @@ def gaussian_load(mesh: GridMesh, points, forces, width: float, cutoff: float = 
 
 
 # --------------------------------------------------------- gradient recovery
+@kernel
+def _recovered_at(f, cols, vals, t, elements, bary, out):
+    """out[n, k, d] = sum_a bary[n, a] g_d(f_k) at vertex t[a, elements[n]], with the
+    recovered gradient g_d(f_k)(v) = sum_w vals[v, d, w] f[cols[v, d width + w], k]."""
+    width = vals.shape[2]
+    for n in range(elements.size):
+        e = elements[n]
+        for k in range(f.shape[1]):
+            for d in range(2):
+                acc = 0.0
+                for a in range(3):
+                    v = t[a, e]
+                    g = 0.0
+                    for w in range(width):
+                        g += vals[v, d, w] * f[cols[v, d * width + w], k]
+                    acc += bary[n, a] * g
+                out[n, k, d] = acc
+
+
 class GradientRecovery:
     """Continuous nodal gradient of a P1 field (lumped L2 projection).
 
@@ -340,16 +387,10 @@ class GradientRecovery:
         ``f`` (nv, k) gives (n, k, 2) with ``[:, i, j] = d f_i / d x_j``.
         """
         f = np.asarray(f, dtype=float)
-        verts = self.mesh.t[:, located.elements]                 # (3, n)
-        width = self._vals.shape[2]
-        vals = self._vals[verts]                                  # (3, n, 2, width)
-        fv = f[self._cols[verts]]                                 # (3, n, 2 width[, k])
-        if f.ndim == 1:
-            g = np.einsum("andw,andw->and", vals, fv.reshape(vals.shape))   # (3, n, 2)
-            return np.einsum("and,na->nd", g, located.bary)
-        fv = fv.reshape(vals.shape + f.shape[1:])                 # (3, n, 2, width, k)
-        g = np.einsum("andw,andwk->ankd", vals, fv)               # (3, n, k, 2)
-        return np.einsum("ankd,na->nkd", g, located.bary)
+        f2 = np.ascontiguousarray(f.reshape(f.shape[0], -1))
+        out = np.empty((len(located), f2.shape[1], 2))
+        _recovered_at(f2, self._cols, self._vals, self.mesh.t, located.elements, located.bary, out)
+        return out[:, 0, :] if f.ndim == 1 else out
 
     def recover(self, f) -> np.ndarray:
         """Recovered nodal gradient (nv, 2) of the nodal P1 field ``f`` (nv,)."""

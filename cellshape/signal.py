@@ -44,6 +44,8 @@ import scipy.sparse.linalg as spla
 from cellshape.coupling import GradientRecovery, Located, interpolate, locate, point_load
 from cellshape.mesh import GridMesh
 
+from ._jit import kernel
+
 __all__ = ["Signal", "assemble_matrices", "convection_load"]
 
 
@@ -99,7 +101,8 @@ class _Convection:
             shape=(nv, 2 * ne),
         )
 
-    def __call__(self, c: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def __call__(self, c: np.ndarray, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The load vector (nv,); with ``out`` given it is added to ``out`` (returned)."""
         X = np.empty((c.size, 5))
         X[:, 0] = c
         X[:, 1:3] = v
@@ -110,45 +113,68 @@ class _Convection:
         integral[0] += Y[:, 3]
         np.multiply(Y[:, 0], Y[:, 2], out=integral[1])
         integral[1] += Y[:, 4]
-        return self.B @ integral.ravel()
+        load = self.B @ integral.ravel()
+        if out is None:
+            return load
+        out += load
+        return out
 
 
 class _GridConvection:
-    """:class:`_Convection` as array stencils on a tensor grid (same sums, up to rounding).
+    """:class:`_Convection` as a compiled stencil on a tensor grid (same sums, up to rounding).
 
     On a :class:`GridMesh` rectangle (i, j) of size hx x hy holds the lower-right triangle
     (v00, v10, v11) and the upper-left one (v00, v11, v01), both of area hx hy / 2, with
     ``24 |e| grad phi`` = ``(-hy, 0), (hy, -hx), (0, hx)`` and ``(0, -hx), (hy, 0),
-    (-hy, hx)`` at their vertices in that order.  The vertex sums of c, v and c v over
-    each triangle are slices of the (ny+1, nx+1) vertex arrays, and the scatter back to
-    the vertices is six slice additions.
+    (-hy, hx)`` at their vertices in that order.  One pass over the rectangles forms the
+    vertex sums of c, v and c v over each triangle and adds the two triangles' terms to
+    their vertices (:func:`_grid_convection`).
     """
 
     def __init__(self, mesh: GridMesh) -> None:
         self.nx, self.ny = mesh.nx, mesh.ny
-        self.hy24 = (np.diff(mesh.ys) / 24.0)[:, None]   # (ny, 1)
-        self.hx24 = (np.diff(mesh.xs) / 24.0)[None, :]   # (1, nx)
+        self.hy24 = np.diff(mesh.ys) / 24.0   # (ny,)
+        self.hx24 = np.diff(mesh.xs) / 24.0   # (nx,)
 
-    def __call__(self, c: np.ndarray, v: np.ndarray) -> np.ndarray:
-        nx, ny = self.nx, self.ny
-        X = np.empty((5, ny + 1, nx + 1))          # c, v_x, v_y, c v_x, c v_y at the vertices
-        X[0] = c.reshape(ny + 1, nx + 1)
-        X[1:3] = v.reshape(ny + 1, nx + 1, 2).transpose(2, 0, 1)
-        np.multiply(X[0], X[1:3], out=X[3:5])
-        both = X[:, :-1, :-1] + X[:, 1:, 1:]       # v00 + v11, shared by the two halves
-        lo = both + X[:, :-1, 1:]                  # sums over (v00, v10, v11)
-        up = both + X[:, 1:, :-1]                  # sums over (v00, v11, v01)
-        # 12 int_e c v / |e| = (sum c)(sum v) + sum c v, then times 24 |e| grad phi / 24
-        ax_l = self.hy24 * (lo[0] * lo[1] + lo[3])
-        ay_l = self.hx24 * (lo[0] * lo[2] + lo[4])
-        ax_u = self.hy24 * (up[0] * up[1] + up[3])
-        ay_u = self.hx24 * (up[0] * up[2] + up[4])
-        out = np.zeros((ny + 1, nx + 1))
-        out[:-1, :-1] -= ax_l + ay_u               # v00
-        out[:-1, 1:] += ax_l - ay_l                # v10 (lower only)
-        out[1:, 1:] += ay_l + ax_u                 # v11
-        out[1:, :-1] += ay_u - ax_u                # v01 (upper only)
-        return out.ravel()
+    def __call__(self, c: np.ndarray, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The load vector (nv,); with ``out`` given it is added to ``out`` (returned)."""
+        if out is None:
+            out = np.zeros((self.ny + 1) * (self.nx + 1))
+        _grid_convection(np.ascontiguousarray(c, dtype=float),
+                         np.ascontiguousarray(v, dtype=float).reshape(-1),
+                         self.nx, self.ny, self.hx24, self.hy24, out)
+        return out
+
+
+@kernel
+def _grid_convection(c, v, nx, ny, hx24, hy24, out):
+    """out_k += int c v . grad phi_k over the grid triangles (see :class:`_GridConvection`)."""
+    row = nx + 1
+    for j in range(ny):
+        for i in range(nx):
+            a00 = i + row * j
+            a10 = a00 + 1
+            a01 = a00 + row
+            a11 = a01 + 1
+            c00, c10, c01, c11 = c[a00], c[a10], c[a01], c[a11]
+            x00, x10, x01, x11 = v[2 * a00], v[2 * a10], v[2 * a01], v[2 * a11]
+            y00, y10, y01, y11 = v[2 * a00 + 1], v[2 * a10 + 1], v[2 * a01 + 1], v[2 * a11 + 1]
+            # sums over (v00, v10, v11) and (v00, v11, v01) of c, v_x, v_y, c v_x, c v_y
+            bc, bx, by = c00 + c11, x00 + x11, y00 + y11
+            bcx, bcy = c00 * x00 + c11 * x11, c00 * y00 + c11 * y11
+            lc, lx, ly = bc + c10, bx + x10, by + y10
+            lcx, lcy = bcx + c10 * x10, bcy + c10 * y10
+            uc, ux, uy = bc + c01, bx + x01, by + y01
+            ucx, ucy = bcx + c01 * x01, bcy + c01 * y01
+            # 12 int_e c v / |e| = (sum c)(sum v) + sum c v, then times 24 |e| grad phi / 24
+            ax_l = hy24[j] * (lc * lx + lcx)
+            ay_l = hx24[i] * (lc * ly + lcy)
+            ax_u = hy24[j] * (uc * ux + ucx)
+            ay_u = hx24[i] * (uc * uy + ucy)
+            out[a00] -= ax_l + ay_u
+            out[a10] += ax_l - ay_l
+            out[a11] += ay_l + ax_u
+            out[a01] += ay_u - ax_u
 
 
 def convection_load(mesh: GridMesh, c, v) -> np.ndarray:
@@ -208,6 +234,16 @@ class Signal:
             self._convection = _GridConvection(mesh) if isinstance(mesh, GridMesh) else _Convection(mesh)
             self._M_dt = (self.M / self.dt).tocsr()  # M / dt, applied to c^n every step
         self._source_cache: tuple | None = None  # (sources bytes, rates bytes, load)
+
+    def fresh(self) -> "Signal":
+        """A signal with c = 0 at time 0 sharing this one's matrices and factorisation
+        (a step never changes them).  Costs microseconds instead of a set-up."""
+        new = object.__new__(type(self))      # not copy.copy: that pickles (refactorises)
+        new.__dict__.update(self.__dict__)
+        new.c = np.zeros(self.mesh.n_vertices)
+        new.time = 0.0
+        new._source_cache = None
+        return new
 
     # the factorised matrix depends on these, so they are read-only
     D = property(lambda self: self._D, doc="Diffusion coefficient (um^2/min).")
@@ -271,7 +307,7 @@ class Signal:
             rhs = self._M_dt @ self.c
             rhs += self._source_load(sources, rates)
             if v is not None and v.any():  # the convection load is exactly 0 where v = 0
-                rhs += self._convection(self.c, v)
+                self._convection(self.c, v, out=rhs)
             if extra_load is not None:
                 rhs += extra_load
             self.c = self._lu.solve(rhs)

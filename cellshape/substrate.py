@@ -85,6 +85,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from ._jit import kernel
+
 __all__ = ["SubstrateParams", "SolveStats", "Substrate", "p1_gradients", "strain_update"]
 
 
@@ -279,7 +281,7 @@ def _fill_reducing_order(t: np.ndarray, free_idx: np.ndarray, nv: int) -> np.nda
 
 
 class _GridKernels:
-    """The fast step's element operators as array stencils on a tensor grid (GridMesh).
+    """The fast step's element operators as compiled stencils on a tensor grid (GridMesh).
 
     On :class:`cellshape.mesh.GridMesh` (rectangle (i, j) split into the lower-right
     triangle (v00, v10, v11) and the upper-left one (v00, v11, v01); vertex and element
@@ -287,85 +289,175 @@ class _GridKernels:
     difference along one grid line divided by that line's spacing, so
 
     * ``grad``: L = B v (the sparse gradient operator) is four differences of v;
-    * ``fluxes``, ``upwind_rate``, ``inflow``: the edge fluxes q_f = |f| n_f . (v_a + v_b)/2
-      and the upwind jumps are taken per edge family (the rectangle diagonals, the vertical
-      and the horizontal grid edges).
+    * ``convect``: the edge fluxes q_f = |f| n_f . (v_a + v_b)/2 and the upwind jumps are
+      taken per edge family (the rectangle diagonals, the vertical and the horizontal grid
+      edges), in one compiled pass per sub-step (:func:`_grid_convect`).
 
     Same arithmetic as the sparse operators up to rounding (the tests compare them); no
-    index arrays are streamed, so a step touches less memory.  (The load B^T (|e| S) stays
-    a sparse product: as a stencil of strided slices it measured slower.)
+    index arrays are streamed and no temporaries made.  (The load B^T (|e| S) stays a
+    sparse product.)
     """
 
     def __init__(self, mesh) -> None:
-        self.nx, self.ny = nx, ny = mesh.nx, mesh.ny
+        self.nx, self.ny = mesh.nx, mesh.ny
         hx, hy = np.diff(mesh.xs), np.diff(mesh.ys)
         self.inv_hx = 1.0 / hx                      # (nx,)
-        self.inv_hy = (1.0 / hy)[:, None]           # (ny, 1)
+        self.inv_hy = 1.0 / hy                      # (ny,)
         # edge families: diagonal (lower -> upper, normal (-hy, hx)), vertical at x_i,
         # i = 1..nx-1 (lower of i-1 -> upper of i, normal (hy, 0)), horizontal at y_j,
         # j = 1..ny-1 (upper of j-1 -> lower of j, normal (0, hx)); normals scaled by |f|
-        self.dhx = 0.5 * hx[None, :]                # (1, nx)
-        self.dhy = 0.5 * hy[:, None]                # (ny, 1)
+        self.dhx = 0.5 * hx                         # (nx,)
+        self.dhy = 0.5 * hy                         # (ny,)
 
     def grad(self, v: np.ndarray) -> np.ndarray:
         """Element gradients (4, ne), components (00, 01, 10, 11), of nodal v (nv, 2)."""
-        nx, ny = self.nx, self.ny
-        F = v.reshape(ny + 1, nx + 1, 2).transpose(2, 0, 1)       # (2, ny+1, nx+1) view
-        DX = (F[:, :, 1:] - F[:, :, :-1]) * self.inv_hx              # (2, ny+1, nx)
-        DY = (F[:, 1:] - F[:, :-1]) * self.inv_hy                    # (2, ny, nx+1)
-        L = np.empty((2, 2, ny, nx, 2))                              # [k, d/dx_j, j, i, half]
-        L[:, 0, :, :, 0] = DX[:, :-1]     # lower (v00, v10, v11): (v10 - v00) / hx
-        L[:, 0, :, :, 1] = DX[:, 1:]      # upper (v00, v11, v01): (v11 - v01) / hx
-        L[:, 1, :, :, 0] = DY[:, :, 1:]   # lower: (v11 - v10) / hy
-        L[:, 1, :, :, 1] = DY[:, :, :-1]  # upper: (v01 - v00) / hy
-        return L.reshape(4, -1)
+        L = np.empty((4, 2 * self.nx * self.ny))
+        _grid_gradient(np.ascontiguousarray(v, dtype=float).reshape(-1), self.nx, self.ny,
+                       self.inv_hx, self.inv_hy, L)
+        return L
 
-    def fluxes(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Edge fluxes |f| n_f . (v_a + v_b)/2 of nodal v (nv, 2): diagonal (ny, nx),
-        vertical (ny, nx-1), horizontal (ny-1, nx), each from its first to its second
-        element (see the class docstring)."""
-        nx, ny = self.nx, self.ny
-        F = v.reshape(ny + 1, nx + 1, 2)
-        s = F[:-1, :-1] + F[1:, 1:]                                  # v00 + v11
-        q_d = self.dhx * s[..., 1] - self.dhy * s[..., 0]
-        q_v = self.dhy * (F[:-1, 1:-1, 0] + F[1:, 1:-1, 0])
-        q_h = self.dhx * (F[1:-1, :-1, 1] + F[1:-1, 1:, 1])
-        return q_d, q_v, q_h
+    def convect(self, E: np.ndarray, v: np.ndarray, dt_area: np.ndarray,
+                dt_area_max: float) -> tuple[np.ndarray, int]:
+        """(E - dt (v . grad) E, number of sub-steps) for strain components E (3, ne)."""
+        out = np.empty_like(E)
+        nsub = _grid_convect(np.ascontiguousarray(E), np.ascontiguousarray(v).reshape(-1),
+                             self.nx, self.ny, self.dhx, self.dhy, dt_area, dt_area_max, out)
+        return out, nsub
 
-    def upwind_rate(self, E: np.ndarray, fam) -> np.ndarray:
-        """sum over inflow edges of |q_f| (eps_e - eps_upwind), (3, ne), for components
-        E (3, ne) and the families' [q+, q-] pairs ``fam``."""
-        nx, ny = self.nx, self.ny
-        E = E.reshape(3, ny, nx, 2)
-        lower = np.ascontiguousarray(E[..., 0])
-        upper = np.ascontiguousarray(E[..., 1])
-        (pd, md), (pv, mv), (ph, mh) = fam
-        jd = upper - lower                                # diagonal: upper - lower
-        jv = upper[:, :, 1:] - lower[:, :, :-1]           # vertical: right upper - left lower
-        jh = lower[:, 1:] - upper[:, :-1]                 # horizontal: top lower - bottom upper
-        into_upper = pd * jd
-        into_upper[:, :, 1:] += pv * jv
-        into_upper[:, :-1] -= mh * jh
-        into_lower = md * jd                              # (negated below)
-        into_lower[:, :, :-1] += mv * jv
-        into_lower[:, 1:] -= ph * jh
-        rate = np.empty((3, ny, nx, 2))
-        np.negative(into_lower, out=rate[..., 0])
-        rate[..., 1] = into_upper
-        return rate.reshape(3, -1)
 
-    def inflow(self, fam) -> np.ndarray:
-        """sum over inflow edges of |q_f| per element, (ne,)."""
-        nx, ny = self.nx, self.ny
-        (pd, md), (pv, mv), (ph, mh) = fam
-        out = np.zeros((ny, nx, 2))
-        out[..., 1] += pd
-        out[..., 0] += md
-        out[:, 1:, 1] += pv
-        out[:, :-1, 0] += mv
-        out[1:, :, 0] += ph
-        out[:-1, :, 1] += mh
-        return out.reshape(-1)
+@kernel
+def _grid_gradient(v, nx, ny, inv_hx, inv_hy, L):
+    """L[2k + d, e] = d v_k / d x_d on every grid triangle e (see :class:`_GridKernels`)."""
+    row = nx + 1
+    for j in range(ny):
+        for i in range(nx):
+            a = i + row * j                    # v00; v10 = a + 1, v01 = a + row, v11 = a + row + 1
+            lo = 2 * (i + nx * j)
+            up = lo + 1
+            for k in range(2):
+                v00 = v[2 * a + k]
+                v10 = v[2 * (a + 1) + k]
+                v01 = v[2 * (a + row) + k]
+                v11 = v[2 * (a + row + 1) + k]
+                L[2 * k, lo] = (v10 - v00) * inv_hx[i]
+                L[2 * k, up] = (v11 - v01) * inv_hx[i]
+                L[2 * k + 1, lo] = (v11 - v10) * inv_hy[j]
+                L[2 * k + 1, up] = (v01 - v00) * inv_hy[j]
+
+
+@kernel
+def _grid_convect(E, v, nx, ny, dhx, dhy, dt_area, dt_area_max, out):
+    """Upwind transport of the P0 components E (3, ne) by nodal v (flat, 2 nv) into out.
+
+    Edge fluxes per family: diagonal q_d[j, i] (lower -> upper half of rectangle (i, j)),
+    vertical q_v[j, i] at x_{i+1} (lower of i -> upper of i+1), horizontal q_h[j, i] at
+    y_{j+1} (upper of j -> lower of j+1).  rate_e = sum over inflow edges |q_f| (E_e -
+    E_upwind); sub-cycled when the Courant bound 3 max|q| dt / min|e| <= 0.9 fails (then
+    n = ceil(max_e inflow_e dt / |e| / 0.9)).  Returns the number of sub-steps.
+    """
+    row = nx + 1
+    qd = np.empty((ny, nx))
+    qv = np.zeros((ny, nx))        # column nx - 1 unused (no edge right of the last column)
+    qh = np.zeros((ny, nx))        # row ny - 1 unused
+    qmax = 0.0
+    for j in range(ny):
+        for i in range(nx):
+            a = i + row * j
+            b = a + row + 1
+            q = dhx[i] * (v[2 * a + 1] + v[2 * b + 1]) - dhy[j] * (v[2 * a] + v[2 * b])
+            qd[j, i] = q
+            qmax = max(qmax, abs(q))
+            if i < nx - 1:
+                q = dhy[j] * (v[2 * (a + 1)] + v[2 * (a + 1 + row)])
+                qv[j, i] = q
+                qmax = max(qmax, abs(q))
+            if j < ny - 1:
+                q = dhx[i] * (v[2 * (a + row) + 1] + v[2 * (a + row + 1) + 1])
+                qh[j, i] = q
+                qmax = max(qmax, abs(q))
+    if qmax == 0.0:
+        out[:] = E
+        return 1
+    nsub = 1
+    if 3.0 * qmax * dt_area_max > 0.9:     # at most 3 inflow edges per element
+        worst = 0.0
+        for j in range(ny):
+            for i in range(nx):
+                lo = 2 * (i + nx * j)
+                into_lo = max(-qd[j, i], 0.0)
+                into_up = max(qd[j, i], 0.0)
+                if i > 0:
+                    into_up += max(qv[j, i - 1], 0.0)
+                if i < nx - 1:
+                    into_lo += max(-qv[j, i], 0.0)
+                if j > 0:
+                    into_lo += max(qh[j - 1, i], 0.0)
+                if j < ny - 1:
+                    into_up += max(-qh[j, i], 0.0)
+                worst = max(worst, into_lo * dt_area[lo], into_up * dt_area[lo + 1])
+        nsub = max(1, int(math.ceil(worst / 0.9)))
+    cur = E.copy() if nsub > 1 else E
+    for _ in range(nsub):                  # convection sub-steps
+        for c in range(3):
+            for j in range(ny):
+                for i in range(nx):
+                    lo = 2 * (i + nx * j)
+                    up = lo + 1
+                    L = cur[c, lo]
+                    U = cur[c, up]
+                    q = qd[j, i]
+                    jd = U - L
+                    rate_up = max(q, 0.0) * jd
+                    rate_lo = (max(q, 0.0) - q) * jd
+                    if i > 0:                      # vertical edge on the left of the upper half
+                        q = qv[j, i - 1]
+                        rate_up += max(q, 0.0) * (U - cur[c, lo - 2])
+                    if j < ny - 1:                 # horizontal edge above the upper half
+                        q = qh[j, i]
+                        rate_up -= (max(q, 0.0) - q) * (cur[c, lo + 2 * nx] - U)
+                    if i < nx - 1:                 # vertical edge on the right of the lower half
+                        q = qv[j, i]
+                        rate_lo += (max(q, 0.0) - q) * (cur[c, up + 2] - L)
+                    if j > 0:                      # horizontal edge below the lower half
+                        q = qh[j - 1, i]
+                        rate_lo -= max(q, 0.0) * (L - cur[c, up - 2 * nx])
+                    out[c, lo] = L - dt_area[lo] / nsub * -rate_lo
+                    out[c, up] = U - dt_area[up] / nsub * rate_up
+        if nsub > 1:
+            cur[:] = out
+    return nsub
+
+
+@kernel
+def _lagged_known(ec, Lc, dt, c2mu, clam, Y, S):
+    """The lagged step's known parts per element: Y = eps* + dt X and S = c C : Y.
+
+    X = skw(Lp) eps* - eps* skw(Lp) - tr(eps*) sym(Lp), components (xx, xy, yy), with
+    Lp = L^n (components 00, 01, 10, 11); C : Y = 2 mu Y + lam tr(Y) I.
+    """
+    for k in range(ec.shape[1]):
+        e0, e1, e2 = ec[0, k], ec[1, k], ec[2, k]
+        L0, L1, L2, L3 = Lc[0, k], Lc[1, k], Lc[2, k], Lc[3, k]
+        tre = e0 + e2
+        skew2 = L1 - L2                                # 2 skw(Lp)_01
+        we1 = skew2 * e1
+        y0 = (we1 - tre * L0) * dt + e0
+        y1 = (0.5 * (skew2 * (e2 - e0) - tre * (L1 + L2))) * dt + e1
+        y2 = (-we1 - tre * L3) * dt + e2
+        Y[0, k], Y[1, k], Y[2, k] = y0, y1, y2
+        trY = clam * (y0 + y2)
+        S[0, k] = c2mu * y0 + trY
+        S[1, k] = c2mu * y1
+        S[2, k] = c2mu * y2 + trY
+
+
+@kernel
+def _lagged_strain(Y, Lc, c, cdt):
+    """eps^{n+1} = c Y + c dt sym(L^{n+1}), in place in Y (components xx, xy, yy)."""
+    for k in range(Y.shape[1]):
+        Y[0, k] = Y[0, k] * c + cdt * Lc[0, k]
+        Y[1, k] = Y[1, k] * c + (0.5 * cdt) * (Lc[1, k] + Lc[2, k])
+        Y[2, k] = Y[2, k] * c + cdt * Lc[3, k]
 
 
 def _to_tensor(ec: np.ndarray) -> np.ndarray:
@@ -504,6 +596,25 @@ class Substrate:
             refactorisations = self.stats.refactorisations
             self._factorise(self._e if self.scheme == "implicit" else np.zeros_like(self._e))
             self.stats.refactorisations = refactorisations
+
+    def fresh(self) -> "Substrate":
+        """A substrate at rest (v = u = eps = 0, time 0, new statistics) sharing this one's
+        operators and factorisation, which a step never changes in place (a refactorisation
+        replaces ``_lu`` on the copy only).  Costs microseconds instead of a set-up."""
+        new = object.__new__(type(self))      # not copy.copy: that pickles (refactorises)
+        new.__dict__.update(self.__dict__)
+        nv, ne = self.n_vertices, self.n_elements
+        new.v = np.zeros((nv, 2))
+        new._v_prev = new.v
+        new.u = np.zeros((nv, 2))
+        new._e = np.zeros((3, ne))
+        new._Lc = np.zeros((4, ne))
+        new.time = 0.0
+        new.stats = SolveStats(refactorisations=0)
+        if self.fast and (self.scheme == "implicit" and self._e.any()):
+            new._factorise(new._e)          # the preconditioner of a strained original
+            new.stats.refactorisations = 0
+        return new
 
     # ---------------------------------------------------------------- state access
     @property
@@ -671,27 +782,8 @@ class Substrate:
         return e
 
     def _convect_grid(self, ec: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """:meth:`_convect` with the grid stencils of :class:`_GridKernels` (same scheme)."""
-        g = self._grid
-        fam = []
-        qmax = 0.0
-        for q in g.fluxes(v):  # the three edge families
-            qp = np.maximum(q, 0.0)
-            fam.append((qp, qp - q))  # (q+, q-): max(q, 0) - q = max(-q, 0), exactly
-            if q.size:
-                qmax = max(qmax, float(q.max()), -float(q.min()))
-        if qmax == 0.0:
-            self.stats.substeps = 1
-            return ec
-        if 3.0 * qmax * self._dt_area_max <= 0.9:  # at most 3 inflow edges per element
-            nsub = 1
-        else:
-            nsub = max(1, math.ceil(float(np.max(g.inflow(fam) * self._dt_area)) / 0.9))
-        self.stats.substeps = nsub
-        scale = self._dt_area if nsub == 1 else self._dt_area / nsub
-        e = ec
-        for _ in range(nsub):  # convection sub-steps, not a loop over elements
-            e = e - scale * g.upwind_rate(e, fam)
+        """:meth:`_convect` with the compiled grid stencil of :class:`_GridKernels` (same scheme)."""
+        e, self.stats.substeps = self._grid.convect(ec, v, self._dt_area, self._dt_area_max)
         return e
 
     # ------------------------------------------------------------------ assembly
@@ -827,23 +919,9 @@ class Substrate:
         X is formed once and serves both.
         """
         dt, c = self.dt, self._c
-        L0, L1, L2, L3 = self._Lc
-        e0, e1, e2 = ec
-        tre = e0 + e2
         Y = np.empty_like(ec)
-        skew2 = L1 - L2                                   # 2 skw(Lp)_01
-        we1 = skew2 * e1
-        np.subtract(we1, tre * L0, out=Y[0])              # X_xx = 2 w e01 - tr(eps) Lp_00
-        Y[1] = 0.5 * (skew2 * (e2 - e0) - tre * (L1 + L2))  # X_xy = w (e11 - e00) - tr(eps) sym(Lp)_01
-        np.negative(we1, out=Y[2])
-        Y[2] -= tre * L3                                  # X_yy = -2 w e01 - tr(eps) Lp_11
-        Y *= dt
-        Y += ec                                           # Y = eps* + dt X
-        # sigma known = c C : Y = c (2 mu Y + lam tr(Y) I), components (xx, xy, yy)
-        S = self._c2mu * Y
-        trY = self._clam * (Y[0] + Y[2])
-        S[0] += trY
-        S[2] += trY
+        S = np.empty_like(ec)
+        _lagged_known(np.ascontiguousarray(ec), self._Lc, dt, self._c2mu, self._clam, Y, S)
         b = load.reshape(-1)[self._free_idx] - self._SfT @ S.ravel()
         if self._mass is not None:
             rho = self.params.rho
@@ -853,12 +931,8 @@ class Substrate:
         vflat = np.zeros(self.n_dofs)
         vflat[self._free_idx] = vf
         Lc = self._grid.grad(vflat) if self._grid is not None else (self._Bf @ vf).reshape(4, -1)
+        _lagged_strain(Y, Lc, c, c * dt)
         e = Y
-        e *= c
-        cdt = c * dt
-        e[0] += cdt * Lc[0]
-        e[1] += (0.5 * cdt) * (Lc[1] + Lc[2])
-        e[2] += cdt * Lc[3]
         self._e = e
         return self._advance(vflat, Lc)
 
