@@ -36,6 +36,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import _jit
 from . import cells as cellmod
 from . import contact, coupling, geometry, shapes
 from . import channel as channelmod
@@ -113,6 +114,37 @@ def _wound_markers(s: Scenario, per_side: int = 40) -> np.ndarray | None:
     return np.concatenate(sides)
 
 
+#: Field solvers at rest, by what defines their operators (the grid lines, the parameters,
+#: dt): assembling and factorising them is ~90 ms of a SNB10 sample's ~0.5 s, and a Monte
+#: Carlo worker runs hundreds of samples on the same mesh.  Each Simulation gets a `fresh`
+#: copy (state at rest, operators shared and never changed in place).
+_SOLVERS: dict[tuple, tuple] = {}
+_SOLVERS_KEPT = 4
+
+
+def _field_solvers(s: Scenario, mesh: GridMesh, fast: bool):
+    """(signal, substrate) at rest for scenario s on mesh (None where disabled)."""
+    from .signal import Signal
+    from .substrate import Substrate, SubstrateParams
+
+    sg, sb = s.signal, s.substrate
+    key = (mesh.xs.tobytes(), mesh.ys.tobytes(), s.time.dt, fast,
+           (sg.D, sg.kappa_s) if sg.enabled else None,
+           (sb.E_s, sb.nu_s, sb.mu_1, sb.mu_2, sb.rho, sb.alpha, sb.scheme, sb.rtol)
+           if sb.enabled else None)
+    cached = _SOLVERS.pop(key, None)
+    if cached is None:
+        cached = (
+            Signal(mesh, sg.D, sg.kappa_s, s.time.dt, fast=fast) if sg.enabled else None,
+            Substrate(mesh, SubstrateParams(E=sb.E_s, nu=sb.nu_s, mu_1=sb.mu_1, mu_2=sb.mu_2,
+                                            rho=sb.rho, alpha=sb.alpha), s.time.dt, fast=fast,
+                      scheme=sb.scheme, rtol=sb.rtol) if sb.enabled else None)
+    _SOLVERS[key] = cached                       # most recently used last
+    while len(_SOLVERS) > _SOLVERS_KEPT:
+        del _SOLVERS[next(iter(_SOLVERS))]
+    return tuple(None if x is None else x.fresh() for x in cached)
+
+
 @dataclass
 class CellExtra:
     """Per-cell state the node model does not hold: traction, differentiation, stretch."""
@@ -153,9 +185,7 @@ class Simulation:
     """
 
     def __init__(self, scenario: Scenario, seed: int | None = None, fast: bool = True):
-        from .signal import Signal
-        from .substrate import Substrate, SubstrateParams
-
+        _jit.warm_up()                      # once a process: the compiled kernels, safely
         s = scenario
         self.scenario = s
         self.seed = s.seed if seed is None else int(seed)
@@ -168,14 +198,7 @@ class Simulation:
         self.channel = build_channel(s)
         self.timings: dict[str, float] = {}
 
-        self.signal = Signal(self.mesh, s.signal.D, s.signal.kappa_s, self.dt, fast=fast) \
-            if s.signal.enabled else None
-        sp = s.substrate
-        self.substrate = Substrate(
-            self.mesh, SubstrateParams(E=sp.E_s, nu=sp.nu_s, mu_1=sp.mu_1, mu_2=sp.mu_2,
-                                       rho=sp.rho, alpha=sp.alpha), self.dt, fast=fast,
-            scheme=sp.scheme, rtol=sp.rtol) \
-            if sp.enabled else None
+        self.signal, self.substrate = _field_solvers(s, self.mesh, fast)
         self.sources = np.array([[src.x, src.y] for src in s.signal.sources], float).reshape(-1, 2)
         self.rates = np.array([src.k for src in s.signal.sources], float)
         self.engulfs = np.array([src.engulf for src in s.signal.sources], bool)
