@@ -38,12 +38,14 @@ Two properties of the step that the tests check and the rest of the package reli
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable, Union
 
 import numpy as np
 
 from . import geometry
+from ._jit import kernel
 
 __all__ = [
     "Cell",
@@ -375,10 +377,33 @@ class Chemotaxis:
         """Active rate (um/min), shape (N, 2); ``grad_c`` at the nodes is required."""
         if grad_c is None:
             raise ValueError("chemotaxis needs grad_c at the cell's nodes (array or callable)")
-        g = _sample(grad_c, cell.nodes, "grad_c")
-        a, csi = cell.area_csi()
-        beta = mobility(self.beta_0, cell.mu_m, csi, a, cell.csi_0, cell.area_0)
-        return active_chemotaxis(g, beta, self.gamma)
+        g = np.ascontiguousarray(_sample(grad_c, cell.nodes, "grad_c"))
+        if not self.gamma > 0.0:
+            raise ValueError(f"gamma must be a small positive constant; got {self.gamma!r}")
+        out = np.empty_like(g)
+        _chemotaxis_rate(cell.nodes, g, float(self.beta_0 * cell.mu_m), cell.csi_0,
+                         cell.area_0, float(self.gamma), out)
+        return out
+
+
+@kernel
+def _chemotaxis_rate(x, g, beta_mu, csi_0, area_0, gamma, out):
+    """out_j = beta g_j / (|g_j| + gamma), beta = beta_0 mu_m (CSI/CSI_0 + A/A_0)/2 with the
+    area and CSI of the polygon x (as :func:`mobility` and :func:`active_chemotaxis`)."""
+    n = x.shape[0]
+    a = 0.0
+    p = 0.0
+    for j in range(n):
+        k = j + 1 if j + 1 < n else 0
+        a += x[j, 0] * x[k, 1] - x[j, 1] * x[k, 0]
+        p += math.sqrt((x[k, 0] - x[j, 0]) ** 2 + (x[k, 1] - x[j, 1]) ** 2)
+    a *= 0.5
+    csi = 4.0 * math.pi * a / p ** 2
+    beta = beta_mu * (0.5 * (csi / csi_0 + a / area_0))
+    for j in range(n):
+        scale = beta / (math.sqrt(g[j, 0] ** 2 + g[j, 1] ** 2) + gamma)
+        out[j, 0] = g[j, 0] * scale
+        out[j, 1] = g[j, 1] * scale
 
 
 @dataclass(frozen=True)
@@ -508,17 +533,54 @@ def node_step(
         raise ValueError(f"dt must be positive (min); got {dt!r}")
     if noise not in NOISE_MODES:
         raise ValueError(f"noise must be one of {NOISE_MODES}; got {noise!r}")
-    rate = spring_rate(cell, phi)
+    x = cell.nodes
+    drift = np.zeros_like(x)                       # a_j + v(x_j), um/min
     if active is not None:
-        rate = rate + _sample(active, cell.nodes, "active")
+        drift += _sample(active, x, "active")
     if substrate_velocity is not None:
-        rate = rate + _sample(substrate_velocity, cell.nodes, "substrate_velocity")
-    dx = rate * dt
+        drift += _sample(substrate_velocity, x, "substrate_velocity")
     if rng is not None:
-        dx = dx + sigma_rw * wiener_increment(rng, dt, cell.n_nodes, noise)
+        z = rng.standard_normal(2 if noise == "per_cell" else (cell.n_nodes, 2))
+        z = np.broadcast_to(z, x.shape)
     elif sigma_rw != 0.0:
         raise ValueError("node_step with sigma_rw != 0 needs a numpy.random.Generator rng")
+    else:
+        z, sigma_rw = drift, 0.0                   # (any array: multiplied by 0)
+    dx = np.empty_like(x)
+    _euler_step(x, cell.xhat, float(cell.E_c), math.nan if phi is None else float(phi),
+                drift, np.ascontiguousarray(z), float(sigma_rw), float(dt), dx)
     return dx
+
+
+@kernel
+def _euler_step(x, xhat, E_c, phi, drift, z, sigma, dt, dx):
+    """dx_j = (E_c (x_c + B(phi) xhat_j - x_j) + drift_j) dt + sigma sqrt(dt) z_j (Eq 7.12);
+    phi = NaN: fitted to x (Eq 7.11, as geometry.orientation)."""
+    n = x.shape[0]
+    cx = 0.0
+    cy = 0.0
+    for j in range(n):
+        cx += x[j, 0]
+        cy += x[j, 1]
+    cx /= n
+    cy /= n
+    if math.isnan(phi):
+        d = 0.0
+        c = 0.0
+        for j in range(n):
+            yx = x[j, 0] - cx
+            yy = x[j, 1] - cy
+            d += xhat[j, 0] * yx + xhat[j, 1] * yy
+            c += xhat[j, 0] * yy - xhat[j, 1] * yx
+        phi = math.atan2(c, d)
+    cs = math.cos(phi)
+    sn = math.sin(phi)
+    sq = math.sqrt(dt)
+    for j in range(n):
+        ex = cx + (cs * xhat[j, 0] - sn * xhat[j, 1])
+        ey = cy + (sn * xhat[j, 0] + cs * xhat[j, 1])
+        dx[j, 0] = (E_c * (ex - x[j, 0]) + drift[j, 0]) * dt + sigma * (sq * z[j, 0])
+        dx[j, 1] = (E_c * (ey - x[j, 1]) + drift[j, 1]) * dt + sigma * (sq * z[j, 1])
 
 
 def apply(cell: Cell, dx) -> None:
