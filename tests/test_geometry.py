@@ -86,6 +86,113 @@ def test_is_simple_detects_self_intersection():
     np.testing.assert_array_equal(g.is_simple(np.stack([SQUARE, bowtie])), [True, False])
 
 
+def _shapely_simple(x) -> bool:
+    import shapely
+    return bool(shapely.is_simple(shapely.linearrings(x)))
+
+
+# hand-made rings of every degenerate kind, with shapely's answer checked below
+DEGENERATE = {
+    "vertex touches vertex": [[0, 0], [2, 0], [1, 1], [2, 2], [0, 2], [1, 1]],
+    "vertex on a segment": [[0, 0], [4, 0], [4, 2], [2, 0.0], [0, 2]],
+    "collinear overlap": [[0, 0], [3, 0], [3, 1], [2, 1], [2, 0], [1, 0], [1, -1], [0, -1]],
+    "spike doubling back": [[0, 0], [2, 0], [1, 0], [1, 2]],
+    "straight node": [[0, 0], [1, 0], [2, 0], [2, 2]],
+    "repeated node": [[0, 0], [2, 0], [2, 0], [0, 2]],
+    "repeated nodes, turn": [[0, 0], [2, 0], [2, 0], [2, 0], [1, 2], [0, 2]],
+    "closing node repeated": [[0, 0], [2, 0], [1, 2], [0, 0]],
+    "first node repeated": [[0, 0], [0, 0], [2, 0], [1, 2], [0, 2]],
+    "ring through its start": [[0, 0], [2, 0], [0, 0], [-1, 1], [-1, -1]],
+    "A-B-A": [[0, 0], [1, 0], [0, 0]],
+    "A-B-B": [[0, 0], [1, 0], [1, 0]],
+    "one point": [[3, 3], [3, 3], [3, 3], [3, 3]],
+    "flat triangle": [[0, 0], [1, 0], [2, 0]],
+    "triangle": [[0, 0], [1, 0], [0, 1]],
+}
+
+
+@pytest.mark.parametrize("name", sorted(DEGENERATE))
+def test_is_simple_degenerate_rings_as_shapely(name):
+    x = np.asarray(DEGENERATE[name], dtype=float)
+    assert g.is_simple(x) == _shapely_simple(x)
+    # the answer does not depend on where the ring starts, its direction or a translation
+    for y in (np.roll(x, 2, axis=0), x[::-1], x + [1e3, -7.25]):
+        assert g.is_simple(y) == _shapely_simple(y)
+
+
+def _random_ring(rng):
+    """Random rings, many of them degenerate or nearly so (see the kinds)."""
+    kind = int(rng.integers(9))
+    n = int(rng.integers(3, 14))
+    if kind == 0:                         # a coarse grid: repeated nodes, overlaps, touches
+        return rng.integers(0, 4, size=(n, 2)).astype(float)
+    if kind == 1:                         # star-shaped (mostly simple)
+        th = np.sort(rng.uniform(0, 2 * np.pi, n))
+        return rng.uniform(0.2, 1, n)[:, None] * np.c_[np.cos(th), np.sin(th)]
+    if kind == 2:                         # random nodes (mostly self-intersecting)
+        return rng.normal(size=(n, 2))
+    if kind in (3, 4):                    # a node put on a segment by rounded interpolation,
+        x = (rng.integers(0, 6, size=(n, 2)).astype(float) if kind == 3 else
+             rng.normal(size=(n, 2)) * rng.choice([1e-3, 1.0, 100.0, 1e5]))
+        a, c = rng.integers(n, size=2)    # so that the orientations fall to double-double
+        x[c] = x[a] + rng.uniform() * (x[(a + 1) % n] - x[a])
+        for _ in range(int(rng.integers(0, 4))):     # and a few ulps off it
+            d = int(rng.integers(2))
+            x[c, d] = np.nextafter(x[c, d], rng.choice([-np.inf, np.inf]))
+        return x
+    if kind == 5:                         # repeated nodes and an explicit closing node
+        x = rng.integers(0, 5, size=(n, 2)).astype(float)
+        for _ in range(int(rng.integers(1, 3))):
+            i = int(rng.integers(len(x)))
+            x = np.insert(x, i, x[i], axis=0)
+        return np.vstack([x, x[:1]]) if rng.uniform() < 0.5 else x
+    if kind == 6:                         # nodes on one line (overlaps, spikes)
+        s = rng.integers(0, 5, n).astype(float)
+        return s[:, None] * rng.normal(size=2) + rng.integers(0, 2, size=(n, 2)) * (rng.uniform() < 0.5)
+    # a cell outline pinched: two nodes brought together (touching) or nearly (kinds 7, 8;
+    # > 48 nodes take the kernel's sweep)
+    m = int(rng.integers(6, 40)) if kind == 7 else int(rng.integers(49, 160))
+    th = np.linspace(0, 2 * np.pi, m, endpoint=False)
+    x = 100.0 + 9.0 * np.c_[np.cos(th), np.sin(th)] + rng.normal(size=(m, 2)) * rng.choice([0, 1e-3])
+    j = int(rng.integers(2, m - 1))
+    mid = 0.5 * (x[0] + x[j])
+    x[0] = mid
+    x[j] = mid + rng.normal(size=2) * rng.choice([0.0, 1e-14, 1e-12, 1e-2])
+    return x
+
+
+def test_is_simple_matches_shapely_on_random_rings():
+    rng = np.random.default_rng(20240607)
+    answers = {True: 0, False: 0}
+    for _ in range(30000):
+        x = _random_ring(rng)
+        expected = _shapely_simple(x)
+        assert g.is_simple(x) == expected, repr(x)
+        answers[expected] += 1
+    assert min(answers.values()) > 5000       # both answers are well represented
+
+
+def test_is_simple_stacks_and_input_checks():
+    rng = np.random.default_rng(3)
+    rings = np.stack([rng.integers(0, 4, size=(7, 2)).astype(float) for _ in range(60)])
+    stack = rings.reshape(3, 20, 7, 2)
+    out = g.is_simple(stack)
+    assert out.shape == (3, 20) and out.dtype == bool
+    np.testing.assert_array_equal(out.ravel(), [_shapely_simple(r) for r in rings])
+    assert 0 < out.sum() < out.size
+    assert isinstance(g.is_simple(SQUARE), bool)
+    assert g.is_simple(np.zeros((0, 5, 2))).shape == (0,)
+    for bad in (np.nan, np.inf):
+        x = SQUARE.copy()
+        x[2, 1] = bad
+        with pytest.raises(ValueError, match="finite"):
+            g.is_simple(x)
+        with pytest.raises(ValueError, match="finite"):
+            g.is_simple(np.stack([SQUARE, x]))
+    with pytest.raises(ValueError, match="polygon"):
+        g.is_simple(np.zeros((2, 2)))                 # N < 3 nodes
+
+
 @pytest.mark.parametrize("bad", [np.zeros((2, 2)), np.zeros((5, 3)), np.zeros(4)])
 def test_bad_polygon_shapes(bad):
     with pytest.raises(ValueError, match="polygon"):
