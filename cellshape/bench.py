@@ -1,13 +1,15 @@
 """`cellshape bench`: what one time step of a real scenario costs, and where it goes.
 
 For each benchmarked scenario (default: the shipped SNB10 microtube and migration files)
-the step is run a fixed number of times with a fixed seed, every output time recorded as
-`cellshape run` would (CSV rows written to a temporary directory), and reported:
+the step is run a fixed number of times with a fixed seed, each followed by what
+`cellshape run` does after a step (`runner.after_step`, the same function: at an output
+time the polygon self-intersection check and the record, CSV rows written to a temporary
+directory; the bench stops where a run would, at the channel exit), and reported:
 
-- per-step wall time: median and quartiles over the steps;
+- per-step wall time (step and what follows it): median and quartiles over the steps;
 - its split: sensing (point location and sampling of grad c and v at the nodes), cells
   and contact (node step, walls, other cells), forces (traction, Hertz, load vector),
-  substrate solve, signal solve, behaviours and checks, output;
+  substrate solve, signal solve, behaviours and checks, output (`runner.after_step`);
 - mesh sizes; the *floor*: one triangular solve with the stored factorisation of each
   PDE on the same mesh (the irreducible linear algebra of a step), timed back to back;
   the ratio step/floor; and the same solves as they cost inside the steps (median per
@@ -29,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .runner import Recorder, columns_for
+from .runner import Recorder, after_step, columns_for
 from .output import RunWriter
 from .scenario import Scenario, load
 from .simulation import Simulation
@@ -98,7 +100,6 @@ def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
         rec = Recorder(sim, writer, keep_fields=False)
         rec()
         per_step, parts, solves = [], {k: [] for k in PARTS}, []
-        every = s.time.output_every
         for _ in range(steps):
             before = dict(sim.timings)
             timed = _time_solves(sim)
@@ -106,15 +107,17 @@ def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
             t0 = time.perf_counter()
             sim.step()
             t1 = time.perf_counter()
-            solves.append(sum(t.total for t in _time_solves(sim)) - in_solves)
-            if sim.step_index % every == 0:
-                rec()
+            done = after_step(sim, rec)     # exactly what `runner.run` does after a step
             t2 = time.perf_counter()
+            solves.append(sum(t.total for t in _time_solves(sim)) - in_solves)
             per_step.append(t2 - t0)
             for k in PARTS[:-1]:
                 parts[k].append(sim.timings.get(k, 0.0) - before.get(k, 0.0))
             parts["output"].append(t2 - t1)
+            if done:
+                break
         writer.close({"status": "bench"})
+    steps = len(per_step)
     _untime_solves(sim)
     ms = 1e3 * np.asarray(per_step)
     q1, med, q3 = np.percentile(ms, [25, 50, 75])

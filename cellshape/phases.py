@@ -30,6 +30,12 @@ Decisions (the thesis and MODEL.md leave these open):
 * ``labels`` per sample: 0 before phase 1, 1-4 the phase, and 5 (:data:`EXITED`) from
   the sample at which the front reached x_end on (the transit is over).
 
+None of these definitions looks ahead: an event is a first passage and the fall-back at
+a sample depends on the samples up to it, so the label of a sample never changes when
+later samples are added.  :class:`PhaseTracker` uses that to give the label of the
+latest sample of a growing trajectory in O(1) a sample (the phase column written at each
+output time of a run), equal to ``detect_phases(...).labels[-1]`` on the samples so far.
+
 P(phase 3) can be recomputed for any tolerance from :func:`max_fallback` stored per run:
 ``phase3 == (max_fallback > tolerance)`` holds exactly (see :func:`phase3_probability`).
 
@@ -48,6 +54,7 @@ import numpy as np
 __all__ = [
     "BEFORE",
     "EXITED",
+    "PhaseTracker",
     "Phases",
     "detect_phases",
     "fallback_profile",
@@ -247,6 +254,101 @@ def detect_phases(t, centre_x, front, rear, *, x_start: float, s0: float, s1: fl
         exited=i_exit is not None,
         last_phase=int(labels[-1]),
     )
+
+
+class PhaseTracker:
+    """The phase of the latest sample of a growing transit, updated one sample at a time.
+
+    After samples ``0 .. n-1`` were given to :meth:`update` in order, :attr:`label` is
+    ``detect_phases(t[:n], centre_x[:n], front[:n], rear[:n], ...).labels[-1]``,
+    :attr:`max_fallback` its ``max_fallback`` and :attr:`phase3` its ``phase3`` (same
+    arguments, same floating-point comparisons; MODEL.md section 6), at O(1) cost a sample
+    instead of detect_phases' O(n) a call.  The running maximum of the centre and the
+    first-passage indices are the state carried from sample to sample.
+
+    Parameters are those of :func:`detect_phases`: x_start, s0, s1, x_end (um) and
+    tolerance (um).
+    """
+
+    __slots__ = ("x_start", "s0", "s1", "x_end", "tolerance", "n", "max_fallback",
+                 "_t_last", "_enter", "_s0", "_p3", "_s1", "_exit", "_run_max")
+
+    def __init__(self, *, x_start: float, s0: float, s1: float, x_end: float,
+                 tolerance: float = 0.5):
+        if not x_start <= s0 < s1 <= x_end:
+            raise ValueError(
+                f"PhaseTracker: need x_start <= s0 < s1 <= x_end, got {x_start}, {s0}, {s1}, {x_end}"
+            )
+        if tolerance < 0.0:
+            raise ValueError(f"PhaseTracker: tolerance must be >= 0, got {tolerance}")
+        self.x_start, self.s0, self.s1, self.x_end = (float(x_start), float(s0), float(s1),
+                                                      float(x_end))
+        self.tolerance = float(tolerance)
+        #: number of samples seen
+        self.n = 0
+        #: largest fall-back in the SNB so far (um), as detect_phases' ``max_fallback``
+        self.max_fallback = 0.0
+        self._t_last = None
+        # first-passage sample indices (None: not yet)
+        self._enter = self._s0 = self._p3 = self._s1 = self._exit = None
+        self._run_max = 0.0
+
+    def update(self, t: float, centre_x: float, front: float, rear: float) -> int:
+        """Add the next sample (min, um, um, um) and return the label of it (0-5)."""
+        t, cx, front, rear = float(t), float(centre_x), float(front), float(rear)
+        if self._t_last is not None and t < self._t_last:
+            raise ValueError("PhaseTracker: sample times t must be non-decreasing")
+        self._t_last = t
+        k = self.n
+        self.n = k + 1
+        if self._enter is None and front >= self.x_start:
+            self._enter = k
+        if self._s0 is None and front >= self.s0:
+            self._s0 = k
+            self._run_max = cx
+        if self._s0 is not None and self._s1 is None:
+            if rear >= self.s1:
+                self._s1 = k
+            else:
+                # numpy's maximum.accumulate from the s0 sample on (a NaN stays NaN)
+                m = self._run_max
+                if k > self._s0:
+                    if m != m or cx != cx:
+                        m = float("nan")
+                    elif cx > m:
+                        m = cx
+                    self._run_max = m
+                fb = m - cx if (front >= self.s0 and rear <= self.s1) else 0.0
+                mf = self.max_fallback
+                if fb != fb or mf != mf:
+                    self.max_fallback = float("nan")
+                elif fb > mf:
+                    self.max_fallback = fb
+                if self._p3 is None and fb > self.tolerance:
+                    self._p3 = k
+        if self._s1 is not None and self._exit is None and front >= self.x_end:
+            self._exit = k
+        return self.label
+
+    @property
+    def label(self) -> int:
+        """Phase of the latest sample: 0 before, 1-4, :data:`EXITED` (5) after the exit."""
+        if self.n == 0:
+            raise ValueError("PhaseTracker: no sample yet")
+        if self._exit is not None:
+            return EXITED
+        if self._s1 is not None:
+            return 4
+        if self._p3 is not None:
+            return 3
+        if self._s0 is not None:
+            return 2
+        return 1 if self._enter is not None else BEFORE
+
+    @property
+    def phase3(self) -> bool:
+        """Whether phase 3 has started (the centre fell back by more than tolerance)."""
+        return self._p3 is not None
 
 
 def sections(front, rear, *, x_start: float, s0: float, s1: float, x_end: float) -> dict:

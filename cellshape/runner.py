@@ -19,7 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .geometry import area_perimeter
 from .output import RunWriter, package_versions
+from .phases import PhaseTracker
 from .scenario import Scenario
 from .simulation import KPA, Simulation, SimulationError
 
@@ -77,7 +79,16 @@ class Progress:
 
 
 class Recorder:
-    """Rows, node arrays and field snapshots at output times, streamed to a RunWriter."""
+    """Rows, node arrays and field snapshots at output times, streamed to a RunWriter.
+
+    A row's centre, front and rear are those of the step's trajectory row
+    (``Simulation.track``: node mean, largest and smallest node x of the final nodes of
+    the step), its area, perimeter and CSI come from one `geometry.area_perimeter` call,
+    and the phase column from a `phases.PhaseTracker` fed the trajectory rows since the
+    last output: the same values as ``cell.centre``, ``cell.area``, ``cell.perimeter``,
+    ``cell.csi`` and ``sim.phases(0).labels[-1]``, without re-detecting the phases over
+    the whole trajectory at every output (O(n) an output, O(n^2) a run).
+    """
 
     def __init__(self, sim: Simulation, writer: RunWriter | None, keep_fields: bool):
         self.sim, self.writer, self.keep_fields = sim, writer, keep_fields
@@ -88,37 +99,58 @@ class Recorder:
         self.fields: list[dict[str, np.ndarray]] = []
         self.wound: list[np.ndarray] = []
         self.sources_on: list[np.ndarray] = []
+        self._tracker: PhaseTracker | None = None
+        self._tracked = 0          # trajectory rows of cell 0 given to the tracker
+
+    def _phase(self) -> int | None:
+        """Phase label of cell 0 at the current step (``sim.phases(0).labels[-1]``)."""
+        sim = self.sim
+        if sim.channel is None or not sim.cells:
+            return None
+        upto = sim.step_index + 1
+        if self._tracker is None or upto < self._tracked:
+            ch = sim.channel
+            self._tracker = PhaseTracker(x_start=ch.x_start, s0=ch.snb_start, s1=ch.snb_end,
+                                         x_end=ch.x_end, tolerance=sim.scenario.phases.tolerance)
+            self._tracked = 0
+        tracker, track = self._tracker, sim.track
+        for k in range(self._tracked, upto):
+            t, cx, _, front, rear = track[k, 0].tolist()
+            tracker.update(t, cx, front, rear)
+        self._tracked = upto
+        return tracker.label
 
     def __call__(self) -> None:
         sim = self.sim
-        s = sim.scenario
         t = sim.t
-        phase = None
-        if sim.channel is not None:
-            phases = sim.phases(0)
-            phase = int(phases.labels[-1])
+        k = sim.step_index
+        phase = self._phase()
         wound_ratio = sim.wound_area_ratio()
+        channel = sim.channel is not None
+        track = sim.track
+        now = track[k].tolist()                 # per cell: t, centre x, centre y, front, rear
+        back = max(0, k - int(round(SPEED_WINDOW / sim.dt)))
         rows = []
-        track = sim.track[: sim.step_index + 1]
-        back = max(0, sim.step_index - int(round(SPEED_WINDOW / sim.dt)))
         for i, (cell, extra) in enumerate(zip(sim.cells, sim.extra)):
-            centre = cell.centre
+            _, cx, cy, front, rear = now[i]
             speed = float("nan")
-            if sim.step_index > back:
-                past = track[back, i, 1:3]
-                speed = float(np.linalg.norm(centre - past) / (t - track[back, i, 0]))
-            area = cell.area
-            row = [t, i, extra.phenotype, centre[0], centre[1], area, cell.perimeter, cell.csi,
+            if k > back:
+                d = track[k, i, 1:3] - track[back, i, 1:3]
+                # |d| with np.linalg.norm's arithmetic (sqrt of the BLAS dot), not its overhead
+                speed = float(math.sqrt(d.dot(d)) / (t - track[back, i, 0]))
+            a, p = area_perimeter(cell.nodes)      # the arithmetic of cell.area, .perimeter, .csi
+            area = float(a)
+            row = [t, i, extra.phenotype, cx, cy, area, float(p), float(4.0 * np.pi * a / p ** 2),
                    area / extra.area_initial, speed, extra.traction, sim.contact_force[i]]
-            if sim.channel is not None:
+            if channel:
                 wall = sim.wall[i]
                 if wall is None:
                     row += [0.0, 0.0, 0.0]
                 else:
                     row += [wall.pressure, wall.contact_length, wall.total_force]
-                row += [cell.nodes[:, 0].max(), cell.nodes[:, 0].min(), phase]
+                row += [front, rear, phase]
             if wound_ratio is not None:
-                row += [wound_ratio]
+                row.append(wound_ratio)
             rows.append(row)
         nodes = [c.nodes.copy() for c in sim.cells]
         if self.writer is not None:
@@ -137,6 +169,25 @@ class Recorder:
                 snap["v"] = sim.substrate.v.copy()
                 snap["u"] = sim.substrate.u.copy()
             self.fields.append(snap)
+
+
+def after_step(sim: Simulation, rec: Recorder) -> bool:
+    """What a run does after each step: at an output time, check and record.
+
+    An output time is every ``time.output_every`` steps, the last step, and the step at
+    which every cell's front reached the channel exit when ``channel.stop_at_exit``
+    (the run then ends: the return value is True).  At an output time the cell polygons
+    are checked for self-intersection (`Simulation.check_polygons`, raising
+    SimulationError) and `rec` records the state.  `run` and ``cellshape bench`` both
+    call this, so the bench times what a run does.
+    """
+    s = sim.scenario
+    done = bool(s.channel is not None and s.channel.stop_at_exit and sim.transit_done())
+    k = sim.step_index
+    if k % s.time.output_every == 0 or done or k == sim.n_steps:
+        sim.check_polygons()
+        rec()
+    return done
 
 
 def summarise(sim: Simulation, rec: Recorder, status: str, reason: str | None, wall: float) -> dict:
@@ -205,16 +256,11 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
     rec = Recorder(sim, writer, keep_fields=(gif or vtk) and out_dir is not None)
     bar = Progress(sim.n_steps, progress)
     status, reason = "completed", None
-    every = scenario.time.output_every
-    stop_at_exit = scenario.channel is not None and scenario.channel.stop_at_exit
     try:
         rec()
         while sim.step_index < sim.n_steps:
             sim.step()
-            done = stop_at_exit and sim.transit_done()
-            if sim.step_index % every == 0 or done or sim.step_index == sim.n_steps:
-                sim.check_polygons()
-                rec()
+            done = after_step(sim, rec)
             bar.update(sim.step_index)
             if done:
                 break

@@ -41,3 +41,22 @@ def test_solve_timing_wraps_and_unwraps_the_factorisations():
 
 def test_projection_is_workers_over_sample_time():
     assert np.isclose(bench.projected_samples_per_hour(4.0, 250, 2), 2 * 3600 / (4e-3 * 250))
+
+
+def test_bench_times_what_a_run_does_after_each_step(monkeypatch):
+    """The output part of the split is `runner.after_step` (polygon check and record at
+    output times), the function `runner.run` calls, once after every step."""
+    calls = []
+    original = bench.after_step
+
+    def counted(sim, rec):
+        calls.append(sim.step_index)
+        return original(sim, rec)
+
+    monkeypatch.setattr(bench, "after_step", counted)
+    s = scenario.load(ROOT / "scenarios/microtube_snb10.yaml", ["mesh.h=4", "mesh.h_coarse=50"])
+    r = bench.bench_scenario(s, 12)
+    assert calls == list(range(1, 13)) and r["steps"] == 12
+    assert r["split_ms"]["output"] > 0
+    from cellshape import runner
+    assert bench.after_step is counted and original is runner.after_step

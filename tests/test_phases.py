@@ -1,4 +1,6 @@
 """Transit phases (MODEL.md section 6) on hand-made trajectories and random walks."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -6,6 +8,7 @@ from hypothesis.extra import numpy as hnp
 
 from cellshape.phases import (
     EXITED,
+    PhaseTracker,
     detect_phases,
     fallback_profile,
     max_fallback,
@@ -264,3 +267,97 @@ def test_window_speed_recovers_drift_and_averages_noise():
     assert step.std() > 3 * np.nanstd(w)
     with pytest.raises(ValueError):
         window_speed(t, xy, 0.5 * dt)
+
+
+# ------------------------------------------------ PhaseTracker: the last label, online
+def assert_tracker_is_detect_phases_on_every_prefix(t, c, front, rear, tol, geom=GEOM):
+    """Feed the samples one by one; after each, the tracker must say what detect_phases
+    says on the samples so far (last label, phase 3, max fall-back)."""
+    tracker = PhaseTracker(**geom, tolerance=tol)
+    labels = []
+    for k in range(t.size):
+        label = tracker.update(t[k], c[k], front[k], rear[k])
+        ph = detect_phases(t[:k + 1], c[:k + 1], front[:k + 1], rear[:k + 1], **geom,
+                           tolerance=tol)
+        assert label == tracker.label == ph.labels[-1] == ph.last_phase, (k, tol)
+        assert tracker.phase3 == ph.phase3, (k, tol)
+        assert tracker.max_fallback == ph.max_fallback or (
+            np.isnan(tracker.max_fallback) and np.isnan(ph.max_fallback)), (k, tol)
+        assert tracker.n == k + 1
+        labels.append(label)
+    # no label is revised later: the prefix labels are the full run's labels
+    full = detect_phases(t, c, front, rear, **geom, tolerance=tol)
+    np.testing.assert_array_equal(labels, full.labels)
+    return full
+
+
+@settings(max_examples=120, deadline=None)
+@given(walk=walks, c0=st.floats(-20.0, 30.0), tol=st.floats(0.0, 3.0),
+       ties=st.booleans(), nan_at=st.none() | st.integers(0, 399))
+def test_tracker_matches_detect_phases_on_random_walks(walk, c0, tol, ties, nan_at):
+    dts, vel, ahead, behind = walk
+    if ties:                               # repeated sample times are allowed (dt = 0)
+        dts = np.where(np.arange(dts.size) % 3 == 0, 0.0, dts)
+    t = np.cumsum(dts)
+    c = c0 + np.cumsum(vel * dts)
+    front, rear = c + ahead, c - behind
+    if nan_at is not None and nan_at < c.size:
+        c = c.copy()
+        c[nan_at] = np.nan                 # a NaN centre: numpy's NaN propagation, copied
+    assert_tracker_is_detect_phases_on_every_prefix(t, c, front, rear, tol)
+
+
+def test_tracker_covers_every_phase_and_the_tolerance_edge():
+    # straight transit (1, 2, 4, 5), a fall-back in the SNB (3) and one just at tolerance
+    straight = trajectory([0.0, 12.0], [-12.0, 108.0], 12.0)
+    back = trajectory([0.0, 5.0, 5.5, 12.0], [-12.0, 38.0, 37.0, 100.0], 12.0)
+    seen = set()
+    for traj in (straight, back):
+        for tol in (0.0, 0.5, 1.0 - 1e-9, 1.0, 3.0):
+            ph = assert_tracker_is_detect_phases_on_every_prefix(*traj, tol)
+            seen |= set(ph.labels.tolist())
+            if traj is back:
+                assert ph.phase3 == (tol < ph.max_fallback)
+    assert seen == {0, 1, 2, 3, 4, EXITED}
+
+
+def test_tracker_validation():
+    with pytest.raises(ValueError):
+        PhaseTracker(x_start=0.0, s0=50.0, s1=40.0, x_end=90.0)
+    with pytest.raises(ValueError):
+        PhaseTracker(**GEOM, tolerance=-1.0)
+    tracker = PhaseTracker(**GEOM)
+    with pytest.raises(ValueError):
+        tracker.label                       # no sample yet (detect_phases needs one too)
+    tracker.update(1.0, 0.0, 9.0, -9.0)
+    with pytest.raises(ValueError):
+        tracker.update(0.5, 0.0, 9.0, -9.0)  # time going back, as detect_phases refuses
+
+
+SNB10 = Path(__file__).parent.parent / "scenarios/microtube_snb10.yaml"
+
+
+def test_tracker_matches_detect_phases_on_snb10_transits():
+    """Real SNB10 runs (seeds 0, 1, 5, the shipped mesh), with tolerances that give phase
+    3 and that do not - including the run's largest fall-back itself, where phase 3
+    needs a fall-back strictly above the tolerance."""
+    from cellshape import scenario
+    from cellshape.runner import run
+
+    s = scenario.load(SNB10)
+    with_p3 = without_p3 = 0
+    for seed in (0, 1, 5):
+        summary, rec = run(s, None, seed=seed, gif=False, plots=False, progress=False)
+        assert summary["status"] == "completed" and summary["transit_complete"]
+        sim = rec.sim
+        tr = sim.track[: sim.step_index + 1, 0]
+        ch = sim.channel
+        geom = dict(x_start=ch.x_start, s0=ch.snb_start, s1=ch.snb_end, x_end=ch.x_end)
+        m = summary["max_fallback"]
+        for tol in (0.0, 0.25, 0.5, np.nextafter(m, -np.inf), m, 1.0):
+            ph = assert_tracker_is_detect_phases_on_every_prefix(
+                tr[:, 0], tr[:, 1], tr[:, 3], tr[:, 4], tol, geom)
+            assert ph.exited and ph.phase3 == (tol < m)
+            with_p3 += ph.phase3
+            without_p3 += not ph.phase3
+    assert with_p3 >= 3 and without_p3 >= 3
