@@ -8,3 +8,15 @@ import logging
 __version__ = "0.1.0"
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+
+def warm_up() -> None:
+    """Load (or compile, on a new installation) the compiled kernels in this process.
+
+    Safe when many processes start at once (an exclusive lock file serialises the first
+    compilation).  The CLI and the Monte Carlo workers call it; a script that starts
+    several processes of its own on a new installation should call it in each first.
+    """
+    from ._jit import warm_up as _warm_up
+
+    _warm_up()

@@ -47,7 +47,8 @@ def warm_up() -> None:
     (numba issues #4807, #10128: segfaults); Monte Carlo workers or a batch of `cellshape
     run` jobs start together.  So the first use in a process runs a tiny simulation
     under an exclusive lock file: the first process compiles and writes the cache, the
-    others then only read it.  Called by `Simulation` (the first one of a process).
+    others then only read it.  Called by the CLI, the Monte Carlo client (before it starts
+    its workers) and each worker; `cellshape.warm_up` for scripts.
     """
     global _warm
     if _warm:

@@ -57,6 +57,7 @@ __all__ = [
     "FixedVelocity",
     "active_rate",
     "equilibrium_nodes",
+    "frame",
     "spring_rate",
     "wiener_increment",
     "node_step",
@@ -90,10 +91,9 @@ def _template_measures(xhat, n_nodes: int | None) -> tuple[np.ndarray, float, fl
             f"template has {xhat.shape[0]} nodes but the cell has {n_nodes}; "
             "a template must have one offset per boundary node"
         )
-    if not np.isfinite(xhat).all():
+    a, p = _centre_in_place(xhat)   # node mean subtracted; signed area, perimeter
+    if not (math.isfinite(a) and math.isfinite(p)):
         raise ValueError("template contains non-finite offsets")
-    xhat -= xhat.sum(axis=0) / xhat.shape[0]  # the node mean (as xhat.mean(axis=0))
-    a, p = geometry.area_perimeter(xhat)
     if not a > 0.0:
         raise ValueError(
             "template must be a counter-clockwise polygon of positive area "
@@ -101,6 +101,30 @@ def _template_measures(xhat, n_nodes: int | None) -> tuple[np.ndarray, float, fl
         )
     xhat.setflags(write=False)
     return xhat, float(a), float(4.0 * np.pi * a / p ** 2)
+
+
+@kernel
+def _centre_in_place(xhat):
+    """Subtract the node mean from xhat (N, 2); return its signed area and perimeter (um^2,
+    um), NaN or inf if an offset is not finite."""
+    n = xhat.shape[0]
+    cx = 0.0
+    cy = 0.0
+    for j in range(n):
+        cx += xhat[j, 0]
+        cy += xhat[j, 1]
+    cx /= n
+    cy /= n
+    for j in range(n):
+        xhat[j, 0] -= cx
+        xhat[j, 1] -= cy
+    a = 0.0
+    p = 0.0
+    for j in range(n):
+        k = j + 1 if j + 1 < n else 0
+        a += xhat[j, 0] * xhat[k, 1] - xhat[j, 1] * xhat[k, 0]
+        p += math.sqrt((xhat[k, 0] - xhat[j, 0]) ** 2 + (xhat[k, 1] - xhat[j, 1]) ** 2)
+    return 0.5 * a, p
 
 
 @dataclass(eq=False)
@@ -456,6 +480,45 @@ def equilibrium_nodes(cell: Cell, phi: float | None = None) -> np.ndarray:
     if phi is None:
         phi = geometry.orientation(cell.xhat, cell.nodes)
     return cell.centre + geometry.rotate(cell.xhat, phi)
+
+
+def frame(cell: Cell) -> tuple[np.ndarray, float, np.ndarray]:
+    """(x_c, phi, B(phi) xhat): the centre (um, (2,)), the orientation of Eq 7.11 (rad)
+    and the rotated template (um, (N, 2)) of the current nodes, in one compiled pass
+    (the values of :func:`geometry.centre`, :func:`geometry.orientation` and
+    :func:`geometry.rotate`, up to rounding)."""
+    centre = np.empty(2)
+    rotated = np.empty_like(cell.xhat)
+    phi = _frame(cell.nodes, cell.xhat, centre, rotated)
+    return centre, phi, rotated
+
+
+@kernel
+def _frame(x, xhat, centre, rotated):
+    n = x.shape[0]
+    cx = 0.0
+    cy = 0.0
+    for j in range(n):
+        cx += x[j, 0]
+        cy += x[j, 1]
+    cx /= n
+    cy /= n
+    d = 0.0
+    c = 0.0
+    for j in range(n):
+        yx = x[j, 0] - cx
+        yy = x[j, 1] - cy
+        d += xhat[j, 0] * yx + xhat[j, 1] * yy
+        c += xhat[j, 0] * yy - xhat[j, 1] * yx
+    phi = math.atan2(c, d)
+    cs = math.cos(phi)
+    sn = math.sin(phi)
+    for j in range(n):
+        rotated[j, 0] = cs * xhat[j, 0] - sn * xhat[j, 1]
+        rotated[j, 1] = sn * xhat[j, 0] + cs * xhat[j, 1]
+    centre[0] = cx
+    centre[1] = cy
+    return phi
 
 
 def spring_rate(cell: Cell, phi: float | None = None) -> np.ndarray:

@@ -237,6 +237,10 @@ def main(argv: list[str] | None = None) -> int:
     default_showwarning = warnings.showwarning
     warnings.showwarning = one_line
     try:
+        if args.func in (_cmd_run, _cmd_validate, _cmd_bench):
+            from ._jit import warm_up
+
+            warm_up()   # the compiled kernels, under a lock (see cellshape._jit)
         return args.func(args)
     except ScenarioError as err:
         print(f"cellshape: error: {err}", file=sys.stderr)

@@ -87,6 +87,7 @@ from typing import Any, Iterable, Iterator, Sequence
 import numpy as np
 
 from . import scenario as sc
+from ._jit import warm_up
 from .scenario import Scenario, ScenarioError
 
 log = logging.getLogger(__name__)
@@ -661,6 +662,7 @@ def run_sample(scenario_data: dict, seed: int, outputs: Sequence[str],
     try:
         from .runner import run as run_scenario
 
+        warm_up()    # once a worker process (a no-op after the first sample)
         scenario = sc.from_data(copy.deepcopy(scenario_data), source)
         summary, _ = run_scenario(scenario, None, seed=seed, gif=False, plots=False,
                                   progress=False)
@@ -819,6 +821,7 @@ def _open_client(workers: int | None, scheduler: str | None):
                                   "worker (none joined within 120 s)") from None
         return client, None, max(1, sum(client.nthreads().values()))
     n = workers or os.cpu_count() or 1
+    warm_up()        # compile (or load) the kernels here, before the workers read the cache
     # No dashboard; the scheduler's small HTTP server (health routes) on a free local port.
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                            dashboard_address=None, silence_logs=logging.ERROR,

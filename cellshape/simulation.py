@@ -36,7 +36,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import _jit
 from . import cells as cellmod
 from . import contact, coupling, geometry, shapes
 from . import channel as channelmod
@@ -185,7 +184,6 @@ class Simulation:
     """
 
     def __init__(self, scenario: Scenario, seed: int | None = None, fast: bool = True):
-        _jit.warm_up()                      # once a process: the compiled kernels, safely
         s = scenario
         self.scenario = s
         self.seed = s.seed if seed is None else int(seed)
@@ -283,14 +281,14 @@ class Simulation:
             else:
                 load = coupling.point_load(self.mesh, loc_points, forces)
             v = self.substrate.step(load)
-            if not np.isfinite(v).all():
+            if not math.isfinite(float(v.sum())):   # NaN and inf reach the sum
                 raise SimulationError("the substrate velocity is not finite (NaN/inf)",
                                       self.step_index + 1, round((self.step_index + 1) * dt, 12))
             self._carry(v, frames, loc_centres, loc_wound)
         t4 = tic()
         if self.signal is not None:
             c = self.signal.step(self.sources, self.rates, velocity=v)
-            if not np.isfinite(c).all():
+            if not math.isfinite(float(c.sum())):   # NaN and inf reach the sum
                 raise SimulationError("the concentration is not finite (NaN/inf)",
                                       self.step_index + 1, round((self.step_index + 1) * dt, 12))
         t5 = tic()
@@ -386,12 +384,7 @@ class Simulation:
         """Each cell's centre, orientation (Eq 7.11) and rotated template B(phi) xhat, once
         per step for the forces, the contact depth and the carry (the nodes do not move
         between them)."""
-        frames = []
-        for c in self.cells:
-            phi = float(geometry.orientation(c.xhat, c.nodes))
-            centre = c.nodes.sum(axis=0) / c.n_nodes   # the node mean, as geometry.centre
-            frames.append(_Frame(centre, phi, geometry.rotate(c.xhat, phi)))
-        return frames
+        return [_Frame(*cellmod.frame(c)) for c in self.cells]
 
     def _forces(self, frames: list["_Frame"] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Point forces on the substrate (points (m, 2) um, forces (m, 2) kg um/min^2).

@@ -398,31 +398,37 @@ def _grid_convect(E, v, nx, ny, dhx, dhy, dt_area, dt_area_max, out):
         nsub = max(1, int(math.ceil(worst / 0.9)))
     cur = E.copy() if nsub > 1 else E
     for _ in range(nsub):                  # convection sub-steps
-        for c in range(3):
-            for j in range(ny):
-                for i in range(nx):
-                    lo = 2 * (i + nx * j)
-                    up = lo + 1
+        for j in range(ny):
+            for i in range(nx):
+                lo = 2 * (i + nx * j)
+                up = lo + 1
+                q = qd[j, i]
+                pd, md = max(q, 0.0), max(q, 0.0) - q
+                pv = qv[j, i - 1] if i > 0 else 0.0           # left of the upper half
+                q = qh[j, i] if j < ny - 1 else 0.0           # above the upper half
+                mh = max(q, 0.0) - q
+                q = qv[j, i] if i < nx - 1 else 0.0           # right of the lower half
+                mv = max(q, 0.0) - q
+                ph = qh[j - 1, i] if j > 0 else 0.0           # below the lower half
+                pv, ph = max(pv, 0.0), max(ph, 0.0)
+                s_lo = dt_area[lo] / nsub
+                s_up = dt_area[up] / nsub
+                for c in range(3):
                     L = cur[c, lo]
                     U = cur[c, up]
-                    q = qd[j, i]
                     jd = U - L
-                    rate_up = max(q, 0.0) * jd
-                    rate_lo = (max(q, 0.0) - q) * jd
-                    if i > 0:                      # vertical edge on the left of the upper half
-                        q = qv[j, i - 1]
-                        rate_up += max(q, 0.0) * (U - cur[c, lo - 2])
-                    if j < ny - 1:                 # horizontal edge above the upper half
-                        q = qh[j, i]
-                        rate_up -= (max(q, 0.0) - q) * (cur[c, lo + 2 * nx] - U)
-                    if i < nx - 1:                 # vertical edge on the right of the lower half
-                        q = qv[j, i]
-                        rate_lo += (max(q, 0.0) - q) * (cur[c, up + 2] - L)
-                    if j > 0:                      # horizontal edge below the lower half
-                        q = qh[j - 1, i]
-                        rate_lo -= max(q, 0.0) * (L - cur[c, up - 2 * nx])
-                    out[c, lo] = L - dt_area[lo] / nsub * -rate_lo
-                    out[c, up] = U - dt_area[up] / nsub * rate_up
+                    rate_up = pd * jd
+                    rate_lo = md * jd
+                    if i > 0:
+                        rate_up += pv * (U - cur[c, lo - 2])
+                    if j < ny - 1:
+                        rate_up -= mh * (cur[c, lo + 2 * nx] - U)
+                    if i < nx - 1:
+                        rate_lo += mv * (cur[c, up + 2] - L)
+                    if j > 0:
+                        rate_lo -= ph * (L - cur[c, up - 2 * nx])
+                    out[c, lo] = L - s_lo * -rate_lo
+                    out[c, up] = U - s_up * rate_up
         if nsub > 1:
             cur[:] = out
     return nsub

@@ -408,3 +408,18 @@ def test_carry_template_ignores_rotation_part():
     np.testing.assert_allclose(c.xhat, before, atol=1e-15)
     with pytest.raises(ValueError, match="2x2"):
         cells.carry_template(c, np.zeros(2), 0.1)
+
+
+def test_frame_is_centre_orientation_and_rotated_template():
+    rng = np.random.default_rng(21)
+    for n in (3, 7, 40, 129):
+        xhat = shapes.template("ellipse", n, a=9.0, b=5.0) if n > 3 else np.array(
+            [[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]])
+        for _ in range(20):
+            c = cells.Cell.from_template(rng.uniform(-50, 50, 2), xhat, rng.uniform(-4, 4))
+            c.nodes = c.nodes + 0.3 * rng.standard_normal(c.nodes.shape)
+            centre, phi, rotated = cells.frame(c)
+            want_phi = geometry.orientation(c.xhat, c.nodes)
+            np.testing.assert_allclose(centre, geometry.centre(c.nodes), rtol=0, atol=1e-12)
+            assert abs(phi - want_phi) < 1e-12
+            np.testing.assert_allclose(rotated, geometry.rotate(c.xhat, want_phi), rtol=0, atol=1e-12)
