@@ -11,15 +11,17 @@ directory; the bench stops where a run would, at the channel exit), and reported
   and contact (node step, walls, other cells), forces (traction, Hertz, load vector),
   substrate solve, signal solve, behaviours and checks, output (`runner.after_step`);
 - mesh sizes; the *floor*: one triangular solve with the stored factorisation of each
-  PDE on the same mesh (the irreducible linear algebra of a step), timed back to back;
-  the ratio step/floor; and the same solves as they cost inside the steps (median per
+  PDE on the same mesh (the irreducible linear algebra of a step), timed back to back in
+  blocks of `FLOOR_BLOCK` between the steps (median over all; interleaved so that a
+  noisy machine slows floor and steps alike); the ratio of the medians step/floor; and the same solves as they cost inside the steps (median per
   step of the triangular solves' time: the factors, ~7 MB for SNB10, are then partly out
   of cache, so they take longer than in the floor's back-to-back loop);
-- the set-up time of a `Simulation` (mesh, assembly, factorisations), paid once a run
-  (timed on a second construction: the first also imports scikit-fem, once a process);
+- the set-up time of a `Simulation`: with assembly and factorisations (a process's first
+  sample; timed on a second construction, the first also imports scikit-fem) and from
+  the cache of field solvers every later sample of a Monte Carlo worker uses;
 - peak resident memory of this process; for a channel scenario the projected Monte Carlo
   throughput with the local worker count (a transit of the measured mean length per
-  sample, `workers` samples in parallel), without and with the set-up time per sample.
+  sample, `workers` samples in parallel), without and with the (cached) set-up per sample.
 """
 from __future__ import annotations
 
@@ -44,8 +46,13 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def floor_ms(sim: Simulation, repeats: int = 50) -> float:
-    """Median time (ms) of one triangular solve per PDE with the stored factorisations."""
+#: The floor is sampled in blocks of this many back-to-back solve pairs after every this
+#: many steps, so that floor and steps see the same spells of a noisy machine.
+FLOOR_BLOCK = 10
+
+
+def floor_samples(sim: Simulation, repeats: int = 50) -> list[float]:
+    """Times (s) of one triangular solve per PDE with the stored factorisations, back to back."""
     times = []
     rhs = np.ones(sim.mesh.n_vertices)
     for _ in range(repeats):
@@ -55,7 +62,12 @@ def floor_ms(sim: Simulation, repeats: int = 50) -> float:
         if sim.substrate is not None:
             sim.substrate.solve_floor()
         times.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(times))
+    return times
+
+
+def floor_ms(sim: Simulation, repeats: int = 50) -> float:
+    """Median time (ms) of one triangular solve per PDE with the stored factorisations."""
+    return 1e3 * float(np.median(floor_samples(sim, repeats)))
 
 
 class _TimedSolves:
@@ -90,17 +102,25 @@ def _untime_solves(sim: Simulation) -> None:
 
 def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
     """Time `steps` steps of scenario `s` (at most its own length)."""
+    from . import simulation
+
     Simulation(s, seed=seed)  # the first one also pays for imports (skfem), once a process
+    simulation._SOLVERS.clear()
     t_setup = time.perf_counter()
-    sim = Simulation(s, seed=seed)
+    Simulation(s, seed=seed)  # a process's first sample: assembly and factorisations
     setup_ms = 1e3 * (time.perf_counter() - t_setup)
+    t_setup = time.perf_counter()
+    sim = Simulation(s, seed=seed)  # every later sample: the solvers' set-up is cached
+    setup_cached_ms = 1e3 * (time.perf_counter() - t_setup)
     steps = min(steps, sim.n_steps)
     with tempfile.TemporaryDirectory() as tmp:
         writer = RunWriter(tmp, columns_for(s), s.dump())
         rec = Recorder(sim, writer, keep_fields=False)
         rec()
-        per_step, parts, solves = [], {k: [] for k in PARTS}, []
-        for _ in range(steps):
+        per_step, parts, solves, floor = [], {k: [] for k in PARTS}, [], []
+        for k in range(steps):
+            if k % FLOOR_BLOCK == 0:
+                floor += floor_samples(sim, FLOOR_BLOCK)
             before = dict(sim.timings)
             timed = _time_solves(sim)
             in_solves = sum(t.total for t in timed)
@@ -121,7 +141,7 @@ def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
     _untime_solves(sim)
     ms = 1e3 * np.asarray(per_step)
     q1, med, q3 = np.percentile(ms, [25, 50, 75])
-    fl = floor_ms(sim)
+    fl = 1e3 * float(np.median(floor))
     result = {
         "scenario": s.name,
         "steps": steps,
@@ -139,6 +159,7 @@ def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
         "ratio": float(med / fl) if fl > 0 else float("nan"),
         "solves_in_step_ms": 1e3 * float(np.median(solves)),
         "setup_ms": setup_ms,
+        "setup_cached_ms": setup_cached_ms,
     }
     if sim.substrate is not None:
         st = sim.substrate.stats
@@ -174,8 +195,9 @@ def run_bench(names=("microtube_snb10", "migration"), steps: int = 150,
             r["transit_steps"] = n_steps
             r["samples_per_hour"] = projected_samples_per_hour(r["mean_step_ms"], n_steps, workers)
             r["table_7_6_hours"] = 4 * 1400 / r["samples_per_hour"]
-            # the same with each sample's set-up (a new Simulation per sample)
-            per_sample_step_ms = r["mean_step_ms"] + r["setup_ms"] / n_steps
+            # the same with each sample's set-up (a new Simulation per sample; a worker
+            # assembles and factorises for its first sample only)
+            per_sample_step_ms = r["mean_step_ms"] + r["setup_cached_ms"] / n_steps
             r["samples_per_hour_with_setup"] = projected_samples_per_hour(per_sample_step_ms,
                                                                           n_steps, workers)
             r["table_7_6_hours_with_setup"] = 4 * 1400 / r["samples_per_hour_with_setup"]
@@ -197,7 +219,8 @@ def format_report(report: dict) -> str:
                      f"(quartiles {r['per_step_q1_ms']:.2f} - {r['per_step_q3_ms']:.2f}); "
                      f"floor {r['floor_ms']:.2f} ms; ratio {r['ratio']:.2f}; the same solves "
                      f"inside the steps {r['solves_in_step_ms']:.2f} ms; set-up "
-                     f"{r['setup_ms']:.0f} ms")
+                     f"{r['setup_ms']:.0f} ms ({r['setup_cached_ms']:.1f} ms from a worker's "
+                     "cache)")
         split = ", ".join(f"{k} {v:.2f}" for k, v in r["split_ms"].items())
         lines.append(f"  split (mean ms): {split}")
         if "substrate_iterations_mean" in r:

@@ -563,3 +563,35 @@ def _rings_simple(x):
     for r in range(x.shape[0]):
         out[r] = _ring_simple(x[r])
     return out
+
+
+def extent(x) -> np.ndarray:
+    """One pass over a polygon's nodes x (N, 2) (um): ``[x_min, y_min, x_max, y_max,
+    signed area, centre x, centre y]`` (the values of min/max, :func:`area` and
+    :func:`centre` up to rounding; NaN or inf in x reach the area and the bounds)."""
+    x = np.ascontiguousarray(x, dtype=float)
+    out = np.empty(7)
+    _extent(x, out)
+    return out
+
+
+@kernel
+def _extent(x, out):
+    n = x.shape[0]
+    x0 = x1 = x[0, 0]
+    y0 = y1 = x[0, 1]
+    a = 0.0
+    sx = 0.0
+    sy = 0.0
+    for j in range(n):
+        k = j + 1 if j + 1 < n else 0
+        px, py = x[j, 0], x[j, 1]
+        x0, x1 = min(x0, px), max(x1, px)
+        y0, y1 = min(y0, py), max(y1, py)
+        a += px * x[k, 1] - py * x[k, 0]
+        sx += px
+        sy += py
+    out[0], out[1], out[2], out[3] = x0, y0, x1, y1
+    out[4] = 0.5 * a
+    out[5] = sx / n
+    out[6] = sy / n

@@ -1,8 +1,9 @@
 """Result files of a run: CSV time series, node arrays, summary, plots, GIF and VTK.
 
 The time loop hands rows and node arrays to a `RunWriter`; nothing here is on the hot path
-except `RunWriter.record`, which appends to an open CSV file (flushed each output time, so
-a run that dies keeps every row written so far) and keeps the node arrays in lists.
+except `RunWriter.record`, which appends to an open CSV file (one write and flush each
+output time, so a run that dies keeps every row written so far) and keeps the node arrays
+in lists.
 
 Files written into the output directory:
 - ``scenario.yaml``: the resolved scenario (every default explicit) with the seed used;
@@ -15,6 +16,7 @@ Files written into the output directory:
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
@@ -71,26 +73,46 @@ class RunWriter:
         self.dir.mkdir(parents=True, exist_ok=True)
         (self.dir / "scenario.yaml").write_text(scenario_yaml, encoding="utf-8")
         self.columns = columns
-        self._csv_file = open(self.dir / "timeseries.csv", "w", newline="", encoding="utf-8")
-        self._csv = csv.writer(self._csv_file)
-        self._csv.writerow(columns)
+        # the CSV text of one output time is formatted into a buffer and written with one
+        # call; its length in bytes is counted (a text file's tell() costs more than the rows)
+        self._csv_file = open(self.dir / "timeseries.csv", "wb")
+        self._text = io.StringIO(newline="")
+        self._csv = csv.writer(self._text)
         self.times: list[float] = []
         self.nodes: list[list[np.ndarray]] = []
-        self._csv_file.flush()
-        self._committed = self._csv_file.tell()   # CSV bytes of complete output times
+        self._ends: list[int] = [0]               # CSV bytes after the header and each output
+        self._ends[0] = self._write([columns])
+
+    def _write(self, rows) -> int:
+        """Write CSV rows with one call; returns the file's length after them."""
+        text = self._text
+        text.seek(0)
+        text.truncate()
+        self._csv.writerows(rows)
+        data = text.getvalue().encode("utf-8")
+        self._csv_file.write(data)
+        self._csv_file.flush()                    # in the OS: kept even if the process dies
+        return self._ends[-1] + len(data)
 
     def record(self, t: float, rows: list[list], nodes: list[np.ndarray]) -> None:
         """One output time: CSV rows (one per cell) and each cell's nodes (N_i, 2).
 
-        An exception in the middle (Ctrl-C) leaves a part-written output time; `close`
-        cuts the CSV back to the last complete one, so CSV and NPZ always agree.
+        The node arrays are kept, not copied: pass arrays that are not changed afterwards
+        (the Recorder passes copies).  An exception in the middle (Ctrl-C) leaves at most
+        a part-recorded output time; `close` cuts the CSV and the arrays back to the last
+        complete one, so CSV and NPZ always agree.
         """
-        frame = [n.copy() for n in nodes]
-        self._csv.writerows([[_csv_value(v) for v in row] for row in rows])
-        self._csv_file.flush()
+        end = self._write([[_csv_value(v) for v in row] for row in rows])
+        self.nodes.append(list(nodes))
         self.times.append(t)
-        self.nodes.append(frame)
-        self._committed = self._csv_file.tell()
+        self._ends.append(end)
+
+    def _complete(self) -> None:
+        """Keep the output times recorded in full: CSV rows, nodes and time."""
+        n = min(len(self.times), len(self.nodes), len(self._ends) - 1)
+        del self.times[n:], self.nodes[n:], self._ends[n + 1:]
+        if self._csv_file.tell() != self._ends[-1]:
+            self._csv_file.truncate(self._ends[-1])
 
     def write_arrays(self) -> None:
         arrays = {"t": np.asarray(self.times, dtype=float)}
@@ -105,10 +127,7 @@ class RunWriter:
         """Flush the CSV, write cells.npz and summary.json (even for a failed run)."""
         if not self._csv_file.closed:
             self._csv_file.flush()
-            if len(self.nodes) > len(self.times):
-                self.nodes = self.nodes[: len(self.times)]
-            if self._csv_file.tell() != self._committed or len(self.times) != len(self.nodes):
-                self._csv_file.truncate(self._committed)
+            self._complete()
             self._csv_file.close()
         self.write_arrays()
         write_json_atomic(self.dir / "summary.json", summary)

@@ -128,27 +128,41 @@ class _GridConvection:
     ``24 |e| grad phi`` = ``(-hy, 0), (hy, -hx), (0, hx)`` and ``(0, -hx), (hy, 0),
     (-hy, hx)`` at their vertices in that order.  One pass over the rectangles forms the
     vertex sums of c, v and c v over each triangle and adds the two triangles' terms to
-    their vertices (:func:`_grid_convection`).
+    their vertices (:func:`_grid_step_load`, with the mass term of a step).
     """
 
     def __init__(self, mesh: GridMesh) -> None:
         self.nx, self.ny = mesh.nx, mesh.ny
         self.hy24 = np.diff(mesh.ys) / 24.0   # (ny,)
         self.hx24 = np.diff(mesh.xs) / 24.0   # (nx,)
+        # |e| / 12 of each rectangle's two triangles, (ny, nx): the P1 mass stencil
+        self.area12 = np.outer(np.diff(mesh.ys), np.diff(mesh.xs)) / 24.0
+
+    def step_load(self, c: np.ndarray, v: np.ndarray | None, inv_dt: float,
+                  base: np.ndarray) -> np.ndarray:
+        """The right-hand side ``M c / dt + base + int c v . grad phi`` (v None: no
+        convection) in one pass over the rectangles (:func:`_grid_step_load`), with the
+        consistent P1 mass ``int_e phi_a phi_b = |e| (1 + delta_ab) / 12``."""
+        out = np.array(base, dtype=float)
+        conv = v is not None
+        _grid_step_load(np.ascontiguousarray(c, dtype=float),
+                        np.ascontiguousarray(v, dtype=float).reshape(-1) if conv else c,
+                        conv, self.nx, self.ny, self.hx24, self.hy24, self.area12 * inv_dt, out)
+        return out
 
     def __call__(self, c: np.ndarray, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """The load vector (nv,); with ``out`` given it is added to ``out`` (returned)."""
+        load = self.step_load(c, v, 0.0, np.zeros((self.ny + 1) * (self.nx + 1)))
         if out is None:
-            out = np.zeros((self.ny + 1) * (self.nx + 1))
-        _grid_convection(np.ascontiguousarray(c, dtype=float),
-                         np.ascontiguousarray(v, dtype=float).reshape(-1),
-                         self.nx, self.ny, self.hx24, self.hy24, out)
+            return load
+        out += load
         return out
 
 
 @kernel
-def _grid_convection(c, v, nx, ny, hx24, hy24, out):
-    """out_k += int c v . grad phi_k over the grid triangles (see :class:`_GridConvection`)."""
+def _grid_step_load(c, v, conv, nx, ny, hx24, hy24, mass, out):
+    """out_k += (M c)_k / dt (mass = |e| / (12 dt) per rectangle) and, if conv, the
+    convection load ``int c v . grad phi_k`` (see :class:`_GridConvection`)."""
     row = nx + 1
     for j in range(ny):
         for i in range(nx):
@@ -157,24 +171,30 @@ def _grid_convection(c, v, nx, ny, hx24, hy24, out):
             a01 = a00 + row
             a11 = a01 + 1
             c00, c10, c01, c11 = c[a00], c[a10], c[a01], c[a11]
-            x00, x10, x01, x11 = v[2 * a00], v[2 * a10], v[2 * a01], v[2 * a11]
-            y00, y10, y01, y11 = v[2 * a00 + 1], v[2 * a10 + 1], v[2 * a01 + 1], v[2 * a11 + 1]
-            # sums over (v00, v10, v11) and (v00, v11, v01) of c, v_x, v_y, c v_x, c v_y
-            bc, bx, by = c00 + c11, x00 + x11, y00 + y11
-            bcx, bcy = c00 * x00 + c11 * x11, c00 * y00 + c11 * y11
-            lc, lx, ly = bc + c10, bx + x10, by + y10
-            lcx, lcy = bcx + c10 * x10, bcy + c10 * y10
-            uc, ux, uy = bc + c01, bx + x01, by + y01
-            ucx, ucy = bcx + c01 * x01, bcy + c01 * y01
-            # 12 int_e c v / |e| = (sum c)(sum v) + sum c v, then times 24 |e| grad phi / 24
-            ax_l = hy24[j] * (lc * lx + lcx)
-            ay_l = hx24[i] * (lc * ly + lcy)
-            ax_u = hy24[j] * (uc * ux + ucx)
-            ay_u = hx24[i] * (uc * uy + ucy)
-            out[a00] -= ax_l + ay_u
-            out[a10] += ax_l - ay_l
-            out[a11] += ay_l + ax_u
-            out[a01] += ay_u - ax_u
+            m = mass[j, i]
+            lc = c00 + c10 + c11                  # lower (v00, v10, v11)
+            uc = c00 + c11 + c01                  # upper (v00, v11, v01)
+            out[a00] += m * ((lc + c00) + (uc + c00))
+            out[a10] += m * (lc + c10)
+            out[a11] += m * ((lc + c11) + (uc + c11))
+            out[a01] += m * (uc + c01)
+            if conv:
+                x00, x10, x01, x11 = v[2 * a00], v[2 * a10], v[2 * a01], v[2 * a11]
+                y00, y10, y01, y11 = v[2 * a00 + 1], v[2 * a10 + 1], v[2 * a01 + 1], v[2 * a11 + 1]
+                bx, by = x00 + x11, y00 + y11
+                bcx, bcy = c00 * x00 + c11 * x11, c00 * y00 + c11 * y11
+                lx, ly = bx + x10, by + y10
+                lcx, lcy = bcx + c10 * x10, bcy + c10 * y10
+                ux, uy = bx + x01, by + y01
+                ucx, ucy = bcx + c01 * x01, bcy + c01 * y01
+                ax_l = hy24[j] * (lc * lx + lcx)
+                ay_l = hx24[i] * (lc * ly + lcy)
+                ax_u = hy24[j] * (uc * ux + ucx)
+                ay_u = hx24[i] * (uc * uy + ucy)
+                out[a00] -= ax_l + ay_u
+                out[a10] += ax_l - ay_l
+                out[a11] += ay_l + ax_u
+                out[a01] += ay_u - ax_u
 
 
 def convection_load(mesh: GridMesh, c, v) -> np.ndarray:
@@ -304,10 +324,15 @@ class Signal:
             sources, rates = np.zeros((0, 2)), np.zeros(0)
         v = None if velocity is None else np.asarray(velocity, dtype=float).reshape(-1, 2)
         if self.fast:
-            rhs = self._M_dt @ self.c
-            rhs += self._source_load(sources, rates)
-            if v is not None and v.any():  # the convection load is exactly 0 where v = 0
-                self._convection(self.c, v, out=rhs)
+            moving = v is not None and v.any()   # the convection load is exactly 0 where v = 0
+            if isinstance(self._convection, _GridConvection):
+                rhs = self._convection.step_load(self.c, v if moving else None, 1.0 / self.dt,
+                                                 self._source_load(sources, rates))
+            else:
+                rhs = self._M_dt @ self.c
+                rhs += self._source_load(sources, rates)
+                if moving:
+                    self._convection(self.c, v, out=rhs)
             if extra_load is not None:
                 rhs += extra_load
             self.c = self._lu.solve(rhs)

@@ -295,8 +295,7 @@ class Simulation:
         self.step_index += 1
         self.t = round(self.step_index * dt, 12)
         self._behave(loc_centres)
-        self._check_health()
-        self._track_now()
+        self._check_health()        # and the track row
         t6 = tic()
         timings = self.timings
         for key, span in (("sense", t1 - t0), ("cells_contact", t2 - t1), ("forces", t3 - t2),
@@ -514,16 +513,19 @@ class Simulation:
                                       self.t + self.dt, i)
 
     def _check_health(self) -> None:
+        """Every node finite and in the domain, every polygon of positive area; records
+        the step's track row (t, centre, front, rear) from the same pass (`_track_now`)."""
         W, H = self.scenario.domain.width, self.scenario.domain.height
+        row = self.track[self.step_index]
         for i, cell in enumerate(self.cells):
-            x = cell.nodes
-            lo, hi = x.min(axis=0), x.max(axis=0)    # NaN and inf propagate into these
-            if not (math.isfinite(lo[0] + lo[1]) and math.isfinite(hi[0] + hi[1])):
+            x0, y0, x1, y1, area, cx, cy = geometry.extent(cell.nodes)
+            if not (math.isfinite(x0 + y0) and math.isfinite(x1 + y1)):
                 raise SimulationError("a node position is not finite (NaN/inf)", self.step_index, self.t, i)
-            if lo[0] < 0 or hi[0] > W or lo[1] < 0 or hi[1] > H:
+            if x0 < 0 or x1 > W or y0 < 0 or y1 > H:
                 raise SimulationError("a node left the domain", self.step_index, self.t, i)
-            if geometry.area(x) <= 0:
+            if area <= 0:
                 raise SimulationError("the cell polygon inverted (area <= 0)", self.step_index, self.t, i)
+            row[i] = (self.t, cx, cy, x1, x0)
 
     def check_polygons(self) -> None:
         """Self-intersection check of every cell (shapely; run at output times)."""

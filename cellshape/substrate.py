@@ -308,6 +308,14 @@ class _GridKernels:
         # j = 1..ny-1 (upper of j-1 -> lower of j, normal (0, hx)); normals scaled by |f|
         self.dhx = 0.5 * hx                         # (nx,)
         self.dhy = 0.5 * hy                         # (ny,)
+        self._scratch = np.empty(2 * (self.nx + 1) * (self.ny + 1))
+
+    def stress_load(self, S: np.ndarray, load: np.ndarray, free: np.ndarray) -> np.ndarray:
+        """``load[free] - (int S : grad w)[free]`` for the P0 stress components S (3, ne)
+        and the flat nodal load (2 nv,) (:func:`_grid_stress_load`)."""
+        b = np.empty(free.size)
+        _grid_stress_load(S, self.nx, self.ny, self.dhx, self.dhy, load, free, self._scratch, b)
+        return b
 
     def grad(self, v: np.ndarray) -> np.ndarray:
         """Element gradients (4, ne), components (00, 01, 10, 11), of nodal v (nv, 2)."""
@@ -351,14 +359,15 @@ def _grid_convect(E, v, nx, ny, dhx, dhy, dt_area, dt_area_max, out):
 
     Edge fluxes per family: diagonal q_d[j, i] (lower -> upper half of rectangle (i, j)),
     vertical q_v[j, i] at x_{i+1} (lower of i -> upper of i+1), horizontal q_h[j, i] at
-    y_{j+1} (upper of j -> lower of j+1).  rate_e = sum over inflow edges |q_f| (E_e -
-    E_upwind); sub-cycled when the Courant bound 3 max|q| dt / min|e| <= 0.9 fails (then
-    n = ceil(max_e inflow_e dt / |e| / 0.9)).  Returns the number of sub-steps.
+    y_{j+1} (upper of j -> lower of j+1); 0 past the last column / row.  rate_e = sum
+    over inflow edges |q_f| (E_e - E_upwind); sub-cycled when the Courant bound
+    3 max|q| dt / min|e| <= 0.9 fails (then n = ceil(max_e inflow_e dt / |e| / 0.9)).
+    Returns the number of sub-steps.
     """
     row = nx + 1
     qd = np.empty((ny, nx))
-    qv = np.zeros((ny, nx))        # column nx - 1 unused (no edge right of the last column)
-    qh = np.zeros((ny, nx))        # row ny - 1 unused
+    qv = np.empty((ny, nx))
+    qh = np.empty((ny, nx))
     qmax = 0.0
     for j in range(ny):
         for i in range(nx):
@@ -367,14 +376,12 @@ def _grid_convect(E, v, nx, ny, dhx, dhy, dt_area, dt_area_max, out):
             q = dhx[i] * (v[2 * a + 1] + v[2 * b + 1]) - dhy[j] * (v[2 * a] + v[2 * b])
             qd[j, i] = q
             qmax = max(qmax, abs(q))
-            if i < nx - 1:
-                q = dhy[j] * (v[2 * (a + 1)] + v[2 * (a + 1 + row)])
-                qv[j, i] = q
-                qmax = max(qmax, abs(q))
-            if j < ny - 1:
-                q = dhx[i] * (v[2 * (a + row) + 1] + v[2 * (a + row + 1) + 1])
-                qh[j, i] = q
-                qmax = max(qmax, abs(q))
+            q = dhy[j] * (v[2 * (a + 1)] + v[2 * (a + 1 + row)]) if i < nx - 1 else 0.0
+            qv[j, i] = q
+            qmax = max(qmax, abs(q))
+            q = dhx[i] * (v[2 * (a + row) + 1] + v[2 * (a + row + 1) + 1]) if j < ny - 1 else 0.0
+            qh[j, i] = q
+            qmax = max(qmax, abs(q))
     if qmax == 0.0:
         out[:] = E
         return 1
@@ -384,16 +391,12 @@ def _grid_convect(E, v, nx, ny, dhx, dhy, dt_area, dt_area_max, out):
         for j in range(ny):
             for i in range(nx):
                 lo = 2 * (i + nx * j)
-                into_lo = max(-qd[j, i], 0.0)
-                into_up = max(qd[j, i], 0.0)
+                into_lo = max(-qd[j, i], 0.0) + max(-qv[j, i], 0.0)
+                into_up = max(qd[j, i], 0.0) + max(-qh[j, i], 0.0)
                 if i > 0:
                     into_up += max(qv[j, i - 1], 0.0)
-                if i < nx - 1:
-                    into_lo += max(-qv[j, i], 0.0)
                 if j > 0:
                     into_lo += max(qh[j - 1, i], 0.0)
-                if j < ny - 1:
-                    into_up += max(-qh[j, i], 0.0)
                 worst = max(worst, into_lo * dt_area[lo], into_up * dt_area[lo + 1])
         nsub = max(1, int(math.ceil(worst / 0.9)))
     cur = E.copy() if nsub > 1 else E
@@ -403,30 +406,28 @@ def _grid_convect(E, v, nx, ny, dhx, dhy, dt_area, dt_area_max, out):
                 lo = 2 * (i + nx * j)
                 up = lo + 1
                 q = qd[j, i]
-                pd, md = max(q, 0.0), max(q, 0.0) - q
-                pv = qv[j, i - 1] if i > 0 else 0.0           # left of the upper half
-                q = qh[j, i] if j < ny - 1 else 0.0           # above the upper half
+                pd = max(q, 0.0)
+                md = pd - q                                   # max(-q, 0), exactly
+                pv = max(qv[j, i - 1], 0.0) if i > 0 else 0.0  # left of the upper half
+                q = qh[j, i]                                  # above the upper half
                 mh = max(q, 0.0) - q
-                q = qv[j, i] if i < nx - 1 else 0.0           # right of the lower half
+                q = qv[j, i]                                  # right of the lower half
                 mv = max(q, 0.0) - q
-                ph = qh[j - 1, i] if j > 0 else 0.0           # below the lower half
-                pv, ph = max(pv, 0.0), max(ph, 0.0)
+                ph = max(qh[j - 1, i], 0.0) if j > 0 else 0.0  # below the lower half
+                # neighbours across those edges (the element itself where the edge is
+                # the domain's: its coefficient is 0 there)
+                left = lo - 2 if i > 0 else lo
+                above = lo + 2 * nx if j < ny - 1 else lo
+                right = up + 2 if i < nx - 1 else up
+                below = up - 2 * nx if j > 0 else up
                 s_lo = dt_area[lo] / nsub
                 s_up = dt_area[up] / nsub
                 for c in range(3):
                     L = cur[c, lo]
                     U = cur[c, up]
                     jd = U - L
-                    rate_up = pd * jd
-                    rate_lo = md * jd
-                    if i > 0:
-                        rate_up += pv * (U - cur[c, lo - 2])
-                    if j < ny - 1:
-                        rate_up -= mh * (cur[c, lo + 2 * nx] - U)
-                    if i < nx - 1:
-                        rate_lo += mv * (cur[c, up + 2] - L)
-                    if j > 0:
-                        rate_lo -= ph * (L - cur[c, up - 2 * nx])
+                    rate_up = pd * jd + pv * (U - cur[c, left]) - mh * (cur[c, above] - U)
+                    rate_lo = md * jd + mv * (cur[c, right] - L) - ph * (L - cur[c, below])
                     out[c, lo] = L - s_lo * -rate_lo
                     out[c, up] = U - s_up * rate_up
         if nsub > 1:
@@ -455,6 +456,42 @@ def _lagged_known(ec, Lc, dt, c2mu, clam, Y, S):
         S[0, k] = c2mu * y0 + trY
         S[1, k] = c2mu * y1
         S[2, k] = c2mu * y2 + trY
+
+
+@kernel
+def _grid_stress_load(S, nx, ny, hxh, hyh, load, free, F, b):
+    """b = load[free] - (int S : grad w)[free] for the P0 symmetric stress S (3, ne)
+    (components xx, xy, yy) on the grid triangles; F (2 nv) is scratch.
+
+    ``|e| grad phi`` on the lower half (v00, v10, v11) is (-hy, 0), (hy, -hx), (0, hx)
+    over 2 and on the upper half (v00, v11, v01) (0, -hx), (hy, 0), (-hy, hx) over 2
+    (hxh, hyh: half the spacings)."""
+    F[:] = 0.0
+    row = nx + 1
+    for j in range(ny):
+        for i in range(nx):
+            a00 = i + row * j
+            a10 = a00 + 1
+            a01 = a00 + row
+            a11 = a01 + 1
+            hx, hy = hxh[i], hyh[j]
+            e = 2 * (i + nx * j)
+            sxx, sxy, syy = S[0, e], S[1, e], S[2, e]            # lower half
+            F[2 * a00] -= hy * sxx
+            F[2 * a00 + 1] -= hy * sxy
+            F[2 * a10] += hy * sxx - hx * sxy
+            F[2 * a10 + 1] += hy * sxy - hx * syy
+            F[2 * a11] += hx * sxy
+            F[2 * a11 + 1] += hx * syy
+            sxx, sxy, syy = S[0, e + 1], S[1, e + 1], S[2, e + 1]  # upper half
+            F[2 * a00] -= hx * sxy
+            F[2 * a00 + 1] -= hx * syy
+            F[2 * a11] += hy * sxx
+            F[2 * a11 + 1] += hy * sxy
+            F[2 * a01] += hx * sxy - hy * sxx
+            F[2 * a01 + 1] += hx * syy - hy * sxy
+    for r in range(free.size):
+        b[r] = load[free[r]] - F[free[r]]
 
 
 @kernel
@@ -928,7 +965,11 @@ class Substrate:
         Y = np.empty_like(ec)
         S = np.empty_like(ec)
         _lagged_known(np.ascontiguousarray(ec), self._Lc, dt, self._c2mu, self._clam, Y, S)
-        b = load.reshape(-1)[self._free_idx] - self._SfT @ S.ravel()
+        if self._grid is not None:
+            b = self._grid.stress_load(S, np.ascontiguousarray(load, dtype=float).reshape(-1),
+                                       self._free_idx)
+        else:
+            b = load.reshape(-1)[self._free_idx] - self._SfT @ S.ravel()
         if self._mass is not None:
             rho = self.params.rho
             b += ((rho / self.dt) * (self._mass @ self.v.reshape(-1))

@@ -9,7 +9,7 @@ from skfem.helpers import dot
 
 from cellshape.coupling import locate
 from cellshape.mesh import graded_grid, uniform_grid
-from cellshape.signal import Signal, convection_load
+from cellshape.signal import Signal, assemble_matrices, convection_load
 
 # ---------------------------------------------------------------------------------
 # Manufactured solution on the unit square (dimensionless):
@@ -241,3 +241,23 @@ def test_source_load_is_cached_per_sources_and_rates():
     assert np.isclose(sig.source_load(src, [1.0, 0.0]).sum(), 1.0)   # rates changed: new load
     moved = sig.source_load(src + 1.0, [1.0, 0.0])
     assert not np.array_equal(moved, sig.source_load(src, [1.0, 0.0]))
+
+
+def test_grid_step_load_is_mass_source_and_convection():
+    """The fused grid right-hand side == M c / dt + base + the sparse convection load."""
+    from cellshape.signal import _Convection, _GridConvection
+
+    mesh = graded_grid(50.0, 40.0, 1.0, 6.0, x_band=(15, 30), y_band=(18, 24))
+    M, _, _ = assemble_matrices(mesh)
+    rng = np.random.default_rng(13)
+    c = rng.random(mesh.n_vertices)
+    v = rng.standard_normal((mesh.n_vertices, 2))
+    base = rng.standard_normal(mesh.n_vertices)
+    dt = 0.07
+    grid = _GridConvection(mesh)
+    still = grid.step_load(c, None, 1.0 / dt, base)
+    want = M @ c / dt + base
+    np.testing.assert_allclose(still, want, rtol=0, atol=1e-13 * np.abs(want).max())
+    moving = grid.step_load(c, v, 1.0 / dt, base)
+    want = want + _Convection(mesh)(c, v)
+    np.testing.assert_allclose(moving, want, rtol=0, atol=1e-13 * np.abs(want).max())

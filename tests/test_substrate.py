@@ -344,6 +344,11 @@ def test_grid_kernels_equal_the_sparse_operators():
         assert s.stats.substeps == n_sparse
         assert rel(stencil - e, sparse - e) < 1e-12
     assert n_sparse > 1
+    # the load of a P0 stress: grid stencil == the sparse product it replaces
+    S = rng.standard_normal((3, mesh.n_elements))
+    load = rng.standard_normal(2 * mesh.n_vertices)
+    sparse = load[s._free_idx] - s._SfT @ S.ravel()
+    assert rel(s._grid.stress_load(S, load, s._free_idx), sparse) < 1e-13
     # a uniform strain is not changed by its transport (every upwind jump is zero)
     uniform = np.repeat([[1e-2], [-3e-3], [5e-3]], mesh.n_elements, axis=1)
     assert np.array_equal(s._convect(uniform, 40.0 * v), uniform)
