@@ -16,6 +16,7 @@ Files written into the output directory:
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
 import math
@@ -30,7 +31,15 @@ from . import __version__
 
 
 def package_versions() -> dict[str, str]:
-    names = ["numpy", "scipy", "scikit-fem", "shapely", "matplotlib", "imageio", "pyyaml"]
+    """Versions of cellshape, Python and the numerical packages (for summary.json)."""
+    return dict(_package_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _package_versions() -> dict[str, str]:
+    # ~16 ms of metadata look-ups: once a process (a Monte Carlo worker's every sample)
+    names = ["numpy", "scipy", "scikit-fem", "shapely", "matplotlib", "imageio", "pyyaml",
+             "numba"]
     versions = {"cellshape": __version__, "python": platform.python_version()}
     for name in names:
         try:

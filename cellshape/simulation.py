@@ -23,7 +23,10 @@ once (`_Frame`) for the forces, the contact depth and the carry; locates all the
 it samples on the mesh in one call (nodes, force points, centres, wound markers); skips
 pairs of cells whose bounding boxes do not meet (the contact functions would return at
 once for them); and skips work whose result is exactly zero (the carry where v = 0, the
-zero midpoint forces of a cell with P = 0 and no cell contact).
+zero midpoint forces of a cell with P = 0 and no cell contact).  The per-node and per-element
+work is done by compiled kernels in the modules that own it (`cellshape._jit`), and the
+field solvers' set-up (assembly, factorisation) is shared by Simulations of the same mesh,
+parameters and dt (`_field_solvers`): a Monte Carlo worker pays it once.
 """
 from __future__ import annotations
 

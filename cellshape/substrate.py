@@ -70,9 +70,10 @@ Cost of a lagged step (issue 7; the same arithmetic up to rounding): the free DO
 numbered in a fill-reducing order (minimum degree on the vertex graph, both DOFs of a
 vertex together; :func:`_fill_reducing_order`), which shrinks L + U of K0 from 673k to
 561k nonzeros on the SNB10 mesh; on a :class:`cellshape.mesh.GridMesh` the gradient
-L = B v and the upwind transport are array stencils (:class:`_GridKernels`) instead of
-sparse products; the product terms of eps with L^n are formed once for the stress and
-the strain update; the residual check is evaluated only when read
+L = B v, the upwind transport and the load of the known stress are compiled stencils
+(:class:`_GridKernels`, numba) instead of sparse products; the product terms of eps with
+L^n are formed once, in one pass, for the stress and the strain update (:func:`_lagged_known`);
+the residual check is evaluated only when read
 (:class:`SolveStats`); and a substrate at rest (v = eps = L = 0) under zero load skips
 the arithmetic of a step whose every term is exactly zero.
 """
