@@ -22,6 +22,12 @@ directory; the bench stops where a run would, at the channel exit), and reported
 - peak resident memory of this process; for a channel scenario the projected Monte Carlo
   throughput with the local worker count (a transit of the measured mean length per
   sample, `workers` samples in parallel), without and with the (cached) set-up per sample.
+  It is a lower bound on a real Monte Carlo's time: the variants of Table 7.6 (V = 6,
+  mu_m < 1) transit more slowly than the default cell, and two workers on two cores share
+  the memory bandwidth and the cores with the Dask client and scheduler.  Measured on
+  the 2-core machine: projection 0.24-0.28 h, real run of `scenarios/mak2013_snb10.yaml`'s
+  four Table 7.6 variants 0.52 h (samples 0-14 of each: 0.64 s a sample in the workers,
+  0.47 s one process alone).
 """
 from __future__ import annotations
 
@@ -227,9 +233,10 @@ def format_report(report: dict) -> str:
             lines.append(f"  substrate: {r['substrate_iterations_mean']:.2f} preconditioned "
                          f"iterations per step, {r['substrate_refactorisations']} refactorisations")
         if "samples_per_hour" in r:
-            lines.append(f"  Monte Carlo: {r['transit_steps']:.0f} steps per transit, "
-                         f"{r['samples_per_hour']:.0f} samples/hour on {report['workers']} workers; "
-                         f"Table 7.6 (4 x 1400): {r['table_7_6_hours']:.2f} h "
-                         f"({r['table_7_6_hours_with_setup']:.2f} h with each sample's set-up)")
+            lines.append(f"  Monte Carlo projection (this scenario's transit, {r['transit_steps']:.0f} "
+                         f"steps, on {report['workers']} workers that do not slow each other): "
+                         f"{r['samples_per_hour']:.0f} samples/hour; Table 7.6 (4 x 1400): "
+                         f"{r['table_7_6_hours']:.2f} h ({r['table_7_6_hours_with_setup']:.2f} h "
+                         "with each sample's set-up); a lower bound, see the module docstring")
     lines.append(f"peak memory {report['peak_rss_mb']:.0f} MB")
     return "\n".join(lines)

@@ -22,8 +22,8 @@
 # Mesh: h = 2 um in the band along the channel, 40 um far from it.  Cell-level results
 # do not depend on h: on seeds 0-3 the transit times agree to 0.01 min and the CSI,
 # pressure and speed numbers to <1% for h = 1, 1.5, 2 and 3 um; h = 2 is the cheapest of
-# those that resolve the SNB (cellshape bench: median 2.5 ms a step on a quiet 2-core
-# machine, ~0.7 s a transit).  Use --set mesh.h=1.5 for finer substrate fields (VTK output).
+# those that resolve the SNB (cellshape bench: median ~1.3-1.45 ms a step on the 2-core
+# machine, ~0.35 s a transit).  Use --set mesh.h=1.5 for finer substrate fields (VTK output).
 #
 # Substrate: the lagged scheme (eps x L products with last step's L: a constant operator,
 # one triangular solve a step) instead of MODEL.md's implicit one (~2-4 preconditioned

@@ -12,7 +12,7 @@ recorded (the scenario has ``output_every: 1``) for 20 seeds, and checks
 
 Nothing is shortened: every run is the default scenario (full substrate and signal, the
 scenario's mesh), except that the friction comparison changes mu_f.  The runtime is
-dominated by the 37 runs of ~240 steps (100-115 s on the shared 2-core machine).
+dominated by the 37 runs of ~240 steps (~20 s on the 2-core machine).
 """
 from __future__ import annotations
 
