@@ -104,17 +104,22 @@ def _template_measures(xhat, n_nodes: int | None) -> tuple[np.ndarray, float, fl
 
 
 @kernel
+def _node_mean(x):
+    """(x_c, y_c): the mean of the nodes x (N, 2)."""
+    cx = 0.0
+    cy = 0.0
+    for j in range(x.shape[0]):
+        cx += x[j, 0]
+        cy += x[j, 1]
+    return cx / x.shape[0], cy / x.shape[0]
+
+
+@kernel
 def _centre_in_place(xhat):
     """Subtract the node mean from xhat (N, 2); return its signed area and perimeter (um^2,
     um), NaN or inf if an offset is not finite."""
     n = xhat.shape[0]
-    cx = 0.0
-    cy = 0.0
-    for j in range(n):
-        cx += xhat[j, 0]
-        cy += xhat[j, 1]
-    cx /= n
-    cy /= n
+    cx, cy = _node_mean(xhat)
     for j in range(n):
         xhat[j, 0] -= cx
         xhat[j, 1] -= cy
@@ -494,26 +499,26 @@ def frame(cell: Cell) -> tuple[np.ndarray, float, np.ndarray]:
 
 
 @kernel
-def _frame(x, xhat, centre, rotated):
-    n = x.shape[0]
-    cx = 0.0
-    cy = 0.0
-    for j in range(n):
-        cx += x[j, 0]
-        cy += x[j, 1]
-    cx /= n
-    cy /= n
+def _centre_orientation(x, xhat):
+    """(x_c, y_c, phi): the node mean and the orientation of Eq 7.11 (as
+    geometry.centre and geometry.orientation)."""
+    cx, cy = _node_mean(x)
     d = 0.0
     c = 0.0
-    for j in range(n):
+    for j in range(x.shape[0]):
         yx = x[j, 0] - cx
         yy = x[j, 1] - cy
         d += xhat[j, 0] * yx + xhat[j, 1] * yy
         c += xhat[j, 0] * yy - xhat[j, 1] * yx
-    phi = math.atan2(c, d)
+    return cx, cy, math.atan2(c, d)
+
+
+@kernel
+def _frame(x, xhat, centre, rotated):
+    cx, cy, phi = _centre_orientation(x, xhat)
     cs = math.cos(phi)
     sn = math.sin(phi)
-    for j in range(n):
+    for j in range(x.shape[0]):
         rotated[j, 0] = cs * xhat[j, 0] - sn * xhat[j, 1]
         rotated[j, 1] = sn * xhat[j, 0] + cs * xhat[j, 1]
     centre[0] = cx
@@ -620,22 +625,9 @@ def _euler_step(x, xhat, E_c, phi, drift, z, sigma, dt, dx):
     """dx_j = (E_c (x_c + B(phi) xhat_j - x_j) + drift_j) dt + sigma sqrt(dt) z_j (Eq 7.12);
     phi = NaN: fitted to x (Eq 7.11, as geometry.orientation)."""
     n = x.shape[0]
-    cx = 0.0
-    cy = 0.0
-    for j in range(n):
-        cx += x[j, 0]
-        cy += x[j, 1]
-    cx /= n
-    cy /= n
+    cx, cy, fitted = _centre_orientation(x, xhat)
     if math.isnan(phi):
-        d = 0.0
-        c = 0.0
-        for j in range(n):
-            yx = x[j, 0] - cx
-            yy = x[j, 1] - cy
-            d += xhat[j, 0] * yx + xhat[j, 1] * yy
-            c += xhat[j, 0] * yy - xhat[j, 1] * yx
-        phi = math.atan2(c, d)
+        phi = fitted
     cs = math.cos(phi)
     sn = math.sin(phi)
     sq = math.sqrt(dt)

@@ -88,6 +88,7 @@ import numpy as np
 
 from . import scenario as sc
 from ._jit import warm_up
+from .output import jsonable
 from .scenario import Scenario, ScenarioError
 
 log = logging.getLogger(__name__)
@@ -668,25 +669,11 @@ def run_sample(scenario_data: dict, seed: int, outputs: Sequence[str],
                                   progress=False)
         status = summary["status"]
         error = summary.get("reason") if status != "completed" else None
-        values = {k: _plain(summary.get(k)) for k in outputs}
+        values = {k: jsonable(summary.get(k)) for k in outputs}
     except Exception as err:  # noqa: BLE001 - a failed sample is data, the run goes on
         status, error, values = "error", f"{type(err).__name__}: {err}", None
     return {"status": status, "error": error, "outputs": values,
             "wall_time_s": wallclock.perf_counter() - start}
-
-
-def _plain(obj):
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 # ---------------------------------------------------------------------------------------
@@ -699,7 +686,7 @@ class _Appender:
         self.fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
 
     def write(self, record: dict) -> None:
-        line = (json.dumps(_plain(record), separators=(",", ":"), allow_nan=False) + "\n").encode()
+        line = (json.dumps(jsonable(record), separators=(",", ":"), allow_nan=False) + "\n").encode()
         written = os.write(self.fd, line)
         if written != len(line):      # a regular file only does this when the disk is full
             raise OSError(f"short write to the samples file ({written} of {len(line)} bytes)")
