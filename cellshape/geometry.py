@@ -23,6 +23,8 @@ Quantities (thesis notation):
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ._jit import kernel
@@ -85,9 +87,26 @@ def area(x) -> np.ndarray | float:
         The signed area (um^2) of each polygon.
     """
     x = _polygon(x)
+    if x.ndim == 2:                  # one polygon: one compiled pass
+        return np.float64(_area_perimeter(np.ascontiguousarray(x))[0])
     y = _next(x)
     a = 0.5 * np.sum(x[..., 0] * y[..., 1] - x[..., 1] * y[..., 0], axis=-1)
     return a[()] if np.ndim(a) == 0 else a
+
+
+@kernel
+def _area_perimeter(x):
+    """(signed shoelace area, perimeter) of one polygon x (N, 2), one pass."""
+    n = x.shape[0]
+    a = 0.0
+    p = 0.0
+    for j in range(n):
+        k = j + 1 if j + 1 < n else 0
+        a += x[j, 0] * x[k, 1] - x[j, 1] * x[k, 0]
+        dx = x[k, 0] - x[j, 0]
+        dy = x[k, 1] - x[j, 1]
+        p += math.sqrt(dx * dx + dy * dy)
+    return 0.5 * a, p
 
 
 signed_area = area
@@ -108,6 +127,8 @@ def perimeter(x) -> np.ndarray | float:
         l(dOmega_C) in um.
     """
     x = _polygon(x)
+    if x.ndim == 2:
+        return np.float64(_area_perimeter(np.ascontiguousarray(x))[1])
     p = np.sum(_norm2(_next(x) - x), axis=-1)
     return p[()] if np.ndim(p) == 0 else p
 
@@ -138,6 +159,9 @@ def area_perimeter(x) -> tuple:
     callers that need both (the shape factor of Eq 7.12's mobility, the CSI).
     """
     x = _polygon(x)
+    if x.ndim == 2:
+        a, p = _area_perimeter(np.ascontiguousarray(x))
+        return np.float64(a), np.float64(p)
     y = _next(x)
     a = 0.5 * np.sum(x[..., 0] * y[..., 1] - x[..., 1] * y[..., 0], axis=-1)
     p = np.sum(_norm2(y - x), axis=-1)
