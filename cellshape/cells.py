@@ -45,6 +45,7 @@ from typing import Callable, Union
 import numpy as np
 
 from . import geometry
+from .geometry import _area_perimeter
 from ._jit import kernel
 
 __all__ = [
@@ -123,13 +124,7 @@ def _centre_in_place(xhat):
     for j in range(n):
         xhat[j, 0] -= cx
         xhat[j, 1] -= cy
-    a = 0.0
-    p = 0.0
-    for j in range(n):
-        k = j + 1 if j + 1 < n else 0
-        a += xhat[j, 0] * xhat[k, 1] - xhat[j, 1] * xhat[k, 0]
-        p += math.sqrt((xhat[k, 0] - xhat[j, 0]) ** 2 + (xhat[k, 1] - xhat[j, 1]) ** 2)
-    return 0.5 * a, p
+    return _area_perimeter(xhat)
 
 
 @dataclass(eq=False)
@@ -420,13 +415,7 @@ def _chemotaxis_rate(x, g, beta_mu, csi_0, area_0, gamma, out):
     """out_j = beta g_j / (|g_j| + gamma), beta = beta_0 mu_m (CSI/CSI_0 + A/A_0)/2 with the
     area and CSI of the polygon x (as :func:`mobility` and :func:`active_chemotaxis`)."""
     n = x.shape[0]
-    a = 0.0
-    p = 0.0
-    for j in range(n):
-        k = j + 1 if j + 1 < n else 0
-        a += x[j, 0] * x[k, 1] - x[j, 1] * x[k, 0]
-        p += math.sqrt((x[k, 0] - x[j, 0]) ** 2 + (x[k, 1] - x[j, 1]) ** 2)
-    a *= 0.5
+    a, p = _area_perimeter(x)
     csi = 4.0 * math.pi * a / p ** 2
     beta = beta_mu * (0.5 * (csi / csi_0 + a / area_0))
     for j in range(n):
