@@ -71,11 +71,6 @@ def floor_samples(sim: Simulation, repeats: int = 50) -> list[float]:
     return times
 
 
-def floor_ms(sim: Simulation, repeats: int = 50) -> float:
-    """Median time (ms) of one triangular solve per PDE with the stored factorisations."""
-    return 1e3 * float(np.median(floor_samples(sim, repeats)))
-
-
 class _TimedSolves:
     """Stands in for a stored factorisation and adds up the time of its ``solve`` calls."""
 
