@@ -1,9 +1,10 @@
 """Result files of a run: CSV time series, node arrays, summary, plots, GIF and VTK.
 
 The time loop hands rows and node arrays to a `RunWriter`; nothing here is on the hot path
-except `RunWriter.record`, which appends to an open CSV file (one write and flush each
-output time, so a run that dies keeps every row written so far) and keeps the node arrays
-in lists.
+except `RunWriter.record`, which formats the rows of an output time and hands them to the
+open CSV file at most every `RunWriter.FLUSH_SECONDS` of wall time (so a run killed
+outright keeps every row but those of its last half second; an exception or a signal the
+run handles loses none) and keeps the node arrays in lists.
 
 Files written into the output directory:
 - ``scenario.yaml``: the resolved scenario (every default explicit) with the seed used;
@@ -22,6 +23,8 @@ import json
 import math
 import os
 import platform
+import re
+import time
 from importlib import metadata
 from pathlib import Path
 
@@ -79,31 +82,40 @@ def jsonable(obj):
 class RunWriter:
     """Streams a run's records to `out_dir`; `close` writes the arrays and the summary."""
 
+    #: The formatted CSV rows are written to the file (and flushed to the OS) when this
+    #: many seconds of wall time have passed since the last write, and on `close`: one
+    #: system call per ~0.5 s instead of one per output time.
+    FLUSH_SECONDS = 0.5
+
     def __init__(self, out_dir: str | Path, columns: list[str], scenario_yaml: str):
         self.dir = Path(out_dir)
         self.dir.mkdir(parents=True, exist_ok=True)
         (self.dir / "scenario.yaml").write_text(scenario_yaml, encoding="utf-8")
         self.columns = columns
-        # the CSV text of one output time is formatted into a buffer and written with one
-        # call; its length in bytes is counted (a text file's tell() costs more than the rows)
         self._csv_file = open(self.dir / "timeseries.csv", "wb")
-        self._text = io.StringIO(newline="")
-        self._csv = csv.writer(self._text)
+        self._pending: list[bytes] = []           # formatted, not yet handed to the file
+        self._last_flush = time.monotonic()
         self.times: list[float] = []
         self.nodes: list[list[np.ndarray]] = []
         self._ends: list[int] = [0]               # CSV bytes after the header and each output
         self._ends[0] = self._write([columns])
+        self.flush()
 
     def _write(self, rows) -> int:
-        """Write CSV rows with one call; returns the file's length after them."""
-        text = self._text
-        text.seek(0)
-        text.truncate()
-        self._csv.writerows(rows)
-        data = text.getvalue().encode("utf-8")
-        self._csv_file.write(data)
-        self._csv_file.flush()                    # in the OS: kept even if the process dies
+        """Queue CSV rows (flushed every FLUSH_SECONDS); returns the CSV's length after them."""
+        data = "".join([_csv_line(row) for row in rows]).encode("utf-8")
+        self._pending.append(data)
+        if time.monotonic() - self._last_flush >= self.FLUSH_SECONDS:
+            self.flush()
         return self._ends[-1] + len(data)
+
+    def flush(self) -> None:
+        """Hand the queued rows to the file and flush it to the OS."""
+        if self._pending:
+            self._csv_file.write(b"".join(self._pending))
+            self._pending.clear()
+        self._csv_file.flush()                    # in the OS: kept even if the process dies
+        self._last_flush = time.monotonic()
 
     def record(self, t: float, rows: list[list], nodes: list[np.ndarray]) -> None:
         """One output time: CSV rows (one per cell) and each cell's nodes (N_i, 2).
@@ -113,13 +125,14 @@ class RunWriter:
         a part-recorded output time; `close` cuts the CSV and the arrays back to the last
         complete one, so CSV and NPZ always agree.
         """
-        end = self._write([[_csv_value(v) for v in row] for row in rows])
+        end = self._write(rows)
         self.nodes.append(list(nodes))
         self.times.append(t)
         self._ends.append(end)
 
     def _complete(self) -> None:
         """Keep the output times recorded in full: CSV rows, nodes and time."""
+        self.flush()
         n = min(len(self.times), len(self.nodes), len(self._ends) - 1)
         del self.times[n:], self.nodes[n:], self._ends[n + 1:]
         if self._csv_file.tell() != self._ends[-1]:
@@ -137,7 +150,6 @@ class RunWriter:
     def close(self, summary: dict) -> None:
         """Flush the CSV, write cells.npz and summary.json (even for a failed run)."""
         if not self._csv_file.closed:
-            self._csv_file.flush()
             self._complete()
             self._csv_file.close()
         self.write_arrays()
@@ -148,6 +160,38 @@ def _csv_value(v):
     if isinstance(v, (float, np.floating)):
         return repr(float(v))  # shortest exact round-trip: bit-identical files across runs
     return v
+
+
+def _csv_line(row) -> str:
+    """One CSV line, as ``csv.writer`` (default dialect) writes ``[_csv_value(v) for v in row]``.
+
+    Numbers (the bulk of a row) are formatted directly; a row with text that needs
+    quoting goes through the csv module.
+    """
+    fields = []
+    for v in row:
+        if isinstance(v, (float, np.floating)):
+            fields.append(repr(float(v)))
+        elif v is None:
+            fields.append("")
+        elif isinstance(v, str):
+            if _NEEDS_QUOTES.search(v) or v == "":
+                return _csv_line_slow(row)
+            fields.append(v)
+        elif isinstance(v, (int, np.integer)):
+            fields.append(str(int(v)) if not isinstance(v, bool) else str(v))
+        else:
+            return _csv_line_slow(row)
+    return ",".join(fields) + "\r\n"
+
+
+_NEEDS_QUOTES = re.compile(r'[,"\r\n]')     # what the default dialect quotes
+
+
+def _csv_line_slow(row) -> str:
+    buf = io.StringIO(newline="")
+    csv.writer(buf).writerow([_csv_value(v) for v in row])
+    return buf.getvalue()
 
 
 def read_timeseries(path: str | Path) -> dict[str, np.ndarray]:

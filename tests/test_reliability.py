@@ -35,12 +35,12 @@ def test_nan_in_the_substrate_stops_the_run_and_keeps_its_files(tmp_path, monkey
     original = Substrate.step
     calls = {"n": 0}
 
-    def poisoned(self, load):
+    def poisoned(self, load):             # a NaN load: the solve's velocity is NaN
         calls["n"] += 1
-        v = original(self, load)
         if calls["n"] == 7:
-            self.v[3] = np.nan
-        return self.v
+            load = load.copy()
+            load[300] = np.nan
+        return original(self, load)
 
     monkeypatch.setattr(Substrate, "step", poisoned)
     s = scenario.load(ROOT / "scenarios/two_cell_contact.yaml", ["time.t_end=2"])
@@ -55,7 +55,8 @@ def test_nan_in_the_substrate_stops_the_run_and_keeps_its_files(tmp_path, monkey
 def test_cli_reports_a_failed_run_with_exit_code_1(tmp_path, monkeypatch, capsys):
     from cellshape.cli import main
 
-    monkeypatch.setattr(Substrate, "step", lambda self, load: np.full_like(self.v, np.inf))
+    original = Substrate.step          # infinite loads: the velocity is not finite
+    monkeypatch.setattr(Substrate, "step", lambda self, load: original(self, np.full_like(load, np.inf)))
     code = main(["run", str(ROOT / "scenarios/two_cell_contact.yaml"), "--out", str(tmp_path),
                  "--set", "time.t_end=1", "--no-gif", "-q"])
     err = capsys.readouterr().err
@@ -123,8 +124,8 @@ def test_ctrl_c_inside_an_output_write_keeps_csv_and_npz_consistent(tmp_path, mo
     def interrupted_record(self, t, rows, nodes):
         calls["n"] += 1
         if calls["n"] == 6:
-            self._csv.writerows([[output._csv_value(v) for v in row] for row in rows[:1]])
-            self._csv_file.flush()
+            self._write(rows[:1])     # the CSV rows of this output time only in part
+            self.flush()              # and on disk
             raise KeyboardInterrupt
         return original(self, t, rows, nodes)
 
