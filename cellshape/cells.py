@@ -92,7 +92,11 @@ def _template_measures(xhat, n_nodes: int | None) -> tuple[np.ndarray, float, fl
             f"template has {xhat.shape[0]} nodes but the cell has {n_nodes}; "
             "a template must have one offset per boundary node"
         )
-    a, p = _centre_in_place(xhat)   # node mean subtracted; signed area, perimeter
+    return _checked_measures(xhat, *_centre_in_place(xhat))   # node mean subtracted
+
+
+def _checked_measures(xhat: np.ndarray, a: float, p: float) -> tuple[np.ndarray, float, float]:
+    """(xhat read-only, A_0, CSI_0) of a centred template with signed area a and perimeter p."""
     if not (math.isfinite(a) and math.isfinite(p)):
         raise ValueError("template contains non-finite offsets")
     if not a > 0.0:
@@ -222,6 +226,15 @@ class Cell:
     def set_template(self, xhat) -> None:
         """Replace the equilibrium template (um, (N, 2)); refreshes ``area_0``, ``csi_0``."""
         self.xhat = xhat
+
+    def _adopt_template(self, xhat: np.ndarray, area_0: float, csi_0: float) -> None:
+        """set_template for a template already centred and measured (`_checked_measures`)."""
+        if xhat.shape != self.nodes.shape:
+            raise ValueError(f"template has {xhat.shape[0]} nodes but the cell has "
+                             f"{self.nodes.shape[0]}")
+        object.__setattr__(self, "xhat", xhat)
+        object.__setattr__(self, "area_0", area_0)
+        object.__setattr__(self, "csi_0", csi_0)
 
     def copy(self) -> "Cell":
         """An independent copy (node array copied; the read-only template shared)."""
@@ -665,6 +678,47 @@ def stretch_matrix(cell: Cell, grad_v, dt: float, phi: float | None = None) -> n
         phi = geometry.orientation(cell.xhat, cell.nodes)
     b = geometry.rotation(float(phi))
     return np.eye(2) + dt * (b.T @ (0.5 * (L + L.T)) @ b)
+
+
+def carry_stretch(cell: Cell, base: np.ndarray, stretch: np.ndarray, grad_v, dt: float,
+                  phi: float) -> np.ndarray:
+    """One step of a template carried by the tissue on top of a base shape (Simulation).
+
+    The accumulated stretch becomes ``M stretch`` with M = :func:`stretch_matrix` (grad_v
+    (2, 2) at the centre, 1/min; dt, min; phi, the cell's orientation, rad) and the cell's
+    template ``base @ (M stretch)^T`` (base (N, 2), um; centred, A_0 and CSI_0 refreshed,
+    as :meth:`Cell.set_template`).  One compiled pass (:func:`_carry_stretch`); returns the
+    new stretch (2, 2).
+    """
+    L = np.ascontiguousarray(grad_v, dtype=float)
+    if L.shape != (2, 2):
+        raise ValueError(f"grad_v must be a 2x2 velocity gradient; got shape {L.shape}")
+    new = np.empty((2, 2))
+    xhat = np.empty(base.shape)
+    a, p = _carry_stretch(np.ascontiguousarray(base, dtype=float),
+                          np.ascontiguousarray(stretch, dtype=float), L, float(dt), float(phi),
+                          new, xhat)
+    cell._adopt_template(*_checked_measures(xhat, a, p))
+    return new
+
+
+@kernel
+def _carry_stretch(base, stretch, L, dt, phi, new, xhat):
+    """new = (I + dt B^T sym(L) B) stretch, xhat = base new^T centred; (area, perimeter)."""
+    c, s = math.cos(phi), math.sin(phi)
+    s00, s01, s11 = L[0, 0], 0.5 * (L[0, 1] + L[1, 0]), L[1, 1]
+    # B^T S B with B = [[c, -s], [s, c]]
+    m00 = 1.0 + dt * (c * c * s00 + 2.0 * c * s * s01 + s * s * s11)
+    m01 = dt * (c * s * (s11 - s00) + (c * c - s * s) * s01)
+    m11 = 1.0 + dt * (s * s * s00 - 2.0 * c * s * s01 + c * c * s11)
+    for j in range(2):
+        new[0, j] = m00 * stretch[0, j] + m01 * stretch[1, j]
+        new[1, j] = m01 * stretch[0, j] + m11 * stretch[1, j]
+    for k in range(base.shape[0]):
+        bx, by = base[k, 0], base[k, 1]
+        xhat[k, 0] = bx * new[0, 0] + by * new[0, 1]
+        xhat[k, 1] = bx * new[1, 0] + by * new[1, 1]
+    return _centre_in_place(xhat)
 
 
 def carry_template(cell: Cell, grad_v, dt: float, phi: float | None = None) -> np.ndarray:

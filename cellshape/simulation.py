@@ -244,7 +244,7 @@ class Simulation:
         grad_c = v_nodes = None
         if located is not None and self.signal is not None and isinstance(self.mechanism, cellmod.Chemotaxis):
             grad_c = self.signal.gradient(located)
-        if located is not None and self.substrate is not None and self.substrate.v.any():
+        if located is not None and self.substrate is not None and self.substrate.moving:
             v_nodes = self.substrate.velocity_at(located)   # (v = 0 would add exact zeros)
         t1 = tic()
 
@@ -284,7 +284,7 @@ class Simulation:
             else:
                 load = coupling.point_load(self.mesh, loc_points, forces)
             v = self.substrate.step(load)
-            if not math.isfinite(float(v.sum())):   # NaN and inf reach the sum
+            if not self.substrate.finite:
                 raise SimulationError("the substrate velocity is not finite (NaN/inf)",
                                       self.step_index + 1, round((self.step_index + 1) * dt, 12))
             self._carry(v, frames, loc_centres, loc_wound)
@@ -453,16 +453,15 @@ class Simulation:
         markers do not move, so those cases are skipped.
         """
         dt = self.dt
-        if not v.any():
+        if not self.substrate.moving:
             return
         if self.cells:
             grads = self.substrate.velocity_gradient_at(loc_centres)
             for cell, extra, L, frame in zip(self.cells, self.extra, grads, frames):
                 if not L.any():
                     continue
-                m = cellmod.stretch_matrix(cell, L, dt, phi=frame.phi)
-                extra.stretch = m @ extra.stretch
-                cell.set_template(extra.base @ extra.stretch.T)
+                extra.stretch = cellmod.carry_stretch(cell, extra.base, extra.stretch, L, dt,
+                                                      frame.phi)
         if self.wound is not None:
             self.wound = self.wound + dt * coupling.interpolate(self.mesh, v, loc_wound)
 
@@ -560,8 +559,8 @@ class Simulation:
         """True once every cell's front has reached the channel exit."""
         if self.channel is None:
             return False
-        fronts = self.track[self.step_index, :, 3]
-        return bool(np.all(fronts >= self.channel.x_end))
+        x_end = self.channel.x_end
+        return all(front >= x_end for front in self.track[self.step_index, :, 3].tolist())
 
     def max_fallback(self, i: int = 0) -> float:
         tr = self.track[: self.step_index + 1, i]

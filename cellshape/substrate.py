@@ -496,6 +496,20 @@ def _grid_stress_load(S, nx, ny, hxh, hyh, load, free, F, b):
 
 
 @kernel
+def _displace(u, v, dt):
+    """u += dt v in place (flat arrays); returns (every v finite, some v != 0)."""
+    finite, moving = True, False
+    for k in range(u.size):
+        vk = v[k]
+        u[k] += dt * vk
+        if vk != 0.0:
+            moving = True
+            if not math.isfinite(vk):   # NaN != 0 too
+                finite = False
+    return finite, moving
+
+
+@kernel
 def _lagged_strain(Y, Lc, c, cdt):
     """eps^{n+1} = c Y + c dt sym(L^{n+1}), in place in Y (components xx, xy, yy)."""
     for k in range(Y.shape[1]):
@@ -645,6 +659,10 @@ class Substrate:
         """A substrate at rest (v = u = eps = 0, time 0, new statistics) sharing this one's
         operators and factorisation, which a step never changes in place (a refactorisation
         replaces ``_lu`` on the copy only).  Costs microseconds instead of a set-up."""
+        if self._recovery is None:             # depends on the mesh only: built once, shared
+            from cellshape.coupling import GradientRecovery
+
+            self._recovery = GradientRecovery(self.mesh)
         new = object.__new__(type(self))      # not copy.copy: that pickles (refactorises)
         new.__dict__.update(self.__dict__)
         nv, ne = self.n_vertices, self.n_elements
@@ -661,6 +679,19 @@ class Substrate:
         return new
 
     # ---------------------------------------------------------------- state access
+    @property
+    def v(self) -> np.ndarray:
+        """Nodal velocity v^n (nv, 2), um/min; ``moving`` (some v != 0) and ``finite`` (every
+        v finite) describe it (set by each step, and here when v is assigned)."""
+        return self._v
+
+    @v.setter
+    def v(self, value) -> None:
+        value = np.array(value, dtype=float).reshape(self.n_vertices, 2)
+        self._v = value
+        self.finite = bool(np.isfinite(value).all())
+        self.moving = bool(value.any())
+
     @property
     def eps(self) -> np.ndarray:
         """Effective Eulerian strain per element, (ne, 2, 2), dimensionless (a copy)."""
@@ -927,7 +958,7 @@ class Substrate:
                              f"got {load.shape}")
         if not self.fast:
             return self._reference_step(load)
-        if not load.any() and self._at_rest():
+        if not self.moving and self._at_rest() and not load.any():
             return self._rest_step()
         ec = self._convect(self._e, self.v) if self.convection else self._e
         if self.scheme == "lagged":
@@ -985,11 +1016,12 @@ class Substrate:
         return self._advance(vflat, Lc)
 
     def _advance(self, vflat: np.ndarray, Lc: np.ndarray) -> np.ndarray:
-        """Store v^{n+1} (flat, all DOFs) and L^{n+1}; u += dt v; the clock."""
+        """Store v^{n+1} (flat, all DOFs) and L^{n+1}; u += dt v (in place), the flags
+        ``finite`` and ``moving`` from the same pass; the clock."""
         self._Lc = Lc
-        self._v_prev = self.v
-        self.v = vflat.reshape(-1, 2)
-        self.u = self.u + self.dt * self.v
+        self._v_prev = self._v
+        self._v = vflat.reshape(-1, 2)
+        self.finite, self.moving = _displace(self.u.reshape(-1), vflat, self.dt)
         self.time += self.dt
         self.stats.steps += 1
         return self.v
@@ -1099,19 +1131,13 @@ class Substrate:
         st.iterations = 1
         st.residual = float(np.linalg.norm(b[fi] - Kff @ x[fi]) / nb) if nb > 0 else 0.0
         st.total_iterations += 1
-        st.steps += 1
         v = x.reshape(-1, 2)
         L = np.zeros((self.n_elements, 2, 2))  # element gradient sum_a v_a (x) grad phi_a
         for a in range(3):  # the 3 local vertices
             L += v[self._t[a]][:, :, None] * self._G[:, a, None, :]
         Lp = None if implicit else _gradient_tensor(self._Lc)
         self._e = Substrate._components(strain_update(eps, L, self.dt, self.params.alpha, Lp))
-        self._Lc = L.transpose(1, 2, 0).reshape(4, -1)
-        self._v_prev = self.v
-        self.v = v
-        self.u = self.u + self.dt * v
-        self.time += self.dt
-        return self.v
+        return self._advance(x, L.transpose(1, 2, 0).reshape(4, -1))
 
     def _solve_constant(self, b: np.ndarray) -> np.ndarray:
         """K0 v = b with the stored factorisation of the constant operator (lagged scheme)."""
@@ -1141,6 +1167,9 @@ class Substrate:
         if nb == 0.0:
             st.iterations, st.residual = 0, 0.0
             return np.zeros_like(b)
+        if not math.isfinite(nb):     # NaN/inf loads: v is NaN (`finite` tells the caller)
+            st.iterations, st.residual = 0, math.nan
+            return np.full_like(b, math.nan)
         tol = self.rtol * nb
         x = self.v.reshape(-1)[self._free_idx]
         if self.extrapolate:

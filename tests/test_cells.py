@@ -423,3 +423,31 @@ def test_frame_is_centre_orientation_and_rotated_template():
             np.testing.assert_allclose(centre, geometry.centre(c.nodes), rtol=0, atol=1e-12)
             assert abs(phi - want_phi) < 1e-12
             np.testing.assert_allclose(rotated, geometry.rotate(c.xhat, want_phi), rtol=0, atol=1e-12)
+
+
+def test_carry_stretch_is_stretch_matrix_composed_then_set_template():
+    """The compiled carry of the Simulation equals M = stretch_matrix(...) applied to the
+    accumulated stretch and set_template(base @ (M stretch)^T), for random gradients,
+    orientations and stretches."""
+    rng = np.random.default_rng(5)
+    base = shapes.ellipse(12.0, 5.0, 40)
+    for _ in range(50):
+        L = rng.normal(scale=0.3, size=(2, 2))
+        phi = rng.uniform(-7, 7)
+        stretch = np.eye(2) + rng.normal(scale=0.05, size=(2, 2))
+        dt = rng.uniform(0.01, 0.2)
+        ref = cells.Cell.from_template((50.0, 50.0), base)
+        new_cell = ref.copy()
+        m = cells.stretch_matrix(ref, L, dt, phi=phi)
+        ref.set_template(base @ (m @ stretch).T)
+        new = cells.carry_stretch(new_cell, base, stretch, L, dt, phi)
+        assert np.allclose(new, m @ stretch, rtol=0, atol=1e-14)
+        assert np.allclose(new_cell.xhat, ref.xhat, rtol=0, atol=1e-12)
+        assert abs(new_cell.area_0 - ref.area_0) < 1e-11 * ref.area_0
+        assert abs(new_cell.csi_0 - ref.csi_0) < 1e-13
+        assert not new_cell.xhat.flags.writeable
+    cell = cells.Cell.from_template((50.0, 50.0), base)
+    with pytest.raises(ValueError, match="positive area"):   # a stretch that inverts it
+        cells.carry_stretch(cell, base, np.diag([1.0, -1.0]), np.zeros((2, 2)), 0.1, 0.0)
+    with pytest.raises(ValueError, match="2x2"):
+        cells.carry_stretch(cell, base, np.eye(2), np.zeros(3), 0.1, 0.0)
