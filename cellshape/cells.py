@@ -604,29 +604,30 @@ def node_step(
     if noise not in NOISE_MODES:
         raise ValueError(f"noise must be one of {NOISE_MODES}; got {noise!r}")
     x = cell.nodes
-    drift = np.zeros_like(x)                       # a_j + v(x_j), um/min
-    if active is not None:
-        drift += _sample(active, x, "active")
-    if substrate_velocity is not None:
-        drift += _sample(substrate_velocity, x, "substrate_velocity")
-    if rng is not None:
-        z = rng.standard_normal(2 if noise == "per_cell" else (cell.n_nodes, 2))
-        z = np.broadcast_to(z, x.shape)
+    drift = None                                   # a_j + v(x_j), um/min
+    for field_, what in ((active, "active"), (substrate_velocity, "substrate_velocity")):
+        if field_ is not None:
+            d = _sample(field_, x, what)
+            drift = d if drift is None else drift + d
+    drift = np.zeros_like(x) if drift is None else np.ascontiguousarray(drift)
+    if rng is not None:     # one row shared by the nodes (per cell) or one row per node
+        z = rng.standard_normal((1, 2) if noise == "per_cell" else (cell.n_nodes, 2))
     elif sigma_rw != 0.0:
         raise ValueError("node_step with sigma_rw != 0 needs a numpy.random.Generator rng")
     else:
-        z, sigma_rw = drift, 0.0                   # (any array: multiplied by 0)
+        z, sigma_rw = np.zeros((1, 2)), 0.0
     dx = np.empty_like(x)
     _euler_step(x, cell.xhat, float(cell.E_c), math.nan if phi is None else float(phi),
-                drift, np.ascontiguousarray(z), float(sigma_rw), float(dt), dx)
+                drift, z, float(sigma_rw), float(dt), dx)
     return dx
 
 
 @kernel
 def _euler_step(x, xhat, E_c, phi, drift, z, sigma, dt, dx):
     """dx_j = (E_c (x_c + B(phi) xhat_j - x_j) + drift_j) dt + sigma sqrt(dt) z_j (Eq 7.12);
-    phi = NaN: fitted to x (Eq 7.11, as geometry.orientation)."""
+    phi = NaN: fitted to x (Eq 7.11, as geometry.orientation); z (1, 2): one z for all j."""
     n = x.shape[0]
+    shared = z.shape[0] == 1
     cx, cy, fitted = _centre_orientation(x, xhat)
     if math.isnan(phi):
         phi = fitted
@@ -636,8 +637,9 @@ def _euler_step(x, xhat, E_c, phi, drift, z, sigma, dt, dx):
     for j in range(n):
         ex = cx + (cs * xhat[j, 0] - sn * xhat[j, 1])
         ey = cy + (sn * xhat[j, 0] + cs * xhat[j, 1])
-        dx[j, 0] = (E_c * (ex - x[j, 0]) + drift[j, 0]) * dt + sigma * (sq * z[j, 0])
-        dx[j, 1] = (E_c * (ey - x[j, 1]) + drift[j, 1]) * dt + sigma * (sq * z[j, 1])
+        k = 0 if shared else j
+        dx[j, 0] = (E_c * (ex - x[j, 0]) + drift[j, 0]) * dt + sigma * (sq * z[k, 0])
+        dx[j, 1] = (E_c * (ey - x[j, 1]) + drift[j, 1]) * dt + sigma * (sq * z[k, 1])
 
 
 def apply(cell: Cell, dx) -> None:

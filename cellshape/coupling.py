@@ -69,25 +69,36 @@ class Located:
         return Located(self.elements[rows], self.bary[rows])
 
 
-def _points(points, name: str = "points") -> np.ndarray:
+def _points(points, name: str = "points", check_finite: bool = True) -> np.ndarray:
     pts = np.asarray(points, dtype=float)
     if pts.ndim == 1 and pts.size == 2:
         pts = pts[None, :]
     if pts.ndim != 2 or pts.shape[1] != 2:
         raise ValueError(f"{name} must have shape (n, 2), got {pts.shape}")
-    if not np.all(np.isfinite(pts)):
-        bad = np.flatnonzero(~np.all(np.isfinite(pts), axis=1))
-        raise ValueError(f"{name} contain NaN or infinite coordinates at rows {bad[:10].tolist()}")
+    if check_finite and not np.all(np.isfinite(pts)):
+        _not_finite(pts, name)
     return pts
+
+
+def _not_finite(pts: np.ndarray, name: str):
+    bad = np.flatnonzero(~np.all(np.isfinite(pts), axis=1))
+    raise ValueError(f"{name} contain NaN or infinite coordinates at rows {bad[:10].tolist()}")
 
 
 @kernel
 def _locate(px, py, xs, ys, elements, bary):
     """Rectangle by binary search on each grid line array (the last line <= the clamped
     coordinate, clipped to the last rectangle), local coordinates (r, s) in [0, 1]^2,
-    the half (upper if s > r) and the barycentric weights; see :func:`locate`."""
+    the half (upper if s > r) and the barycentric weights; see :func:`locate`.  Returns
+    the number of points with a NaN or infinite coordinate (their rows are meaningless)."""
     nx, ny = xs.size - 1, ys.size - 1
+    bad = 0
     for k in range(px.size):
+        if not (math.isfinite(px[k]) and math.isfinite(py[k])):
+            bad += 1
+            elements[k] = 0
+            bary[k, 0], bary[k, 1], bary[k, 2] = 1.0, 0.0, 0.0
+            continue
         x = min(max(px[k], xs[0]), xs[nx])
         y = min(max(py[k], ys[0]), ys[ny])
         i = np.searchsorted(xs, x, side="right") - 1
@@ -101,6 +112,7 @@ def _locate(px, py, xs, ys, elements, bary):
         bary[k, 0] = 1.0 - max(r, s)             # 1 - s (upper), 1 - r (lower)
         bary[k, 1] = r if upper else r - s
         bary[k, 2] = s - r if upper else s
+    return bad
 
 
 def locate(mesh: GridMesh, points) -> Located:
@@ -120,12 +132,13 @@ def locate(mesh: GridMesh, points) -> Located:
     (:func:`_locate`); one call for all the points of a step (cell nodes, force points,
     centres, markers) saves the per-call cost.
     """
-    pts = _points(points)
+    pts = _points(points, check_finite=False)     # checked in the same pass
     n = pts.shape[0]
     elements = np.empty(n, dtype=np.int64)
     bary = np.empty((n, 3))
-    _locate(np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1]), mesh.xs, mesh.ys,
-            elements, bary)
+    if _locate(np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1]), mesh.xs,
+               mesh.ys, elements, bary):
+        _not_finite(pts, "points")
     return Located(elements, bary)
 
 

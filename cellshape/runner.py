@@ -130,14 +130,14 @@ class Recorder:
         track = sim.track
         now = track[k].tolist()                 # per cell: t, centre x, centre y, front, rear
         back = max(0, k - int(round(SPEED_WINDOW / sim.dt)))
+        then = track[back].tolist()
         rows = []
         for i, (cell, extra) in enumerate(zip(sim.cells, sim.extra)):
             _, cx, cy, front, rear = now[i]
             speed = float("nan")
             if k > back:
-                d = track[k, i, 1:3] - track[back, i, 1:3]
-                # |d| with np.linalg.norm's arithmetic (sqrt of the BLAS dot), not its overhead
-                speed = float(math.sqrt(d.dot(d)) / (t - track[back, i, 0]))
+                t0, x0, y0 = then[i][:3]
+                speed = math.hypot(cx - x0, cy - y0) / (t - t0)
             a, p = area_perimeter(cell.nodes)      # the arithmetic of cell.area, .perimeter, .csi
             area = float(a)
             row = [t, i, extra.phenotype, cx, cy, area, float(p), float(4.0 * np.pi * a / p ** 2),

@@ -335,7 +335,8 @@ class Signal:
                     self._convection(self.c, v, out=rhs)
             if extra_load is not None:
                 rhs += extra_load
-            self.c = self._lu.solve(rhs)
+            self._c = self._lu.solve(rhs)      # a new (nv,) float array: no setter checks
+            self._grad_cache = None
         else:
             self.c = self._reference_step(sources, rates, v, extra_load)
         self.time += self.dt

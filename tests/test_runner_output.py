@@ -16,8 +16,8 @@ SNB10 = ROOT / "scenarios/microtube_snb10.yaml"
 
 def reference_rows(sim):
     """The rows as the previous Recorder built them: each value from the cell itself
-    (cell.centre, .area, .perimeter, .csi, node extremes), the speed by np.linalg.norm
-    and the phase by detect_phases over the whole trajectory so far."""
+    (cell.centre, .area, .perimeter, .csi, node extremes), the speed |centre - centre 1 min
+    before| / (t - t_before) with math.hypot, and the phase by detect_phases over the whole trajectory so far."""
     t = sim.t
     phase = None
     if sim.channel is not None:
@@ -30,7 +30,8 @@ def reference_rows(sim):
         centre = cell.centre
         speed = float("nan")
         if sim.step_index > back:
-            speed = float(np.linalg.norm(centre - track[back, i, 1:3]) / (t - track[back, i, 0]))
+            d = centre - track[back, i, 1:3]
+            speed = math.hypot(d[0], d[1]) / (t - track[back, i, 0])
         area = cell.area
         row = [t, i, extra.phenotype, centre[0], centre[1], area, cell.perimeter, cell.csi,
                area / extra.area_initial, speed, extra.traction, sim.contact_force[i]]
