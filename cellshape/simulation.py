@@ -330,9 +330,10 @@ class Simulation:
         The last step located the nodes it left (in its one `coupling.locate` call); that
         location is reused while the nodes are unchanged.
         """
-        if not self.cells:
+        cells = self.cells
+        if not cells:
             return None
-        nodes = np.concatenate([c.nodes for c in self.cells])
+        nodes = cells[0].nodes if len(cells) == 1 else np.concatenate([c.nodes for c in cells])
         cached = self._located
         if cached is not None and cached[0].shape == nodes.shape and np.array_equal(cached[0], nodes):
             return cached[1]

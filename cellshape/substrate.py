@@ -72,7 +72,7 @@ vertex together; :func:`_fill_reducing_order`), which shrinks L + U of K0 from 6
 561k nonzeros on the SNB10 mesh; on a :class:`cellshape.mesh.GridMesh` the gradient
 L = B v, the upwind transport and the load of the known stress are compiled stencils
 (:class:`_GridKernels`, numba) instead of sparse products; the product terms of eps with
-L^n are formed once, in one pass, for the stress and the strain update (:func:`_lagged_known`);
+L^n are formed once, in one pass, for the stress and the strain update (:func:`_known_at`);
 the residual check is evaluated only when read
 (:class:`SolveStats`); and a substrate at rest (v = eps = L = 0) under zero load skips
 the arithmetic of a step whose every term is exactly zero.
@@ -292,11 +292,12 @@ class _GridKernels:
     * ``grad``: L = B v (the sparse gradient operator) is four differences of v;
     * ``convect``: the edge fluxes q_f = |f| n_f . (v_a + v_b)/2 and the upwind jumps are
       taken per edge family (the rectangle diagonals, the vertical and the horizontal grid
-      edges), in one compiled pass per sub-step (:func:`_grid_convect`).
+      edges), in one compiled pass per sub-step (:func:`_grid_convect`);
+    * ``known_load``: the lagged step's known strain parts and the load B^T (|e| S) of
+      their stress, scattered per rectangle (:func:`_grid_known_load`).
 
     Same arithmetic as the sparse operators up to rounding (the tests compare them); no
-    index arrays are streamed and no temporaries made.  (The load B^T (|e| S) stays a
-    sparse product.)
+    index arrays are streamed and no temporaries made.
     """
 
     def __init__(self, mesh) -> None:
@@ -311,12 +312,15 @@ class _GridKernels:
         self.dhy = 0.5 * hy                         # (ny,)
         self._scratch = np.empty(2 * (self.nx + 1) * (self.ny + 1))
 
-    def stress_load(self, S: np.ndarray, load: np.ndarray, free: np.ndarray) -> np.ndarray:
-        """``load[free] - (int S : grad w)[free]`` for the P0 stress components S (3, ne)
-        and the flat nodal load (2 nv,) (:func:`_grid_stress_load`)."""
+    def known_load(self, ec: np.ndarray, Lc: np.ndarray, dt: float, c2mu: float, clam: float,
+                   load: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(Y, b) of the lagged step: Y = eps* + dt X per element and
+        ``b = load[free] - (int c C : Y : grad w)[free]`` (:func:`_grid_known_load`)."""
+        Y = np.empty_like(ec)
         b = np.empty(free.size)
-        _grid_stress_load(S, self.nx, self.ny, self.dhx, self.dhy, load, free, self._scratch, b)
-        return b
+        _grid_known_load(ec, Lc, dt, c2mu, clam, self.nx, self.ny, self.dhx, self.dhy, load,
+                         free, self._scratch, Y, b)
+        return Y, b
 
     def grad(self, v: np.ndarray) -> np.ndarray:
         """Element gradients (4, ne), components (00, 01, 10, 11), of nodal v (nv, 2)."""
@@ -437,32 +441,37 @@ def _grid_convect(E, v, nx, ny, dhx, dhy, dt_area, dt_area_max, out):
 
 
 @kernel
-def _lagged_known(ec, Lc, dt, c2mu, clam, Y, S):
-    """The lagged step's known parts per element: Y = eps* + dt X and S = c C : Y.
+def _known_at(ec, Lc, dt, c2mu, clam, Y, k):
+    """Element k of the lagged step's known parts: Y = eps* + dt X (stored), S = c C : Y.
 
     X = skw(Lp) eps* - eps* skw(Lp) - tr(eps*) sym(Lp), components (xx, xy, yy), with
-    Lp = L^n (components 00, 01, 10, 11); C : Y = 2 mu Y + lam tr(Y) I.
+    Lp = L^n (components 00, 01, 10, 11); C : Y = 2 mu Y + lam tr(Y) I.  Returns S.
     """
-    for k in range(ec.shape[1]):
-        e0, e1, e2 = ec[0, k], ec[1, k], ec[2, k]
-        L0, L1, L2, L3 = Lc[0, k], Lc[1, k], Lc[2, k], Lc[3, k]
-        tre = e0 + e2
-        skew2 = L1 - L2                                # 2 skw(Lp)_01
-        we1 = skew2 * e1
-        y0 = (we1 - tre * L0) * dt + e0
-        y1 = (0.5 * (skew2 * (e2 - e0) - tre * (L1 + L2))) * dt + e1
-        y2 = (-we1 - tre * L3) * dt + e2
-        Y[0, k], Y[1, k], Y[2, k] = y0, y1, y2
-        trY = clam * (y0 + y2)
-        S[0, k] = c2mu * y0 + trY
-        S[1, k] = c2mu * y1
-        S[2, k] = c2mu * y2 + trY
+    e0, e1, e2 = ec[0, k], ec[1, k], ec[2, k]
+    L0, L1, L2, L3 = Lc[0, k], Lc[1, k], Lc[2, k], Lc[3, k]
+    tre = e0 + e2
+    skew2 = L1 - L2                                # 2 skw(Lp)_01
+    we1 = skew2 * e1
+    y0 = (we1 - tre * L0) * dt + e0
+    y1 = (0.5 * (skew2 * (e2 - e0) - tre * (L1 + L2))) * dt + e1
+    y2 = (-we1 - tre * L3) * dt + e2
+    Y[0, k], Y[1, k], Y[2, k] = y0, y1, y2
+    trY = clam * (y0 + y2)
+    return c2mu * y0 + trY, c2mu * y1, c2mu * y2 + trY
 
 
 @kernel
-def _grid_stress_load(S, nx, ny, hxh, hyh, load, free, F, b):
-    """b = load[free] - (int S : grad w)[free] for the P0 symmetric stress S (3, ne)
-    (components xx, xy, yy) on the grid triangles; F (2 nv) is scratch.
+def _lagged_known(ec, Lc, dt, c2mu, clam, Y, S):
+    """The lagged step's known parts Y and S of every element (:func:`_known_at`)."""
+    for k in range(ec.shape[1]):
+        S[0, k], S[1, k], S[2, k] = _known_at(ec, Lc, dt, c2mu, clam, Y, k)
+
+
+@kernel
+def _grid_known_load(ec, Lc, dt, c2mu, clam, nx, ny, hxh, hyh, load, free, F, Y, b):
+    """:func:`_lagged_known` and the load of its stress in one pass over the grid: Y, and
+    b = load[free] - (int S : grad w)[free] for the P0 symmetric stress S = c C : Y
+    (components xx, xy, yy; never stored); F (2 nv) is scratch.
 
     ``|e| grad phi`` on the lower half (v00, v10, v11) is (-hy, 0), (hy, -hx), (0, hx)
     over 2 and on the upper half (v00, v11, v01) (0, -hx), (hy, 0), (-hy, hx) over 2
@@ -477,14 +486,14 @@ def _grid_stress_load(S, nx, ny, hxh, hyh, load, free, F, b):
             a11 = a01 + 1
             hx, hy = hxh[i], hyh[j]
             e = 2 * (i + nx * j)
-            sxx, sxy, syy = S[0, e], S[1, e], S[2, e]            # lower half
+            sxx, sxy, syy = _known_at(ec, Lc, dt, c2mu, clam, Y, e)        # lower half
             F[2 * a00] -= hy * sxx
             F[2 * a00 + 1] -= hy * sxy
             F[2 * a10] += hy * sxx - hx * sxy
             F[2 * a10 + 1] += hy * sxy - hx * syy
             F[2 * a11] += hx * sxy
             F[2 * a11 + 1] += hx * syy
-            sxx, sxy, syy = S[0, e + 1], S[1, e + 1], S[2, e + 1]  # upper half
+            sxx, sxy, syy = _known_at(ec, Lc, dt, c2mu, clam, Y, e + 1)    # upper half
             F[2 * a00] -= hx * sxy
             F[2 * a00 + 1] -= hx * syy
             F[2 * a11] += hy * sxx
@@ -994,13 +1003,15 @@ class Substrate:
         X is formed once and serves both.
         """
         dt, c = self.dt, self._c
-        Y = np.empty_like(ec)
-        S = np.empty_like(ec)
-        _lagged_known(np.ascontiguousarray(ec), self._Lc, dt, self._c2mu, self._clam, Y, S)
+        ec = np.ascontiguousarray(ec)
         if self._grid is not None:
-            b = self._grid.stress_load(S, np.ascontiguousarray(load, dtype=float).reshape(-1),
-                                       self._free_idx)
+            Y, b = self._grid.known_load(ec, self._Lc, dt, self._c2mu, self._clam,
+                                         np.ascontiguousarray(load, dtype=float).reshape(-1),
+                                         self._free_idx)
         else:
+            Y = np.empty_like(ec)
+            S = np.empty_like(ec)
+            _lagged_known(ec, self._Lc, dt, self._c2mu, self._clam, Y, S)
             b = load.reshape(-1)[self._free_idx] - self._SfT @ S.ravel()
         if self._mass is not None:
             rho = self.params.rho

@@ -344,11 +344,17 @@ def test_grid_kernels_equal_the_sparse_operators():
         assert s.stats.substeps == n_sparse
         assert rel(stencil - e, sparse - e) < 1e-12
     assert n_sparse > 1
-    # the load of a P0 stress: grid stencil == the sparse product it replaces
-    S = rng.standard_normal((3, mesh.n_elements))
+    # the lagged step's known parts and the load of their stress in one grid pass ==
+    # the element kernel and the sparse product it replaces
+    from cellshape.substrate import _lagged_known
+    Lc = 1e-2 * rng.standard_normal((4, mesh.n_elements))
     load = rng.standard_normal(2 * mesh.n_vertices)
+    Y, S = np.empty_like(e), np.empty_like(e)
+    _lagged_known(e, Lc, 0.1, s._c2mu, s._clam, Y, S)
     sparse = load[s._free_idx] - s._SfT @ S.ravel()
-    assert rel(s._grid.stress_load(S, load, s._free_idx), sparse) < 1e-13
+    Yg, b = s._grid.known_load(e, Lc, 0.1, s._c2mu, s._clam, load, s._free_idx)
+    assert np.array_equal(Yg, Y)
+    assert rel(b, sparse) < 1e-13
     # a uniform strain is not changed by its transport (every upwind jump is zero)
     uniform = np.repeat([[1e-2], [-3e-3], [5e-3]], mesh.n_elements, axis=1)
     assert np.array_equal(s._convect(uniform, 40.0 * v), uniform)
