@@ -791,6 +791,15 @@ def _lock(out: Path) -> int:
     return fd
 
 
+#: Dask settings of the local cluster's workers.  Dask's statistical profiler samples a
+#: worker's stack every 10 ms and keeps one call tree a second for the last 1000 s
+#: (``profile_history`` and ``profile_keys_history``): ~30 KB a tree for our call stacks,
+#: ~100 MB a worker after 1000 s of work.  Workers started by the user for
+#: ``--scheduler`` need ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False`` in their
+#: environment for the same (README).
+LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+
+
 def _open_client(workers: int | None, scheduler: str | None):
     from distributed import Client, LocalCluster
 
@@ -809,10 +818,15 @@ def _open_client(workers: int | None, scheduler: str | None):
         return client, None, max(1, sum(client.nthreads().values()))
     n = workers or os.cpu_count() or 1
     warm_up()        # compile (or load) the kernels here, before the workers read the cache
+    import dask
+
+    # Without LOCAL_WORKER_CONFIG a worker grew from ~240 MB to 310 MB over 2000 samples;
+    # each Nanny hands the config of its creation to its worker process (also on restart).
     # No dashboard; the scheduler's small HTTP server (health routes) on a free local port.
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR,
-                           scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
+    with dask.config.set(LOCAL_WORKER_CONFIG):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR,
+                               scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
     return Client(cluster), cluster, n
 
 

@@ -172,6 +172,31 @@ def test_same_samples_on_one_and_two_local_workers_and_a_remote_scheduler(refere
     assert canonical(tmp_path / "remote" / "samples.jsonl") == ref
 
 
+def _busy(seconds: float) -> float:
+    end, x = time.perf_counter() + seconds, 0.0
+    while time.perf_counter() < end:
+        x += math.sqrt(x + 1.0)
+    return x
+
+
+def test_local_workers_keep_no_profiler_history():
+    """Dask's statistical profiler (one call tree a second of work, kept for 1000 s: the
+    growth of a long-lived worker) is off in the local cluster's worker processes."""
+    client, cluster, n = mcmod._open_client(1, None)
+    try:
+        assert n == 1
+        enabled = client.run(lambda: __import__("dask").config.get(
+            "distributed.worker.profile.enabled"))
+        assert list(enabled.values()) == [False]
+        client.submit(_busy, 2.5, pure=False).result()
+        history = client.run(lambda dask_worker: (len(dask_worker.profile_history),
+                                                  len(dask_worker.profile_keys_history)))
+        assert list(history.values()) == [(0, 0)]
+    finally:
+        client.close()
+        cluster.close()
+
+
 def test_sigkill_part_way_then_the_same_command_gives_every_sample_exactly_once(reference, tmp_path):
     path, ref_out = reference
     out = tmp_path / "out"
