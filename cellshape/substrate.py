@@ -72,7 +72,7 @@ vertex together; :func:`_fill_reducing_order`), which shrinks L + U of K0 from 6
 561k nonzeros on the SNB10 mesh; on a :class:`cellshape.mesh.GridMesh` the gradient
 L = B v, the upwind transport and the load of the known stress are compiled stencils
 (:class:`_GridKernels`, numba) instead of sparse products; the product terms of eps with
-L^n are formed once, in one pass, for the stress and the strain update (:func:`_known_at`);
+L^n are formed once, in one pass, for the stress and the strain update (:func:`_lagged_known`);
 the residual check is evaluated only when read
 (:class:`SolveStats`); and a substrate at rest (v = eps = L = 0) under zero load skips
 the arithmetic of a step whose every term is exactly zero.
@@ -297,7 +297,9 @@ class _GridKernels:
       their stress, scattered per rectangle (:func:`_grid_known_load`).
 
     Same arithmetic as the sparse operators up to rounding (the tests compare them); no
-    index arrays are streamed and no temporaries made.
+    index arrays are streamed and no temporaries made.  The scratch arrays are shared by
+    the substrates of a solver cache (`Substrate.fresh`): one step at a time per process
+    (no threads stepping substrates of one mesh concurrently).
     """
 
     def __init__(self, mesh) -> None:
@@ -311,6 +313,7 @@ class _GridKernels:
         self.dhx = 0.5 * hx                         # (nx,)
         self.dhy = 0.5 * hy                         # (ny,)
         self._scratch = np.empty(2 * (self.nx + 1) * (self.ny + 1))
+        self._stress = np.empty((3, 2 * self.nx * self.ny))    # known_load's S
 
     def known_load(self, ec: np.ndarray, Lc: np.ndarray, dt: float, c2mu: float, clam: float,
                    load: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -319,7 +322,7 @@ class _GridKernels:
         Y = np.empty_like(ec)
         b = np.empty(free.size)
         _grid_known_load(ec, Lc, dt, c2mu, clam, self.nx, self.ny, self.dhx, self.dhy, load,
-                         free, self._scratch, Y, b)
+                         free, self._scratch, Y, self._stress, b)
         return Y, b
 
     def grad(self, v: np.ndarray) -> np.ndarray:
@@ -441,41 +444,39 @@ def _grid_convect(E, v, nx, ny, dhx, dhy, dt_area, dt_area_max, out):
 
 
 @kernel
-def _known_at(ec, Lc, dt, c2mu, clam, Y, k):
-    """Element k of the lagged step's known parts: Y = eps* + dt X (stored), S = c C : Y.
+def _lagged_known(ec, Lc, dt, c2mu, clam, Y, S):
+    """The lagged step's known parts per element: Y = eps* + dt X and S = c C : Y.
 
     X = skw(Lp) eps* - eps* skw(Lp) - tr(eps*) sym(Lp), components (xx, xy, yy), with
-    Lp = L^n (components 00, 01, 10, 11); C : Y = 2 mu Y + lam tr(Y) I.  Returns S.
+    Lp = L^n (components 00, 01, 10, 11); C : Y = 2 mu Y + lam tr(Y) I.
     """
-    e0, e1, e2 = ec[0, k], ec[1, k], ec[2, k]
-    L0, L1, L2, L3 = Lc[0, k], Lc[1, k], Lc[2, k], Lc[3, k]
-    tre = e0 + e2
-    skew2 = L1 - L2                                # 2 skw(Lp)_01
-    we1 = skew2 * e1
-    y0 = (we1 - tre * L0) * dt + e0
-    y1 = (0.5 * (skew2 * (e2 - e0) - tre * (L1 + L2))) * dt + e1
-    y2 = (-we1 - tre * L3) * dt + e2
-    Y[0, k], Y[1, k], Y[2, k] = y0, y1, y2
-    trY = clam * (y0 + y2)
-    return c2mu * y0 + trY, c2mu * y1, c2mu * y2 + trY
-
-
-@kernel
-def _lagged_known(ec, Lc, dt, c2mu, clam, Y, S):
-    """The lagged step's known parts Y and S of every element (:func:`_known_at`)."""
     for k in range(ec.shape[1]):
-        S[0, k], S[1, k], S[2, k] = _known_at(ec, Lc, dt, c2mu, clam, Y, k)
+        e0, e1, e2 = ec[0, k], ec[1, k], ec[2, k]
+        L0, L1, L2, L3 = Lc[0, k], Lc[1, k], Lc[2, k], Lc[3, k]
+        tre = e0 + e2
+        skew2 = L1 - L2                                # 2 skw(Lp)_01
+        we1 = skew2 * e1
+        y0 = (we1 - tre * L0) * dt + e0
+        y1 = (0.5 * (skew2 * (e2 - e0) - tre * (L1 + L2))) * dt + e1
+        y2 = (-we1 - tre * L3) * dt + e2
+        Y[0, k], Y[1, k], Y[2, k] = y0, y1, y2
+        trY = clam * (y0 + y2)
+        S[0, k] = c2mu * y0 + trY
+        S[1, k] = c2mu * y1
+        S[2, k] = c2mu * y2 + trY
 
 
 @kernel
-def _grid_known_load(ec, Lc, dt, c2mu, clam, nx, ny, hxh, hyh, load, free, F, Y, b):
-    """:func:`_lagged_known` and the load of its stress in one pass over the grid: Y, and
+def _grid_known_load(ec, Lc, dt, c2mu, clam, nx, ny, hxh, hyh, load, free, F, Y, S, b):
+    """:func:`_lagged_known` (Y, S) and the load of the stress S, in one call:
     b = load[free] - (int S : grad w)[free] for the P0 symmetric stress S = c C : Y
-    (components xx, xy, yy; never stored); F (2 nv) is scratch.
+    (components xx, xy, yy) on the grid triangles; F (2 nv) is scratch.  (Two loops: one
+    fused loop was slower, 42 against 32 us on the SNB10 mesh.)
 
     ``|e| grad phi`` on the lower half (v00, v10, v11) is (-hy, 0), (hy, -hx), (0, hx)
     over 2 and on the upper half (v00, v11, v01) (0, -hx), (hy, 0), (-hy, hx) over 2
     (hxh, hyh: half the spacings)."""
+    _lagged_known(ec, Lc, dt, c2mu, clam, Y, S)
     F[:] = 0.0
     row = nx + 1
     for j in range(ny):
@@ -486,14 +487,14 @@ def _grid_known_load(ec, Lc, dt, c2mu, clam, nx, ny, hxh, hyh, load, free, F, Y,
             a11 = a01 + 1
             hx, hy = hxh[i], hyh[j]
             e = 2 * (i + nx * j)
-            sxx, sxy, syy = _known_at(ec, Lc, dt, c2mu, clam, Y, e)        # lower half
+            sxx, sxy, syy = S[0, e], S[1, e], S[2, e]            # lower half
             F[2 * a00] -= hy * sxx
             F[2 * a00 + 1] -= hy * sxy
             F[2 * a10] += hy * sxx - hx * sxy
             F[2 * a10 + 1] += hy * sxy - hx * syy
             F[2 * a11] += hx * sxy
             F[2 * a11 + 1] += hx * syy
-            sxx, sxy, syy = _known_at(ec, Lc, dt, c2mu, clam, Y, e + 1)    # upper half
+            sxx, sxy, syy = S[0, e + 1], S[1, e + 1], S[2, e + 1]  # upper half
             F[2 * a00] -= hx * sxy
             F[2 * a00 + 1] -= hx * syy
             F[2 * a11] += hy * sxx
