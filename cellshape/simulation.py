@@ -269,10 +269,10 @@ class Simulation:
         else:
             for cell, dx in zip(cells, displacements):
                 cell.nodes = cell.nodes + dx
-        self._check_nodes()
         t2 = tic()
 
         frames = self._frames()
+        self._check_nodes(frames)
         points, forces = self._forces(frames)
         gaussian = s.substrate.point_forces == "gaussian"
         loc_points, loc_centres, loc_wound = self._locate_step(frames, None if gaussian else points)
@@ -508,10 +508,12 @@ class Simulation:
                 cell.set_template(extra.base @ extra.stretch.T)
 
     # ---------------------------------------------------------------- health
-    def _check_nodes(self) -> None:
-        """Refuse non-finite node positions before they reach the fields."""
-        for i, cell in enumerate(self.cells):
-            if not np.isfinite(cell.nodes).all():
+    def _check_nodes(self, frames: list["_Frame"]) -> None:
+        """Refuse non-finite node positions before they reach the fields: a NaN or
+        infinite node makes the cell's centre (the node mean) NaN or infinite."""
+        for i, frame in enumerate(frames):
+            x, y = frame.centre
+            if not (math.isfinite(x) and math.isfinite(y)):
                 raise SimulationError("a node position is not finite (NaN/inf)", self.step_index + 1,
                                       self.t + self.dt, i)
 

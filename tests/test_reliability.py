@@ -52,6 +52,34 @@ def test_nan_in_the_substrate_stops_the_run_and_keeps_its_files(tmp_path, monkey
     assert len(np.load(tmp_path / "cells.npz")["t"]) == 7          # t = 0 .. 0.6 recorded
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_node_stops_the_run_before_the_fields(tmp_path, monkeypatch, bad):
+    from cellshape import cells as cellmod, coupling
+
+    original = cellmod.node_step
+    calls = {"n": 0}
+
+    def poisoned(cell, *args, **kwargs):
+        dx = original(cell, *args, **kwargs)
+        calls["n"] += 1
+        if calls["n"] == 2 * 4 + 1:          # two cells: cell 0 of step 5
+            dx[7, 1] = bad
+        return dx
+
+    located = []
+    locate = coupling.locate
+    monkeypatch.setattr(cellmod, "node_step", poisoned)
+    monkeypatch.setattr(coupling, "locate", lambda mesh, pts: located.append(np.isfinite(pts).all())
+                        or locate(mesh, pts))
+    s = scenario.load(ROOT / "scenarios/two_cell_contact.yaml", ["time.t_end=2"])
+    summary, _ = run(s, tmp_path, gif=False, plots=False, progress=False)
+    assert summary["status"] == "failed"
+    assert summary["reason"] == "a node position is not finite (NaN/inf) (step 5, t = 0.5 min, cell 0)"
+    assert all(located)                      # no non-finite point reached the mesh
+    saved = _check_partial_files(tmp_path, "failed")
+    assert saved["steps"] == 4
+
+
 def test_cli_reports_a_failed_run_with_exit_code_1(tmp_path, monkeypatch, capsys):
     from cellshape.cli import main
 
