@@ -25,9 +25,9 @@ directory; the bench stops where a run would, at the channel exit), and reported
   It is a lower bound on a real Monte Carlo's time: the variants of Table 7.6 (V = 6,
   mu_m < 1) transit more slowly than the default cell, and two workers on two cores share
   the memory bandwidth and the cores with the Dask client and scheduler.  Measured on
-  the 2-core machine: projection 0.24-0.28 h, real run of `scenarios/mak2013_snb10.yaml`'s
-  four Table 7.6 variants 0.52 h (samples 0-14 of each: 0.64 s a sample in the workers,
-  0.47 s one process alone).
+  the 2-core machine: projection 0.19-0.30 h, real run of `scenarios/mak2013_snb10.yaml`'s
+  four Table 7.6 variants 0.35 h (21 min 17 s; a sample 0.45 s on average in the
+  workers; `validation/mak2013/results/README.md`).
 """
 from __future__ import annotations
 
