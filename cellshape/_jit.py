@@ -74,6 +74,10 @@ def warm_up() -> None:
 
             run(from_data(_WARM_UP_SCENARIO, "<jit warm-up>"), None, seed=0, gif=False,
                 plots=False, progress=False)
+            implicit = {**_WARM_UP_SCENARIO, "substrate": {"scheme": "implicit"},
+                        "time": {"dt": 0.07, "t_end": 0.14}}      # its operator's kernel
+            run(from_data(implicit, "<jit warm-up>"), None, seed=0, gif=False, plots=False,
+                progress=False)
         finally:
             if fcntl is not None:
                 fcntl.flock(lock, fcntl.LOCK_UN)

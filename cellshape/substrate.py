@@ -314,6 +314,7 @@ class _GridKernels:
         self.dhy = 0.5 * hy                         # (ny,)
         self._scratch = np.empty(2 * (self.nx + 1) * (self.ny + 1))
         self._stress = np.empty((3, 2 * self.nx * self.ny))    # known_load's S
+        self._vscratch = np.empty(2 * (self.nx + 1) * (self.ny + 1))  # eps_load's v
 
     def known_load(self, ec: np.ndarray, Lc: np.ndarray, dt: float, c2mu: float, clam: float,
                    load: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -324,6 +325,15 @@ class _GridKernels:
         _grid_known_load(ec, Lc, dt, c2mu, clam, self.nx, self.ny, self.dhx, self.dhy, load,
                          free, self._scratch, Y, self._stress, b)
         return Y, b
+
+    def eps_load(self, x: np.ndarray, free: np.ndarray, ec: np.ndarray, k2mu: float,
+                 klam: float) -> np.ndarray:
+        """``(B^T (|e| S_eps(B x)))[free]`` for x on the free DOFs: the eps-dependent part
+        of the implicit operator (:func:`_grid_eps_load`)."""
+        out = np.empty(free.size)
+        _grid_eps_load(x, free, ec, k2mu, klam, self.nx, self.ny, self.inv_hx, self.inv_hy,
+                       self.dhx, self.dhy, self._vscratch, self._scratch, out)
+        return out
 
     def grad(self, v: np.ndarray) -> np.ndarray:
         """Element gradients (4, ne), components (00, 01, 10, 11), of nodal v (nv, 2)."""
@@ -481,28 +491,73 @@ def _grid_known_load(ec, Lc, dt, c2mu, clam, nx, ny, hxh, hyh, load, free, F, Y,
     row = nx + 1
     for j in range(ny):
         for i in range(nx):
-            a00 = i + row * j
-            a10 = a00 + 1
-            a01 = a00 + row
-            a11 = a01 + 1
-            hx, hy = hxh[i], hyh[j]
             e = 2 * (i + nx * j)
-            sxx, sxy, syy = S[0, e], S[1, e], S[2, e]            # lower half
-            F[2 * a00] -= hy * sxx
-            F[2 * a00 + 1] -= hy * sxy
-            F[2 * a10] += hy * sxx - hx * sxy
-            F[2 * a10 + 1] += hy * sxy - hx * syy
-            F[2 * a11] += hx * sxy
-            F[2 * a11 + 1] += hx * syy
-            sxx, sxy, syy = S[0, e + 1], S[1, e + 1], S[2, e + 1]  # upper half
-            F[2 * a00] -= hx * sxy
-            F[2 * a00 + 1] -= hx * syy
-            F[2 * a11] += hy * sxx
-            F[2 * a11 + 1] += hy * sxy
-            F[2 * a01] += hx * sxy - hy * sxx
-            F[2 * a01 + 1] += hx * syy - hy * sxy
+            _scatter_stress(F, i + row * j, row, hxh[i], hyh[j], S[0, e], S[1, e], S[2, e],
+                            S[0, e + 1], S[1, e + 1], S[2, e + 1])
     for r in range(free.size):
         b[r] = load[free[r]] - F[free[r]]
+
+
+@kernel
+def _scatter_stress(F, a00, row, hx, hy, lxx, lxy, lyy, uxx, uxy, uyy):
+    """F += int S : grad phi over rectangle a00 (vertex index of its lower-left corner) of
+    the P0 symmetric stresses of its lower (l) and upper (u) halves; hx, hy: half the
+    spacings (see :func:`_grid_known_load`)."""
+    a10 = a00 + 1
+    a01 = a00 + row
+    a11 = a01 + 1
+    F[2 * a00] -= hy * lxx + hx * uxy
+    F[2 * a00 + 1] -= hy * lxy + hx * uyy
+    F[2 * a10] += hy * lxx - hx * lxy
+    F[2 * a10 + 1] += hy * lxy - hx * lyy
+    F[2 * a11] += hx * lxy + hy * uxx
+    F[2 * a11 + 1] += hx * lyy + hy * uxy
+    F[2 * a01] += hx * uxy - hy * uxx
+    F[2 * a01 + 1] += hx * uyy - hy * uxy
+
+
+@kernel
+def _eps_stress_at(L00, L01, L10, L11, e00, e01, e11, k2mu, klam):
+    """(xx, xy, yy) of ``Substrate._eps_stress_flat`` for one element (same arithmetic)."""
+    w = 0.5 * (L01 - L10)
+    tre = e00 + e11
+    vol = klam * tre * (L00 + L11)
+    diag = 2.0 * k2mu * w * e01
+    return (diag - k2mu * tre * L00 - vol, k2mu * (w * (e11 - e00) - 0.5 * tre * (L01 + L10)),
+            -diag - k2mu * tre * L11 - vol)
+
+
+@kernel
+def _grid_eps_load(x, free, ec, k2mu, klam, nx, ny, inv_hx, inv_hy, hxh, hyh, V, F, out):
+    """out = (B^T (|e| S_eps(L)))[free] for L = B x: the eps-dependent part of the implicit
+    operator applied to x (free DOFs), as ``Substrate._apply``'s sparse products.
+
+    V (2 nv) and F (2 nv) are scratch.  Per grid triangle the gradient of
+    :func:`_grid_gradient`, the stress of ``Substrate._eps_stress_flat`` (symmetric) and
+    the scatter of :func:`_scatter_stress`.
+    """
+    V[:] = 0.0
+    for r in range(free.size):
+        V[free[r]] = x[r]
+    F[:] = 0.0
+    row = nx + 1
+    for j in range(ny):
+        for i in range(nx):
+            a = i + row * j
+            e = 2 * (i + nx * j)
+            ihx, ihy = inv_hx[i], inv_hy[j]
+            b, c, d = a + 1, a + row + 1, a + row        # v10, v11, v01
+            lxx, lxy, lyy = _eps_stress_at(                  # lower (v00, v10, v11)
+                (V[2 * b] - V[2 * a]) * ihx, (V[2 * c] - V[2 * b]) * ihy,
+                (V[2 * b + 1] - V[2 * a + 1]) * ihx, (V[2 * c + 1] - V[2 * b + 1]) * ihy,
+                ec[0, e], ec[1, e], ec[2, e], k2mu, klam)
+            uxx, uxy, uyy = _eps_stress_at(                  # upper (v00, v11, v01)
+                (V[2 * c] - V[2 * d]) * ihx, (V[2 * d] - V[2 * a]) * ihy,
+                (V[2 * c + 1] - V[2 * d + 1]) * ihx, (V[2 * d + 1] - V[2 * a + 1]) * ihy,
+                ec[0, e + 1], ec[1, e + 1], ec[2, e + 1], k2mu, klam)
+            _scatter_stress(F, a, row, hxh[i], hyh[j], lxx, lxy, lyy, uxx, uxy, uyy)
+    for r in range(free.size):
+        out[r] = F[free[r]]
 
 
 @kernel
@@ -948,6 +1003,9 @@ class Substrate:
 
     def _apply(self, x: np.ndarray, ec: np.ndarray) -> np.ndarray:
         """K(eps) x over the free DOFs; the eps-dependent part matrix-free."""
+        if self._grid is not None:
+            return self._K0 @ x + self._grid.eps_load(x, self._free_idx, ec, self._k2mu,
+                                                      self._klam)
         Lc = (self._Bf @ x).reshape(4, -1)
         return self._K0 @ x + self._BfT @ (self._eps_stress_flat(Lc, ec) * self._area).ravel()
 

@@ -37,7 +37,7 @@ def test_warm_up_loads_the_kernels_of_every_step():
     new = {name: after[name][len(before[name]):] for name in kernels if after[name] != before[name]}
     assert not new, f"kernels compiled after the warm-up (types it does not cover): {new}"
     # (kernels called only from other kernels are compiled into their callers)
-    for name in ("substrate._grid_convect", "substrate._grid_gradient", "substrate._grid_known_load",
+    for name in ("substrate._grid_convect", "substrate._grid_gradient", "substrate._grid_known_load", "substrate._grid_eps_load",
                  "substrate._lagged_strain", "signal._grid_step_load", "coupling._locate",
                  "coupling._interpolate", "coupling._point_load", "coupling._recovered_at"):
         assert after[name], f"{name} was not used by the steps"

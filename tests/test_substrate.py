@@ -355,6 +355,11 @@ def test_grid_kernels_equal_the_sparse_operators():
     Yg, b = s._grid.known_load(e, Lc, 0.1, s._c2mu, s._clam, load, s._free_idx)
     assert np.array_equal(Yg, Y)
     assert rel(b, sparse) < 1e-13
+    # the eps-dependent part of the implicit operator applied to free-DOF vectors
+    for x in (v.ravel()[s._free_idx], rng.standard_normal(s._free_idx.size)):
+        sparse = s._BfT @ (s._eps_stress_flat((s._Bf @ x).reshape(4, -1), e) * s._area).ravel()
+        grid = s._grid.eps_load(x, s._free_idx, e, s._k2mu, s._klam)
+        assert rel(grid, sparse) < 1e-13
     # a uniform strain is not changed by its transport (every upwind jump is zero)
     uniform = np.repeat([[1e-2], [-3e-3], [5e-3]], mesh.n_elements, axis=1)
     assert np.array_equal(s._convect(uniform, 40.0 * v), uniform)
