@@ -6,7 +6,10 @@ the step is run a fixed number of times with a fixed seed, each followed by what
 time the polygon self-intersection check and the record, CSV rows written to a temporary
 directory; the bench stops where a run would, at the channel exit), and reported:
 
-- per-step wall time (step and what follows it): median and quartiles over the steps;
+- per-step wall time (step and what follows it): median and quartiles over the steps
+  that solve every PDE, as the floor does (in a channel the first ~30 steps, before the
+  cell touches a wall, exert no load: the substrate is at rest and solves nothing), and
+  the median over all steps;
 - its split: sensing (point location and sampling of grad c and v at the nodes), cells
   and contact (node step, walls, other cells), forces (traction, Hertz, load vector),
   substrate solve, signal solve, behaviours and checks, output (`runner.after_step`);
@@ -75,12 +78,13 @@ class _TimedSolves:
     """Stands in for a stored factorisation and adds up the time of its ``solve`` calls."""
 
     def __init__(self, lu) -> None:
-        self.lu, self.total = lu, 0.0
+        self.lu, self.total, self.calls = lu, 0.0, 0
 
     def solve(self, rhs):
         t0 = time.perf_counter()
         x = self.lu.solve(rhs)
         self.total += time.perf_counter() - t0
+        self.calls += 1
         return x
 
 
@@ -118,19 +122,23 @@ def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
         writer = RunWriter(tmp, columns_for(s), s.dump())
         rec = Recorder(sim, writer, keep_fields=False)
         rec()
-        per_step, parts, solves, floor = [], {k: [] for k in PARTS}, [], []
+        per_step, parts, solves, floor, full = [], {k: [] for k in PARTS}, [], [], []
         for k in range(steps):
             if k % FLOOR_BLOCK == 0:
                 floor += floor_samples(sim, FLOOR_BLOCK)
             before = dict(sim.timings)
             timed = _time_solves(sim)
             in_solves = sum(t.total for t in timed)
+            calls = {id(t): t.calls for t in timed}
             t0 = time.perf_counter()
             sim.step()
             t1 = time.perf_counter()
             done = after_step(sim, rec)     # exactly what `runner.run` does after a step
             t2 = time.perf_counter()
-            solves.append(sum(t.total for t in _time_solves(sim)) - in_solves)
+            after = _time_solves(sim)
+            solves.append(sum(t.total for t in after) - in_solves)
+            # every PDE solved in this step (a refactorisation's new wrapper counts from 0)
+            full.append(all(t.calls > calls.get(id(t), 0) for t in after))
             per_step.append(t2 - t0)
             for k in PARTS[:-1]:
                 parts[k].append(sim.timings.get(k, 0.0) - before.get(k, 0.0))
@@ -141,7 +149,12 @@ def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
     steps = len(per_step)
     _untime_solves(sim)
     ms = 1e3 * np.asarray(per_step)
-    q1, med, q3 = np.percentile(ms, [25, 50, 75])
+    full = np.asarray(full, dtype=bool)
+    # the statistics of the step are over the steps that solve every PDE, as the floor
+    # does (a channel cell that touches no wall yet exerts no load: its substrate is at
+    # rest and takes no solve); all steps if there are none
+    timed_ms = ms[full] if full.any() else ms
+    q1, med, q3 = np.percentile(timed_ms, [25, 50, 75])
     fl = 1e3 * float(np.median(floor))
     result = {
         "scenario": s.name,
@@ -154,11 +167,14 @@ def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
         "per_step_ms": float(med),
         "per_step_q1_ms": float(q1),
         "per_step_q3_ms": float(q3),
+        "steps_solving_every_pde": int(full.sum()),
+        "per_step_all_ms": float(np.median(ms)),
         "mean_step_ms": float(ms.mean()),
         "split_ms": {k: 1e3 * float(np.mean(v)) for k, v in parts.items()},
         "floor_ms": fl,
         "ratio": float(med / fl) if fl > 0 else float("nan"),
-        "solves_in_step_ms": 1e3 * float(np.median(solves)),
+        "solves_in_step_ms": 1e3 * float(np.median(np.asarray(solves)[full] if full.any()
+                                                     else solves)),
         "setup_ms": setup_ms,
         "setup_cached_ms": setup_cached_ms,
     }
@@ -216,7 +232,9 @@ def format_report(report: dict) -> str:
         lines.append(f"{r['scenario']}: {r['steps']} steps, {r['cells']} cell(s), mesh "
                      f"{r['vertices']} vertices / {r['elements']} triangles "
                      f"({r['signal_dofs']} signal + {r['substrate_dofs']} substrate DOFs)")
-        lines.append(f"  per step: median {r['per_step_ms']:.2f} ms "
+        lines.append(f"  per step ({r['steps_solving_every_pde']} steps that solve every "
+                     f"PDE; all steps: median {r['per_step_all_ms']:.2f} ms): median "
+                     f"{r['per_step_ms']:.2f} ms "
                      f"(quartiles {r['per_step_q1_ms']:.2f} - {r['per_step_q3_ms']:.2f}); "
                      f"floor {r['floor_ms']:.2f} ms; ratio {r['ratio']:.2f}; the same solves "
                      f"inside the steps {r['solves_in_step_ms']:.2f} ms; set-up "

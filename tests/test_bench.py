@@ -9,9 +9,20 @@ from cellshape import bench, scenario
 ROOT = Path(__file__).parent.parent
 
 
-def test_bench_scenario_accounts_for_the_step():
+def test_bench_scenario_accounts_for_the_step(monkeypatch):
+    from cellshape.substrate import Substrate
+
+    rest = {"n": 0}
+    original = Substrate._rest_step
+
+    def counted(self):
+        rest["n"] += 1
+        return original(self)
+
+    monkeypatch.setattr(Substrate, "_rest_step", counted)
     s = scenario.load(ROOT / "scenarios/microtube_snb10.yaml", ["mesh.h=4", "mesh.h_coarse=50"])
     r = bench.bench_scenario(s, 60)
+    rest_in_bench = rest["n"]          # (the bench's set-up constructions take no step)
     assert r["steps"] == 60 and r["cells"] == 1
     assert 0 < r["per_step_q1_ms"] <= r["per_step_ms"] <= r["per_step_q3_ms"]
     # the parts are timed inside the step: their sum is the mean step (up to the clock calls)
@@ -21,6 +32,10 @@ def test_bench_scenario_accounts_for_the_step():
     assert 0 < r["solves_in_step_ms"] < r["per_step_q3_ms"]
     assert r["floor_ms"] > 0 and np.isclose(r["ratio"], r["per_step_ms"] / r["floor_ms"])
     assert r["setup_ms"] > 0
+    # the step statistics are over the steps that solve both PDEs (the floor's solves):
+    # the first steps, before the cell reaches the wall, are rest steps of the substrate
+    assert 0 < rest_in_bench < r["steps"]
+    assert r["steps_solving_every_pde"] == r["steps"] - rest_in_bench
 
 
 def test_solve_timing_wraps_and_unwraps_the_factorisations():
