@@ -200,7 +200,7 @@ def transit_steps(s: Scenario, seeds: int = 2) -> float:
     return float(np.mean(lengths))
 
 
-def run_bench(names=("microtube_snb10", "migration"), steps: int = 150,
+def run_bench(names=("microtube_snb10", "migration"), steps: int = 300,
               workers: int | None = None, transit_seeds: int = 2) -> dict:
     workers = workers or os.cpu_count() or 1
     report = {"workers": workers, "scenarios": []}

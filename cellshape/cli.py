@@ -197,7 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_validate)
     p = sub.add_parser("bench", help="time the steps of real scenarios and report where time goes")
-    p.add_argument("--steps", type=int, default=150, help="steps timed per scenario (default 150)")
+    p.add_argument("--steps", type=int, default=300, help="steps timed per scenario, at most to the channel exit (default 300: a whole SNB10 transit)")
     p.add_argument("--workers", type=int, default=None, help="Monte Carlo workers to project for")
     p.add_argument("--scenarios", help="comma-separated shipped scenario names")
     p.add_argument("--json", action="store_true", help="print one JSON object")
