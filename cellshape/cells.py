@@ -65,6 +65,7 @@ __all__ = [
     "apply",
     "stretch_matrix",
     "carry_template",
+    "carry_stretch",
     "NOISE_MODES",
 ]
 
@@ -753,6 +754,7 @@ def carry_template(cell: Cell, grad_v, dt: float, phi: float | None = None) -> n
     ndarray, shape (N, 2)
         The new template.
     """
-    m = stretch_matrix(cell, grad_v, dt, phi)
-    cell.set_template(cell.xhat @ m.T)
+    if phi is None:
+        phi = geometry.orientation(cell.xhat, cell.nodes)
+    carry_stretch(cell, cell.xhat, np.eye(2), grad_v, dt, phi)
     return cell.xhat

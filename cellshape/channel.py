@@ -510,6 +510,13 @@ def wall_forces(channel: Channel, nodes, xhat_rot, centre, E_c: float, nu_c: flo
      d_max) = _wall_kernel(np.ascontiguousarray(x), np.ascontiguousarray(xh), float(xc[0]),
                            float(xc[1]), e_star, float(channel.y_axis), float(tol),
                            channel._edges, channel._half_pad)
+    return _wall_load(segs, points, forces, contact, d, density, lumped, l_lower, l_upper,
+                      total, d_max, e_star)
+
+
+def _wall_load(segs, points, forces, contact, d, density, lumped, l_lower: float,
+               l_upper: float, total: float, d_max: float, e_star: float) -> WallLoad:
+    """The WallLoad of the per-segment and per-node arrays and the sums (both paths)."""
     return WallLoad(
         segments=segs,
         points=points,
@@ -568,21 +575,8 @@ def _wall_forces_reference(channel: Channel, nodes, xhat_rot, centre, E_c: float
     d_max = float(np.max(d[contact])) if contact.any() else 0.0
 
     segs = np.flatnonzero(seg_contact)
-    return WallLoad(
-        segments=segs,
-        points=mid[segs],
-        forces=-(mag[segs])[:, None] * inward[segs],
-        node_contact=contact,
-        compression=d,
-        node_force=density,
-        node_force_lumped=lumped,
-        contact_length=l_lower + l_upper,
-        contact_length_sides=np.array([l_lower, l_upper]),
-        total_force=float(np.sum(mag)),
-        d_max=d_max,
-        e_star=e_star,
-        pressure=0.25 * np.pi * d_max * e_star * KPA_PER_STRESS_UNIT,
-    )
+    return _wall_load(segs, mid[segs], -(mag[segs])[:, None] * inward[segs], contact, d,
+                      density, lumped, l_lower, l_upper, float(np.sum(mag)), d_max, e_star)
 
 
 # --------------------------------------------------------------------------- kernels
