@@ -244,8 +244,9 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
         fast: bool = True, stop=None) -> tuple[dict, Recorder]:
     """Run `scenario` to its end, writing the result files into `out_dir` (if given).
 
-    Returns (summary, recorder).  Never raises for a numerical failure or an interrupt:
-    the summary's ``status`` says what happened (``completed``, ``failed``, ``interrupted``).
+    Returns (summary, recorder).  Never raises for a failure of the run or an interrupt:
+    the summary's ``status`` says what happened (``completed``, ``failed`` with the
+    exception's class and message for any exception, ``interrupted``).
     `stop`, e.g. a `threading.Event` set by a signal handler, is checked after every step
     and output: the run then ends there, between two complete output times.
     """
@@ -271,6 +272,9 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
         log.error("run failed: %s", err)
     except (KeyboardInterrupt, Interrupted):
         status, reason = "interrupted", "interrupted by signal"
+    except Exception as err:     # any other failure (a solver, a bug): never "completed"
+        status, reason = "failed", f"{type(err).__name__}: {err}"
+        log.error("run failed: %s", reason, exc_info=True)
     finally:
         bar.close()
         summary = summarise(sim, rec, status, reason, wallclock.perf_counter() - start)

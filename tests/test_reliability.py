@@ -163,3 +163,23 @@ def test_ctrl_c_inside_an_output_write_keeps_csv_and_npz_consistent(tmp_path, mo
     assert summary["status"] == "interrupted"
     _check_partial_files(tmp_path, "interrupted")
     assert len(np.load(tmp_path / "cells.npz")["t"]) == 5
+
+
+def test_any_exception_in_a_step_is_recorded_as_failed(tmp_path, monkeypatch):
+    """A RuntimeError from inside a step (a solver, a bug) must not leave `completed`."""
+    from cellshape.simulation import Simulation
+
+    original = Simulation.step
+
+    def broken(self):
+        if self.step_index == 3:
+            raise RuntimeError("injected at step 3")
+        return original(self)
+
+    monkeypatch.setattr(Simulation, "step", broken)
+    s = scenario.load(ROOT / "scenarios/two_cell_contact.yaml", ["time.t_end=2"])
+    summary, _ = run(s, tmp_path, gif=False, progress=False)
+    assert summary["status"] == "failed"
+    assert summary["reason"] == "RuntimeError: injected at step 3"
+    saved = _check_partial_files(tmp_path, "failed")
+    assert saved["reason"] == summary["reason"]
