@@ -7,6 +7,9 @@ import logging
 
 __version__ = "0.1.0"
 
+from .errors import (CellshapeError, MonteCarloError, OutputError, ScenarioError,  # noqa: E402
+                     SimulationError, SolverError)
+
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 

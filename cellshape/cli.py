@@ -7,9 +7,9 @@ import logging
 import sys
 
 from . import __version__
-from .scenario import ScenarioError
+from .errors import EXIT_INTERRUPTED, CellshapeError, ScenarioError
 
-EXIT_BAD_INPUT = 2
+EXIT_BAD_INPUT = ScenarioError.exit_code
 
 
 def _add_scenario_args(p: argparse.ArgumentParser) -> None:
@@ -58,7 +58,7 @@ def _cmd_run(args) -> int:
     if status == "failed":
         print(f"cellshape: run failed: {summary['reason']}", file=sys.stderr)
         return 1
-    return 130 if status == "interrupted" else 0
+    return EXIT_INTERRUPTED if status == "interrupted" else 0
 
 
 def _cmd_montecarlo(args) -> int:
@@ -242,12 +242,12 @@ def main(argv: list[str] | None = None) -> int:
 
             warm_up()   # the compiled kernels, under a lock (see cellshape._jit)
         return args.func(args)
-    except ScenarioError as err:
+    except CellshapeError as err:
         print(f"cellshape: error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return err.exit_code
     except KeyboardInterrupt:
         print("cellshape: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

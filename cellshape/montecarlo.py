@@ -89,7 +89,8 @@ import numpy as np
 from . import scenario as sc
 from ._jit import warm_up
 from .output import jsonable
-from .scenario import Scenario, ScenarioError
+from .errors import MonteCarloError, OutputError, ScenarioError
+from .scenario import Scenario
 
 log = logging.getLogger(__name__)
 
@@ -128,10 +129,6 @@ VARIANT_KEYS = ("description", "set", "parameters")
 KINDS = ("uniform", "normal", "lognormal", "fixed", "choice")
 _NAME = re.compile(r"^[A-Za-z0-9_-]+$")
 _PIECE = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
-
-
-class MonteCarloError(ScenarioError):
-    """A Monte Carlo run that cannot go on (damaged results file, changed definition...)."""
 
 
 # ---------------------------------------------------------------------------------------
@@ -705,7 +702,7 @@ def read_samples(path: str | Path, repair: bool = False) -> list[dict]:
 
     A last line without its newline, or that does not parse (a write torn by a crash),
     is dropped, and with ``repair`` cut off the file so that its sample is redone.  Any
-    other unparsable line is a `MonteCarloError` (the file is damaged).
+    other unparsable line is an `OutputError` (the file is damaged).
     """
     path = Path(path)
     if not path.exists():
@@ -727,8 +724,8 @@ def read_samples(path: str | Path, repair: bool = False) -> list[dict]:
             if last:
                 torn_at = offset
                 break
-            raise MonteCarloError(str(path), f"line {no}", "a JSON sample record (the file is "
-                                  "damaged; move it away to start again)") from None
+            raise OutputError(str(path), f"line {no}: expected a JSON sample record (the file "
+                                         "is damaged; move it away to start again)") from None
         records.append(record)
         offset += len(line)
     if torn_at is not None:
@@ -786,8 +783,8 @@ def _lock(out: Path) -> int:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
         os.close(fd)
-        raise MonteCarloError(str(out), "", "an output directory no other `cellshape "
-                              "montecarlo` is writing to") from None
+        raise OutputError(str(out), "another `cellshape montecarlo` is writing to this "
+                                    "output directory") from None
     return fd
 
 
@@ -861,9 +858,10 @@ def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
         for r in records:
             v = mc.variants.get(r["variant"])
             if v is not None and r["definition"] != v.fingerprint:
-                raise MonteCarloError(str(path), f"variant {r['variant']}", "samples of the "
-                                      "same Monte Carlo definition (the file or its base "
-                                      "scenario changed since these samples; use another --out)")
+                raise OutputError(str(path), f"variant {r['variant']}: expected samples of the "
+                                             "same Monte Carlo definition (the file or its base "
+                                             "scenario changed since these samples; use another "
+                                             "--out)")
             if r["variant"] in names and r["index"] < n:
                 done.add((r["variant"], r["index"]))
                 failed += r["status"] != "completed"

@@ -24,6 +24,8 @@ from typing import Any, Literal, Union
 
 import yaml
 
+from .errors import ScenarioError, ScenarioWarning, _repr_prefix, _show  # noqa: F401 (re-exported)
+
 MAX_FILE_BYTES = 1_000_000
 MAX_YAML_ALIASES = 100
 
@@ -94,69 +96,6 @@ def _parse(text: str, source: str) -> Any:
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = _one_line(getattr(err, "problem", None) or "unreadable")
         raise ScenarioError(source, "", f"valid YAML ({problem}{where})") from None
-
-
-class ScenarioWarning(UserWarning):
-    """A scenario that loads but is probably not what the user wants (one line)."""
-
-
-class ScenarioError(ValueError):
-    """A scenario file or override that cannot be used.  `str()` is one line."""
-
-    def __init__(self, source: str, key: str, expected: str, got: Any = dataclasses.MISSING):
-        self.source, self.key, self.expected = source, key, expected
-        where = f"{source}: {key}" if key else source
-        message = f"{where}: expected {expected}"
-        if got is not dataclasses.MISSING:
-            message += f", got {_show(got)}"
-        super().__init__(message)
-
-
-class _Enough(Exception):
-    pass
-
-
-def _repr_prefix(value: Any, limit: int) -> str:
-    """The first `limit` characters of repr(value), without building the rest (alias bombs)."""
-    out: list = []
-    size = 0
-
-    def emit(text):
-        nonlocal size
-        out.append(text)
-        size += len(text)
-        if size > limit:
-            raise _Enough
-
-    def walk(v):
-        if isinstance(v, (list, tuple)):
-            emit("[" if isinstance(v, list) else "(")
-            for i, x in enumerate(v):
-                emit(", " if i else "")
-                walk(x)
-            emit("]" if isinstance(v, list) else ("," if len(v) == 1 else "") + ")")
-        elif isinstance(v, dict):
-            emit("{")
-            for i, (k, x) in enumerate(v.items()):
-                emit(", " if i else "")
-                walk(k)
-                emit(": ")
-                walk(x)
-            emit("}")
-        elif isinstance(v, int) and not isinstance(v, bool) and v.bit_length() > 14000:
-            emit(f"<an integer of about {int(v.bit_length() * 0.30103)} digits>")
-        else:
-            emit(repr(v))
-    try:
-        walk(value)
-    except _Enough:
-        pass
-    return "".join(out)
-
-
-def _show(value: Any) -> str:
-    text = _repr_prefix(value, 61)
-    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _label(key: Any) -> str:

@@ -44,20 +44,12 @@ from . import contact, coupling, geometry, shapes
 from . import channel as channelmod
 from .mesh import GridMesh, graded_grid, uniform_grid
 from .phases import detect_phases, max_fallback
+from .errors import SimulationError  # noqa: F401 (re-exported)
 from .scenario import Scenario
 
 log = logging.getLogger(__name__)
 
 KPA = channelmod.KPA_PER_STRESS_UNIT
-
-
-class SimulationError(RuntimeError):
-    """The run cannot go on: names the cause, the step, the time and the cell."""
-
-    def __init__(self, cause: str, step: int, t: float, cell: int | None = None):
-        self.cause, self.step, self.t, self.cell = cause, step, t, cell
-        where = f"step {step}, t = {t:.4g} min" + ("" if cell is None else f", cell {cell}")
-        super().__init__(f"{cause} ({where})")
 
 
 # ---------------------------------------------------------------------------------------

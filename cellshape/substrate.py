@@ -87,6 +87,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ._jit import kernel
+from .errors import SolverError
 
 __all__ = ["SubstrateParams", "SolveStats", "Substrate", "p1_gradients", "strain_update"]
 
@@ -1229,7 +1230,7 @@ class Substrate:
 
         A cycle of at most ``max_iterations`` iterations; if it does not converge the
         operator is refactorised at the current strain and one more cycle runs from the
-        last iterate (then RuntimeError).  A solve that needed ``refactor_after`` or more
+        last iterate (then `SolverError`).  A solve that needed ``refactor_after`` or more
         iterations refactorises for the steps that follow.
         """
         st = self.stats
@@ -1252,7 +1253,7 @@ class Substrate:
             if res <= tol:
                 break
             if refreshed:
-                raise RuntimeError(
+                raise SolverError(
                     f"Substrate solve did not converge: residual {res / nb:.3e} > rtol "
                     f"{self.rtol:.1e} after {total} iterations, the last "
                     f"{self.max_iterations} with a fresh factorisation; reduce dt or the "

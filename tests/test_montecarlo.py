@@ -254,7 +254,7 @@ def test_a_damaged_middle_line_or_a_changed_definition_is_refused(reference, tmp
     out = tmp_path / "damaged"
     out.mkdir()
     (out / "samples.jsonl").write_bytes(lines[0] + b"{not json\n" + b"".join(lines[1:]))
-    assert main(["montecarlo", str(path), "--out", str(out), "-q"]) == 2
+    assert main(["montecarlo", str(path), "--out", str(out), "-q"]) == 3     # OutputError
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "samples.jsonl: line 2: expected a JSON sample record" in err
 
@@ -265,17 +265,17 @@ def test_a_damaged_middle_line_or_a_changed_definition_is_refused(reference, tmp
     fd = os.open(busy / mcmod.LOCK_FILE, os.O_RDWR | os.O_CREAT)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)
-        assert main(["montecarlo", str(path), "--out", str(busy), "-q"]) == 2
+        assert main(["montecarlo", str(path), "--out", str(busy), "-q"]) == 3
     finally:
         os.close(fd)
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "no other `cellshape montecarlo` is writing to" in err
+    assert err.count("\n") == 1 and "another `cellshape montecarlo` is writing to this output directory" in err
 
     changed = dict(MC, parameters={"channel.mu_f": {"uniform": [0.03, 0.07]},
                                    "motility.mu_m": {"uniform": [0.6, 1.0]}})
     other = write_mc(tmp_path / "changed", changed)
     shutil.copytree(ref_out, tmp_path / "copy")
-    assert main(["montecarlo", str(other), "--out", str(tmp_path / "copy"), "-q"]) == 2
+    assert main(["montecarlo", str(other), "--out", str(tmp_path / "copy"), "-q"]) == 3
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "same Monte Carlo definition" in err
     assert (tmp_path / "copy" / "samples.jsonl").read_bytes() == (ref_out / "samples.jsonl").read_bytes()

@@ -1,0 +1,139 @@
+"""The exceptions cellshape raises on purpose: one family, each class with its exit code.
+
+Every error the package raises deliberately derives from `CellshapeError`; its `str()` is one
+line that says what is wrong and where (file, key, cell, step).  The CLI prints that line
+(without a traceback unless ``-v``) and exits with the class's `exit_code`:
+
+======================  ====  ===================================================
+class                   exit  meaning
+======================  ====  ===================================================
+`ScenarioError`         2     a scenario or Monte Carlo file, override or option
+                              that cannot be used (bad input)
+`SimulationError`       1     a run that cannot go on (non-finite field, a cell
+                              leaving the domain, ...)
+`SolverError`           1     a field solver that did not converge
+`MonteCarloError`       1     a Monte Carlo run that cannot go on (damaged results
+                              file, lost scheduler, ...)
+`OutputError`           3     an output directory that cannot be used (locked by
+                              another run, not a cellshape run, permission, disk
+                              full)
+======================  ====  ===================================================
+
+An interrupted run (Ctrl-C, SIGTERM) exits 130.  This module imports nothing of the package.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+__all__ = ["CellshapeError", "ScenarioError", "ScenarioWarning", "SimulationError",
+           "SolverError", "MonteCarloError", "OutputError", "EXIT_INTERRUPTED"]
+
+EXIT_INTERRUPTED = 130
+
+
+class CellshapeError(Exception):
+    """Base of every exception cellshape raises on purpose."""
+
+    exit_code = 1
+
+
+class _Enough(Exception):
+    pass
+
+
+def _repr_prefix(value: Any, limit: int) -> str:
+    """The first `limit` characters of repr(value), without building the rest (alias bombs)."""
+    out: list = []
+    size = 0
+
+    def emit(text):
+        nonlocal size
+        out.append(text)
+        size += len(text)
+        if size > limit:
+            raise _Enough
+
+    def walk(v):
+        if isinstance(v, (list, tuple)):
+            emit("[" if isinstance(v, list) else "(")
+            for i, x in enumerate(v):
+                emit(", " if i else "")
+                walk(x)
+            emit("]" if isinstance(v, list) else ("," if len(v) == 1 else "") + ")")
+        elif isinstance(v, dict):
+            emit("{")
+            for i, (k, x) in enumerate(v.items()):
+                emit(", " if i else "")
+                walk(k)
+                emit(": ")
+                walk(x)
+            emit("}")
+        elif isinstance(v, int) and not isinstance(v, bool) and v.bit_length() > 14000:
+            emit(f"<an integer of about {int(v.bit_length() * 0.30103)} digits>")
+        else:
+            emit(repr(v))
+    try:
+        walk(value)
+    except _Enough:
+        pass
+    return "".join(out)
+
+
+def _show(value: Any) -> str:
+    text = _repr_prefix(value, 61)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _message(source: str, key: str, expected: str, got: Any) -> str:
+    """"source: key: expected ..., got ..." on one line."""
+    where = f"{source}: {key}" if key else source
+    message = f"{where}: expected {expected}"
+    if got is not dataclasses.MISSING:
+        message += f", got {_show(got)}"
+    return message
+
+
+class ScenarioError(CellshapeError, ValueError):
+    """A scenario file or override that cannot be used.  `str()` is one line."""
+
+    exit_code = 2
+
+    def __init__(self, source: str, key: str, expected: str, got: Any = dataclasses.MISSING):
+        self.source, self.key, self.expected = source, key, expected
+        super().__init__(_message(source, key, expected, got))
+
+
+class ScenarioWarning(UserWarning):
+    """A scenario that loads but is probably not what the user wants (one line)."""
+
+
+class SimulationError(CellshapeError, RuntimeError):
+    """The run cannot go on: names the cause, the step, the time and the cell."""
+
+    def __init__(self, cause: str, step: int, t: float, cell: int | None = None):
+        self.cause, self.step, self.t, self.cell = cause, step, t, cell
+        where = f"step {step}, t = {t:.4g} min" + ("" if cell is None else f", cell {cell}")
+        super().__init__(f"{cause} ({where})")
+
+
+class SolverError(CellshapeError, RuntimeError):
+    """A field solver did not converge (names the solver and what it reached)."""
+
+
+class MonteCarloError(CellshapeError):
+    """A Monte Carlo run that cannot go on (damaged results file, changed definition...)."""
+
+    def __init__(self, source: str, key: str, expected: str, got: Any = dataclasses.MISSING):
+        self.source, self.key, self.expected = source, key, expected
+        super().__init__(_message(source, key, expected, got))
+
+
+class OutputError(CellshapeError):
+    """An output directory or file that cannot be used: "path: problem" on one line."""
+
+    exit_code = 3
+
+    def __init__(self, path: str, problem: str):
+        self.path, self.problem = path, problem
+        super().__init__(f"{path}: {problem}")
