@@ -28,30 +28,18 @@ def _cmd_check(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    import signal
-
-    from .runner import Interrupted, run
+    from .output import safe_name
+    from .runner import StopRequest, run
     from .scenario import load
 
+    if args.seed is not None and args.seed < 0:
+        raise ScenarioError("--seed", "", "an integer >= 0", args.seed)
     scenario = load(args.scenario, args.overrides)
-    out = args.out or f"results/{scenario.name}"
-
-    import threading
-
-    stop = threading.Event()
-
-    def on_signal(signum, frame):
-        if stop.is_set():          # a second Ctrl-C: stop at once
-            raise Interrupted()
-        stop.set()                 # the loop ends after the step in progress
-
-    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGTERM, signal.SIGINT)}
-    try:
+    out = args.out or f"results/{safe_name(scenario.name)}"
+    stop = StopRequest()
+    with stop.installed():
         summary, _ = run(scenario, out, seed=args.seed, gif=not args.no_gif, vtk=args.vtk,
                          progress=None if not args.quiet else False, stop=stop)
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
     status = summary["status"]
     print(f"{status}: {summary['steps']} steps, t = {summary['t_end']:.4g} min, "
           f"{summary['wall_time_s']:.1f} s wall; results in {out}/")
@@ -59,6 +47,26 @@ def _cmd_run(args) -> int:
         print(f"cellshape: run failed: {summary['reason']}", file=sys.stderr)
         return 1
     return EXIT_INTERRUPTED if status == "interrupted" else 0
+
+
+def _cmd_status(args) -> int:
+    from .output import run_status
+
+    status, summary = run_status(args.dir)
+    line = f"{args.dir}: {status}"
+    if status == "killed":
+        line += (f" (summary.json says running: pid {summary.get('pid')} on "
+                 f"{summary.get('host')}, started {summary.get('started')}, is gone; the "
+                 "files are those of a run cut off anywhere)")
+    elif status == "running":
+        line += f" (pid {summary.get('pid')} on {summary.get('host')}, started {summary.get('started')})"
+    else:
+        line += (f": {summary.get('steps')} of {summary.get('steps_planned')} steps, "
+                 f"t = {summary.get('t_end')} min, seed {summary.get('seed')}")
+        if summary.get("reason"):
+            line += f"; {summary['reason']}"
+    print(line)
+    return {"completed": 0, "running": 0}.get(status, 1)
 
 
 def _cmd_montecarlo(args) -> int:
@@ -168,6 +176,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vtk", action="store_true", help="write fields.pvd + fields/*.vtu for ParaView")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_run)
+
+    for name in ("status", "check-run"):
+        p = sub.add_parser(name, help="status of a run directory: completed, failed, "
+                                      "interrupted, running, or killed (exit 0 only for "
+                                      "completed or running)")
+        p.add_argument("dir", help="a directory written by `cellshape run`")
+        p.set_defaults(func=_cmd_status)
 
     p = sub.add_parser("montecarlo", help="run (or resume) a Monte Carlo study on Dask")
     p.add_argument("mc", help="Monte Carlo YAML file (base scenario, distributions, variants)")

@@ -16,14 +16,20 @@ Files written into the output directory:
 """
 from __future__ import annotations
 
+import contextlib
 import csv
+import datetime
+import errno
 import functools
 import io
 import json
+import logging
 import math
 import os
 import platform
 import re
+import shutil
+import stat
 import time
 from importlib import metadata
 from pathlib import Path
@@ -31,6 +37,9 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .errors import OutputError
+
+log = logging.getLogger(__name__)
 
 
 def package_versions() -> dict[str, str]:
@@ -52,15 +61,73 @@ def _package_versions() -> dict[str, str]:
     return versions
 
 
+#: Marks a single run's summary.json (a Monte Carlo directory's summary has another kind).
+RUN_KIND = "cellshape run"
+#: The exclusive lock a run holds on its directory (as the Monte Carlo's).
+LOCK_FILE = ".cellshape.lock"
+#: Where a run writes every file before renaming it into place (same file system).
+STAGING = ".cellshape-tmp"
+SUMMARY = "summary.json"
+#: What a run writes at the top of its directory: a rerun removes these first (no stale
+#: transit.png, animation.gif or fields/ of an earlier run), nothing else.
+RUN_FILES = ("scenario.yaml", "timeseries.csv", "cells.npz", "fields.pvd", "animation.gif")
+RUN_PATTERNS = ("*.png", "*.gif")
+RUN_DIRS = ("fields",)
+
+_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
+_CLOEXEC = getattr(os, "O_CLOEXEC", 0)
+
+
+def output_error(err: OSError, path: str | Path | None = None) -> OutputError:
+    """An OSError (EACCES, ENOSPC, ENOTDIR, ELOOP...) as a one-line OutputError."""
+    where = path if path is not None else (err.filename or "output")
+    problem = err.strerror or type(err).__name__
+    if err.errno == errno.ELOOP:
+        problem = "is a symbolic link (refused: a run writes only its own files)"
+    return OutputError(str(where), problem)
+
+
+def safe_name(name: str) -> str:
+    """`name` as one path component: separators and control characters become ``_``,
+    leading dots are dropped (so ``../../x`` is ``.._.._x`` -> ``_.._x``, never a parent)."""
+    text = re.sub(r"[/\\\x00-\x1f\x7f]", "_", str(name)).lstrip(".")[:120]
+    return text or "run"
+
+
+def create_new(path: Path) -> int:
+    """A fresh regular file at `path` for writing (fd): an old file or a symlink planted
+    there is removed, never followed (O_CREAT | O_EXCL | O_NOFOLLOW)."""
+    try:
+        os.unlink(path)
+    except FileNotFoundError:
+        pass
+    return os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW | _CLOEXEC, 0o644)
+
+
+def write_atomic(path: Path, write) -> None:
+    """Call ``write(binary file)`` on a temporary file next to `path`, fsync, rename into place.
+
+    A reader (or a crash) sees the old file or the whole new one, never a part; a symlink
+    at `path` is replaced, not followed.
+    """
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        with os.fdopen(create_new(tmp), "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
 def write_json_atomic(path: Path, data: dict) -> None:
     """Write JSON so a reader never sees a half-written file (write, fsync, rename)."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        json.dump(jsonable(data), fh, indent=2, allow_nan=False)
-        fh.write("\n")
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    text = json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n"
+    write_atomic(path, lambda fh: fh.write(text.encode("utf-8")))
 
 
 def jsonable(obj):
@@ -79,28 +146,184 @@ def jsonable(obj):
     return obj
 
 
+def read_json_nofollow(path: Path):
+    """The JSON at `path` (not following a symlink), or None if missing or unreadable."""
+    try:
+        fd = os.open(path, os.O_RDONLY | _NOFOLLOW | _CLOEXEC)
+    except OSError:
+        return None
+    try:
+        with os.fdopen(fd, "rb") as fh:
+            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+                return None
+            return json.loads(fh.read(10_000_000).decode("utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+def is_run_summary(data) -> bool:
+    return isinstance(data, dict) and (data.get("kind") == RUN_KIND or (
+        "status" in data and "steps_planned" in data))
+
+
+def _pid_alive(pid) -> bool:
+    if not isinstance(pid, int) or isinstance(pid, bool) or pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _locked(directory: Path) -> bool:
+    """True if a process holds the run lock of `directory` (a live run)."""
+    import fcntl
+
+    try:
+        fd = os.open(directory / LOCK_FILE, os.O_RDONLY | _NOFOLLOW | _CLOEXEC)
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
+    return False
+
+
+def run_status(directory: str | Path) -> tuple[str, dict]:
+    """(status, summary) of a run directory, as `cellshape status` reports it.
+
+    status is the summary's (``completed``, ``failed``, ``interrupted``), ``running`` while
+    a process holds the directory's lock, and ``killed`` when the summary says
+    ``running`` but no process holds the lock (killed outright: SIGKILL, power loss; the
+    files are those of a run cut off anywhere).  Raises OutputError for a directory that
+    is not a cellshape run.
+    """
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise OutputError(str(directory), "not a directory")
+    summary = read_json_nofollow(directory / SUMMARY)
+    if not is_run_summary(summary):
+        raise OutputError(str(directory), "not a cellshape run directory (no readable "
+                                          f"{SUMMARY} of a run)")
+    status = summary.get("status")
+    if status == "running":
+        alive = _locked(directory) or (summary.get("host") == platform.node()
+                                       and not (directory / LOCK_FILE).exists()
+                                       and _pid_alive(summary.get("pid")))
+        status = "running" if alive else "killed"
+    return str(status), summary
+
+
 class RunWriter:
-    """Streams a run's records to `out_dir`; `close` writes the arrays and the summary."""
+    """A run directory as a small transactional store.
+
+    On creation: the directory is made, locked (an exclusive ``flock`` on
+    ``.cellshape.lock``: a second run into it stops with an OutputError), checked (empty,
+    or a cellshape run: any other non-empty directory is refused, its files untouched),
+    marked ``running`` in summary.json (pid, host, start time, seed), and the files of an
+    earlier run in it are removed.  Every file is then written in the staging directory
+    ``.cellshape-tmp/`` (the CSV streamed there) and renamed into place when complete;
+    `commit` writes summary.json last, with the run's true status, and releases the lock.
+    A run killed outright leaves summary.json ``running``: `run_status` reports ``killed``.
+    Every OSError is raised as a one-line OutputError.
+    """
 
     #: The formatted CSV rows are written to the file (and flushed to the OS) when this
     #: many seconds of wall time have passed since the last write, and on `close`: one
     #: system call per ~0.5 s instead of one per output time.
     FLUSH_SECONDS = 0.5
 
-    def __init__(self, out_dir: str | Path, columns: list[str], scenario_yaml: str):
+    def __init__(self, out_dir: str | Path, columns: list[str], scenario_yaml: str, *,
+                 seed: int | None = None, scenario_name: str | None = None,
+                 steps_planned: int | None = None):
         self.dir = Path(out_dir)
-        self.dir.mkdir(parents=True, exist_ok=True)
-        (self.dir / "scenario.yaml").write_text(scenario_yaml, encoding="utf-8")
         self.columns = columns
-        self._csv_file = open(self.dir / "timeseries.csv", "wb")
+        self.previous: str | None = None          # status of the run this one replaces
+        self._lock_fd: int | None = None
+        self._csv_file = None
         self._pending: list[bytes] = []           # formatted, not yet handed to the file
         self._last_flush = time.monotonic()
         self.times: list[float] = []
         self.nodes: list[list[np.ndarray]] = []
         self._ends: list[int] = [0]               # CSV bytes after the header and each output
-        self._ends[0] = self._write([columns])
+        self.started = {"pid": os.getpid(), "host": platform.node(),
+                        "started": datetime.datetime.now(datetime.timezone.utc).isoformat(
+                            timespec="seconds"),
+                        "seed": seed}
+        try:
+            self._open(scenario_yaml, scenario_name, steps_planned)
+        except BaseException as err:
+            self._release()
+            if isinstance(err, OSError):
+                raise output_error(err) from None
+            raise
+
+    # ----------------------------------------------------------------- set-up
+    def _open(self, scenario_yaml, scenario_name, steps_planned) -> None:
+        try:
+            self.dir.mkdir(parents=True, exist_ok=True)
+        except FileExistsError:
+            raise OutputError(str(self.dir), "exists and is not a directory") from None
+        if not self.dir.is_dir():
+            raise OutputError(str(self.dir), "exists and is not a directory")
+        self._lock()
+        self._check_reuse()
+        write_json_atomic(self.dir / SUMMARY, {
+            "kind": RUN_KIND, "status": "running", "reason": None, "scenario": scenario_name,
+            **self.started, "cellshape_version": __version__, "steps_planned": steps_planned})
+        self._remove_old_outputs()
+        self.staging = self.dir / STAGING
+        os.mkdir(self.staging, 0o755)             # fresh: nothing planted in it
+        write_atomic(self.dir / "scenario.yaml", lambda fh: fh.write(scenario_yaml.encode("utf-8")))
+        self._csv_file = os.fdopen(create_new(self.staging / "timeseries.csv"), "wb")
+        self._ends[0] = self._write([self.columns])
         self.flush()
 
+    def _lock(self) -> None:
+        import fcntl
+
+        fd = os.open(self.dir / LOCK_FILE, os.O_RDWR | os.O_CREAT | _NOFOLLOW | _CLOEXEC, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            owner = read_json_nofollow(self.dir / SUMMARY) or {}
+            pid = f" (pid {owner['pid']})" if isinstance(owner, dict) and owner.get("pid") else ""
+            raise OutputError(str(self.dir), f"another cellshape run is writing to this "
+                                             f"directory{pid}; choose another --out") from None
+        self._lock_fd = fd
+
+    def _check_reuse(self) -> None:
+        entries = [e for e in os.listdir(self.dir) if e not in (LOCK_FILE, STAGING)]
+        if not entries:
+            return
+        summary = read_json_nofollow(self.dir / SUMMARY)
+        if not is_run_summary(summary):
+            raise OutputError(str(self.dir), f"is not empty and not a cellshape run (no "
+                                             f"{SUMMARY} of a run; {len(entries)} entries); "
+                                             "refusing to write into it: choose another --out")
+        self.previous = summary.get("status")
+        if self.previous == "running":             # we hold the lock: its run is dead
+            self.previous = "killed"
+            log.warning("%s: the previous run (pid %s, started %s) was killed; replacing it",
+                        self.dir, summary.get("pid"), summary.get("started"))
+
+    def _remove_old_outputs(self) -> None:
+        names = set(RUN_FILES) | {STAGING}
+        for pattern in RUN_PATTERNS:
+            names |= {p.name for p in self.dir.glob(pattern)}
+        for name in sorted(names | set(RUN_DIRS)):
+            _remove(self.dir / name)
+
+    # ----------------------------------------------------------------- streaming
     def _write(self, rows) -> int:
         """Queue CSV rows (flushed every FLUSH_SECONDS); returns the CSV's length after them."""
         data = "".join([_csv_line(row) for row in rows]).encode("utf-8")
@@ -111,10 +334,13 @@ class RunWriter:
 
     def flush(self) -> None:
         """Hand the queued rows to the file and flush it to the OS."""
-        if self._pending:
-            self._csv_file.write(b"".join(self._pending))
-            self._pending.clear()
-        self._csv_file.flush()                    # in the OS: kept even if the process dies
+        try:
+            if self._pending:
+                self._csv_file.write(b"".join(self._pending))
+                self._pending.clear()
+            self._csv_file.flush()                # in the OS: kept even if the process dies
+        except OSError as err:
+            raise output_error(err, self.dir / "timeseries.csv") from None
         self._last_flush = time.monotonic()
 
     def record(self, t: float, rows: list[list], nodes: list[np.ndarray]) -> None:
@@ -138,22 +364,97 @@ class RunWriter:
         if self._csv_file.tell() != self._ends[-1]:
             self._csv_file.truncate(self._ends[-1])
 
+    # ----------------------------------------------------------------- finishing
     def write_arrays(self) -> None:
         arrays = {"t": np.asarray(self.times, dtype=float)}
         n_cells = len(self.nodes[0]) if self.nodes else 0
         for i in range(n_cells):
             arrays[f"cell{i}"] = np.stack([frame[i] for frame in self.nodes])
-        tmp = self.dir / "cells.tmp.npz"
-        np.savez(tmp, **arrays)
-        os.replace(tmp, self.dir / "cells.npz")
+        write_atomic(self.dir / "cells.npz", lambda fh: np.savez(fh, **arrays))
+
+    def finish_data(self) -> None:
+        """Complete the CSV (rename it into place) and write cells.npz."""
+        try:
+            if self._csv_file is not None and not self._csv_file.closed:
+                self._complete()
+                self._csv_file.flush()
+                os.fsync(self._csv_file.fileno())
+                self._csv_file.close()
+                os.replace(self.staging / "timeseries.csv", self.dir / "timeseries.csv")
+            self.write_arrays()
+        except OSError as err:
+            raise output_error(err) from None
+
+    def publish(self) -> list[Path]:
+        """Move every complete file (and folder) written in the staging directory into place."""
+        moved = []
+        try:
+            for entry in sorted(os.listdir(self.staging)):
+                src, dst = self.staging / entry, self.dir / entry
+                _remove(dst)                       # a folder (fields/) or a planted symlink
+                os.replace(src, dst)
+                moved.append(dst)
+        except OSError as err:
+            raise output_error(err) from None
+        return moved
+
+    def discard_staging(self) -> None:
+        """Remove what is left in the staging directory (a figure cut off by a signal)."""
+        with contextlib.suppress(OSError):
+            for entry in os.listdir(self.staging):
+                _remove(self.staging / entry)
+
+    def commit(self, summary: dict) -> None:
+        """Write summary.json (last, with the true status) and release the lock."""
+        try:
+            self.discard_staging()
+            with contextlib.suppress(OSError):
+                os.rmdir(self.staging)
+            write_json_atomic(self.dir / SUMMARY, {"kind": RUN_KIND, **summary, **self.started})
+            with contextlib.suppress(OSError):     # the renames durable (best effort)
+                fd = os.open(self.dir, os.O_RDONLY)
+                try:
+                    os.fsync(fd)
+                finally:
+                    os.close(fd)
+        except OSError as err:
+            raise output_error(err) from None
+        finally:
+            self._release()
 
     def close(self, summary: dict) -> None:
         """Flush the CSV, write cells.npz and summary.json (even for a failed run)."""
-        if not self._csv_file.closed:
-            self._complete()
-            self._csv_file.close()
-        self.write_arrays()
-        write_json_atomic(self.dir / "summary.json", summary)
+        try:
+            self.finish_data()
+        finally:
+            self.commit(summary)
+
+    def abort(self) -> None:
+        """After an output failure: drop the staging files, close the CSV, release the lock."""
+        with contextlib.suppress(OSError):
+            if self._csv_file is not None:
+                self._csv_file.close()
+        self.discard_staging()
+
+    def _release(self) -> None:
+        if self._csv_file is not None and not self._csv_file.closed:
+            with contextlib.suppress(OSError):
+                self._csv_file.close()
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)                # releases the flock
+            self._lock_fd = None
+
+
+def _remove(path: Path) -> None:
+    """Remove a file, symlink or folder at `path` (a symlink itself, never its target)."""
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return
+    if stat.S_ISDIR(st.st_mode):
+        shutil.rmtree(path)
+    else:
+        os.unlink(path)
 
 
 def _csv_value(v):

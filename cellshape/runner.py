@@ -10,8 +10,10 @@ output times, and summary.json says ``status: failed`` (with the reason) or
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
+import signal
 import sys
 import time as wallclock
 from pathlib import Path
@@ -20,6 +22,7 @@ import numpy as np
 
 from . import __version__
 from .geometry import area_perimeter
+from .errors import OutputError
 from .output import RunWriter, package_versions
 from .phases import PhaseTracker
 from .scenario import Scenario
@@ -34,8 +37,9 @@ log = logging.getLogger(__name__)
 SPEED_WINDOW = 1.0
 
 
-class Interrupted(Exception):
-    """Raised inside the loop when the user or the system asks the run to stop."""
+class Interrupted(KeyboardInterrupt):
+    """Raised inside a run when the user or the system asks it to stop (a KeyboardInterrupt:
+    wherever it is raised, the CLI reports ``interrupted`` without a traceback)."""
 
 
 def columns_for(s: Scenario) -> list[str]:
@@ -239,24 +243,62 @@ def summarise(sim: Simulation, rec: Recorder, status: str, reason: str | None, w
     return summary
 
 
-def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | None = None,
-        gif: bool = True, plots: bool = True, vtk: bool = False, progress: bool | None = None,
-        fast: bool = True, stop=None) -> tuple[dict, Recorder]:
-    """Run `scenario` to its end, writing the result files into `out_dir` (if given).
+class StopRequest:
+    """What the first and the second SIGINT/SIGTERM do to a run (`handler`; `installed`).
 
-    Returns (summary, recorder).  Never raises for a failure of the run or an interrupt:
-    the summary's ``status`` says what happened (``completed``, ``failed`` with the
-    exception's class and message for any exception, ``interrupted``).
-    `stop`, e.g. a `threading.Event` set by a signal handler, is checked after every step
-    and output: the run then ends there, between two complete output times.
+    In the time loop the first signal asks the run to end after the step in progress
+    (`is_set`, checked after every step: the files then end at a complete output time);
+    while the figures are drawn (`at_once`, set by `run`) and at a second signal the
+    handler raises `Interrupted` at once.  Either way `run` records ``interrupted`` and
+    leaves a consistent directory (a figure cut off is discarded, never half-written).
     """
-    start = wallclock.perf_counter()
-    sim = Simulation(scenario, seed=seed, fast=fast)
-    resolved = scenario.replace(seed=sim.seed)
-    writer = RunWriter(out_dir, columns_for(scenario), resolved.dump()) if out_dir is not None else None
-    rec = Recorder(sim, writer, keep_fields=(gif or vtk) and out_dir is not None)
-    bar = Progress(sim.n_steps, progress)
-    status, reason = "completed", None
+
+    def __init__(self) -> None:
+        self._set = False
+        self.at_once = False
+
+    def is_set(self) -> bool:
+        return self._set
+
+    def set(self) -> None:
+        self._set = True
+
+    def handler(self, signum, frame) -> None:
+        if self._set or self.at_once:
+            self._set = True
+            raise Interrupted()
+        self._set = True
+
+    @contextlib.contextmanager
+    def installed(self):
+        """Install `handler` for SIGINT and SIGTERM (main thread), restore them after."""
+        previous = {sig: signal.signal(sig, self.handler) for sig in (signal.SIGTERM, signal.SIGINT)}
+        try:
+            yield self
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+
+
+@contextlib.contextmanager
+def signals_deferred():
+    """SIGINT and SIGTERM held back (delivered on exit) around the short commits of a run
+    directory, so that no signal cuts the final summary off."""
+    sigs = {signal.SIGINT, signal.SIGTERM}
+    try:
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    except (AttributeError, OSError, ValueError):     # not POSIX
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _advance(sim: Simulation, rec: Recorder, bar: Progress, stop) -> tuple[str, str | None,
+                                                                          OutputError | None]:
+    """The time loop: (status, reason, output error); records any exception, never raises."""
     try:
         rec()
         while sim.step_index < sim.n_steps:
@@ -267,26 +309,104 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
                 break
             if stop is not None and stop.is_set():
                 raise Interrupted()
+    except OutputError as err:       # the directory, not the run: the CLI exits 3
+        return "failed", f"OutputError: {err}", err
     except SimulationError as err:
-        status, reason = "failed", str(err)
-        log.error("run failed: %s", err)
-    except (KeyboardInterrupt, Interrupted):
-        status, reason = "interrupted", "interrupted by signal"
+        log.info("run failed: %s", err)
+        return "failed", str(err), None
+    except KeyboardInterrupt:        # Ctrl-C, and Interrupted (a stop request)
+        return "interrupted", "interrupted by signal", None
     except Exception as err:     # any other failure (a solver, a bug): never "completed"
-        status, reason = "failed", f"{type(err).__name__}: {err}"
-        log.error("run failed: %s", reason, exc_info=True)
-    finally:
+        reason = f"{type(err).__name__}: {err}"
+        log.info("run failed: %s", reason, exc_info=log.isEnabledFor(logging.INFO))
+        return "failed", reason, None
+    return "completed", None, None
+
+
+def write_figures(rec: Recorder, out: Path, *, plots: bool, gif: bool, vtk: bool) -> None:
+    """The PNG plots, animation.gif and the VTK series of a run, drawn into `out`.
+
+    `run` passes the run directory's staging folder: each file is renamed into place
+    once every figure is complete.  The one place the figures of a run are made.
+    """
+    from . import plots as plotting
+
+    if plots:
+        plotting.timeseries_plots(rec, out)
+    if gif:
+        plotting.animation(rec, out / "animation.gif")
+    if vtk:
+        plotting.write_vtk(rec, out)
+
+
+def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | None = None,
+        gif: bool = True, plots: bool = True, vtk: bool = False, progress: bool | None = None,
+        fast: bool = True, stop=None) -> tuple[dict, Recorder]:
+    """Run `scenario` to its end, writing the result files into `out_dir` (if given).
+
+    Returns (summary, recorder).  Never raises for a failure of the run or an interrupt:
+    the summary's ``status`` says what happened (``completed``, ``failed`` with the
+    exception's class and message for any exception, ``interrupted``).  An output
+    directory that cannot be used or written (locked by another run, not a run,
+    permission, disk full) raises `OutputError`, after recording ``failed`` in its
+    summary.json when that can still be written.
+
+    The directory is a transactional store (`output.RunWriter`): summary.json says
+    ``running`` from before the first step, every file is written under a temporary name
+    and renamed into place when complete, and summary.json is written last with the true
+    status.  `stop` (e.g. a `StopRequest` installed as the signal handler, or a
+    `threading.Event`) is checked after every step: the run then ends there, between two
+    complete output times.
+    """
+    start = wallclock.perf_counter()
+    sim = Simulation(scenario, seed=seed, fast=fast)
+    resolved = scenario.replace(seed=sim.seed)
+    writer = None
+    if out_dir is not None:
+        with signals_deferred():
+            writer = RunWriter(out_dir, columns_for(scenario), resolved.dump(), seed=sim.seed,
+                               scenario_name=scenario.name, steps_planned=sim.n_steps)
+    rec = Recorder(sim, writer, keep_fields=(gif or vtk) and out_dir is not None)
+    bar = Progress(sim.n_steps, progress)
+    status, reason, error = _advance(sim, rec, bar, stop)
+    with signals_deferred():
         bar.close()
         summary = summarise(sim, rec, status, reason, wallclock.perf_counter() - start)
-        if writer is not None:
-            writer.close(summary)
-    if out_dir is not None and rec.times:
-        from . import plots as plotting
-
-        if plots:
-            plotting.timeseries_plots(rec, Path(out_dir))
-        if gif:
-            plotting.animation(rec, Path(out_dir) / "animation.gif")
-        if vtk:
-            plotting.write_vtk(rec, Path(out_dir))
+    if writer is None:
+        return summary, rec
+    try:
+        if error is None:
+            with signals_deferred():
+                writer.finish_data()
+        if error is None and rec.times and (plots or gif or vtk):
+            if hasattr(stop, "at_once"):
+                stop.at_once = True        # from here a signal stops at once
+            try:
+                write_figures(rec, writer.staging, plots=plots, gif=gif, vtk=vtk)
+                with signals_deferred():
+                    writer.publish()
+            except KeyboardInterrupt:
+                summary["status"] = "interrupted"
+                summary["reason"] = ("interrupted by signal while the figures were drawn "
+                                     "(time series complete, figures not written)"
+                                     if status == "completed" else summary["reason"])
+            except OutputError:
+                raise
+            except Exception as err:       # a figure that cannot be drawn: the run says so
+                summary["status"] = "failed"
+                summary["reason"] = f"figures: {type(err).__name__}: {err}"
+                log.info("figures failed: %s", err, exc_info=log.isEnabledFor(logging.INFO))
+    except OutputError as err:
+        error = err
+        summary["status"], summary["reason"] = "failed", f"OutputError: {err}"
+    if error is not None:
+        writer.abort()
+    summary["wall_time_s"] = wallclock.perf_counter() - start
+    with signals_deferred():
+        try:
+            writer.commit(summary)
+        except OutputError as err:
+            error = error or err
+    if error is not None:
+        raise error
     return summary, rec

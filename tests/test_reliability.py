@@ -101,7 +101,7 @@ def test_sigterm_leaves_a_consistent_interrupted_result(tmp_path):
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         deadline = time.time() + 120
-        csv = out / "timeseries.csv"
+        csv = out / ".cellshape-tmp" / "timeseries.csv"    # streamed there, renamed at the end
         while time.time() < deadline:
             if csv.exists() and csv.read_text().count("\n") > 4 * 20:
                 break
