@@ -274,8 +274,9 @@ class RunWriter:
             raise OutputError(str(self.dir), "exists and is not a directory") from None
         if not self.dir.is_dir():
             raise OutputError(str(self.dir), "exists and is not a directory")
-        self._lock()
-        self._check_reuse()
+        self._check_reuse(locked=False)           # before the lock file: a foreign
+        self._lock()                              # directory is left untouched
+        self._check_reuse(locked=True)            # and again under the lock
         write_json_atomic(self.dir / SUMMARY, {
             "kind": RUN_KIND, "status": "running", "reason": None, "scenario": scenario_name,
             **self.started, "cellshape_version": __version__, "steps_planned": steps_planned})
@@ -301,7 +302,7 @@ class RunWriter:
                                              f"directory{pid}; choose another --out") from None
         self._lock_fd = fd
 
-    def _check_reuse(self) -> None:
+    def _check_reuse(self, locked: bool) -> None:
         entries = [e for e in os.listdir(self.dir) if e not in (LOCK_FILE, STAGING)]
         if not entries:
             return
@@ -311,7 +312,7 @@ class RunWriter:
                                              f"{SUMMARY} of a run; {len(entries)} entries); "
                                              "refusing to write into it: choose another --out")
         self.previous = summary.get("status")
-        if self.previous == "running":             # we hold the lock: its run is dead
+        if self.previous == "running" and locked:  # we hold the lock: its run is dead
             self.previous = "killed"
             log.warning("%s: the previous run (pid %s, started %s) was killed; replacing it",
                         self.dir, summary.get("pid"), summary.get("started"))
