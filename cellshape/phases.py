@@ -51,6 +51,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .stats import mc_error
+
 __all__ = [
     "BEFORE",
     "EXITED",
@@ -179,7 +181,7 @@ def phase3_probability(max_fallbacks, tolerances):
         raise ValueError("phase3_probability needs at least one run")
     tol = np.asarray(tolerances, dtype=float)
     p = np.mean(m[:, None] > tol.reshape(1, -1), axis=0).reshape(tol.shape)
-    return p, np.sqrt(p * (1.0 - p) / m.size)
+    return p, mc_error(p, m.size)
 
 
 def detect_phases(t, centre_x, front, rear, *, x_start: float, s0: float, s1: float,

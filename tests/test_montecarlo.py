@@ -23,6 +23,7 @@ import yaml
 
 from cellshape import montecarlo as mcmod
 from cellshape.cli import main
+from cellshape.errors import OutputError
 from cellshape.scenario import ScenarioError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -279,6 +280,51 @@ def test_a_damaged_middle_line_or_a_changed_definition_is_refused(reference, tmp
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "same Monte Carlo definition" in err
     assert (tmp_path / "copy" / "samples.jsonl").read_bytes() == (ref_out / "samples.jsonl").read_bytes()
+
+
+@pytest.mark.parametrize("field, value, expected", [
+    ("index", -1, "line 1: expected an integer sample index in [0, 10000000) (got -1)"),
+    ("index", "3", "line 1: expected an integer sample index in [0, 10000000) (got '3')"),
+    ("index", True, "line 1: expected an integer sample index"),
+    ("seed", 1.5, "line 1: expected an integer seed >= 0 (got 1.5)"),
+    ("status", "fine", "line 1: expected a status, one of completed, failed, error"),
+    ("outputs", [1], "line 1: expected a mapping of outputs or null"),
+    ("variant", 7, "line 1: expected a variant name (got 7)"),
+])
+def test_a_record_of_wrong_type_or_index_is_refused_and_never_counted(reference, tmp_path,
+                                                                      capsys, field, value,
+                                                                      expected):
+    path, ref_out = reference
+    lines = (ref_out / "samples.jsonl").read_bytes().splitlines(keepends=True)
+    bad = json.loads(lines[0])
+    bad[field] = value
+    out = tmp_path / "out"
+    out.mkdir()
+    content = (json.dumps(bad) + "\n").encode() + b"".join(lines)
+    (out / "samples.jsonl").write_bytes(content)
+    assert main(["montecarlo", str(path), "--out", str(out), "-q", "--no-plots"]) == 3
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and expected in err, err
+    assert (out / "samples.jsonl").read_bytes() == content          # nothing appended
+    assert not (out / "summary.json").exists()                      # nothing counted
+    with pytest.raises(OutputError):
+        mcmod.read_samples(out / "samples.jsonl")
+
+
+def test_a_store_of_another_definition_is_refused_whole(reference, tmp_path, capsys):
+    path, ref_out = reference
+    renamed = dict(MC, variants={"slow": MC["variants"]["slow"],            # slow unchanged,
+                                 "chemo2": MC["variants"]["chemo"]})        # chemo renamed
+    other = write_mc(tmp_path / "renamed", renamed)
+    shutil.copytree(ref_out, tmp_path / "copy")
+    before = (tmp_path / "copy" / "samples.jsonl").read_bytes()
+    assert main(["montecarlo", str(other), "--out", str(tmp_path / "copy"), "-q",
+                 "--no-plots"]) == 3
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert "expected samples of this Monte Carlo file's variants (slow, chemo2; got 'chemo')" in err
+    assert "written by another definition" in err
+    assert (tmp_path / "copy" / "samples.jsonl").read_bytes() == before    # not appended to
 
 
 def test_failed_samples_are_recorded_once_and_the_run_goes_on(scheduler, tmp_path):
@@ -547,12 +593,12 @@ def test_one_sample_of_the_thesis_monte_carlo_runs_through(tmp_path):
 def test_progress_bar_follows_the_terminal_by_default():
     import io
 
-    from cellshape.montecarlo import _Bar
+    from cellshape.progress import Progress        # one bar for runs and Monte Carlo
 
-    assert _Bar(10, 0, 0, None).enabled == sys.stderr.isatty()
+    assert Progress(10, None, unit="samples").enabled == sys.stderr.isatty()
     stream = io.StringIO()
-    bar = _Bar(3, 0, 0, True, stream=stream)
-    for failed in (False, True, False):
-        bar.update(failed)
+    bar = Progress(3, True, stream=stream, unit="samples")
+    for done, failed in ((1, 0), (2, 1), (3, 1)):
+        bar.update(done, f", {failed} failed")
     bar.close()
     assert "3/3 samples, 1 failed" in stream.getvalue()

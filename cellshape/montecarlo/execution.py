@@ -1,0 +1,205 @@
+"""Running a Monte Carlo on Dask: one sample's work, the cluster, streaming the results."""
+from __future__ import annotations
+
+import copy
+import logging
+import os
+import time as wallclock
+from pathlib import Path
+from typing import Sequence
+
+from .. import scenario as sc
+from .._jit import warm_up
+from ..errors import MonteCarloError, ScenarioError
+from ..output import jsonable, write_json_atomic
+from ..progress import Progress
+from .plots import write_plots
+from .spec import MAX_SAMPLES, MonteCarlo, Sample
+from .store import SAMPLES_FILE, _Appender, _lock, read_samples
+from .summary import summarise
+
+log = logging.getLogger(__name__)
+
+SUMMARY_FILE = "summary.json"
+IN_FLIGHT_PER_WORKER = 4
+
+
+def run_sample(scenario_data: dict, seed: int, outputs: Sequence[str],
+               source: str = "<sample>") -> dict:
+    """Build and run one scenario from plain data; never raises.
+
+    scenario_data : explicit scenario data (as `Scenario.to_dict`); seed : the run's seed;
+    outputs : keys of the run summary to return.  Returns ``{status, error, outputs,
+    wall_time_s}``; status is the run's (``completed``, ``failed``, ``interrupted``) or
+    ``error`` if building or running raised (the message is in ``error``).
+    """
+    start = wallclock.perf_counter()
+    try:
+        from ..runner import run as run_scenario
+
+        warm_up()    # once a worker process (a no-op after the first sample)
+        scenario = sc.from_data(copy.deepcopy(scenario_data), source)
+        summary, _ = run_scenario(scenario, None, seed=seed, gif=False, plots=False,
+                                  progress=False)
+        status = summary["status"]
+        error = summary.get("reason") if status != "completed" else None
+        values = {k: jsonable(summary.get(k)) for k in outputs}
+    except Exception as err:  # noqa: BLE001 - a failed sample is data, the run goes on
+        status, error, values = "error", f"{type(err).__name__}: {err}", None
+    return {"status": status, "error": error, "outputs": values,
+            "wall_time_s": wallclock.perf_counter() - start}
+
+
+
+#: Dask settings of the local cluster's workers.  Dask's statistical profiler samples a
+#: worker's stack every 10 ms and keeps one call tree a second for the last 1000 s
+#: (``profile_history`` and ``profile_keys_history``): ~30 KB a tree for our call stacks,
+#: ~100 MB a worker after 1000 s of work.  Workers started by the user for
+#: ``--scheduler`` need ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False`` in their
+#: environment for the same (README).
+LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+
+
+def _open_client(workers: int | None, scheduler: str | None):
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="30s")
+        except (OSError, ValueError) as err:
+            raise MonteCarloError("--scheduler", scheduler, f"the address of a running Dask "
+                                  f"scheduler ({type(err).__name__}: {err})") from None
+        try:
+            client.wait_for_workers(1, timeout=120)
+        except TimeoutError:
+            client.close()
+            raise MonteCarloError("--scheduler", scheduler, "a scheduler with at least one "
+                                  "worker (none joined within 120 s)") from None
+        return client, None, max(1, sum(client.nthreads().values()))
+    n = workers or os.cpu_count() or 1
+    warm_up()        # compile (or load) the kernels here, before the workers read the cache
+    import dask
+
+    # Without LOCAL_WORKER_CONFIG a worker grew from ~240 MB to 310 MB over 2000 samples;
+    # each Nanny hands the config of its creation to its worker process (also on restart).
+    # No dashboard; the scheduler's small HTTP server (health routes) on a free local port.
+    with dask.config.set(LOCAL_WORKER_CONFIG):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR,
+                               scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
+    return Client(cluster), cluster, n
+
+
+def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
+        workers: int | None = None, scheduler: str | None = None,
+        variants: Sequence[str] | None = None, progress: bool | None = None,
+        plots: bool = True, experiment: dict | None = None) -> dict:
+    """Run (or resume) the Monte Carlo `mc` on Dask, streaming samples to `out_dir`.
+
+    samples : samples per variant (default the file's); workers : processes of the local
+    cluster (default os.cpu_count()); scheduler : address of an existing Dask scheduler
+    (instead of a local cluster); variants : names to run (default all).  Samples
+    already in ``out_dir/samples.jsonl`` are skipped.  Writes summary.json (and plots)
+    from every sample in the file, also when interrupted, and returns the summary.
+    """
+    out = Path(out_dir)
+    names = list(mc.variants) if variants is None else list(variants)
+    for v in names:
+        if v not in mc.variants:
+            raise ScenarioError(mc.source, "variants", f"a variant of the file (one of "
+                                f"{', '.join(mc.variants)})", v)
+    n = mc.samples if samples is None else int(samples)
+    if not 1 <= n <= MAX_SAMPLES:
+        raise ScenarioError("--samples", "", f"an integer in [1, {MAX_SAMPLES}]", n)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / SAMPLES_FILE
+    lock = _lock(out)
+    try:
+        records = read_samples(path, repair=True, variants=mc.fingerprints)
+        done: set[tuple[str, int]] = set()
+        failed = 0
+        for r in records:
+            if r["variant"] in names and r["index"] < n:
+                done.add((r["variant"], r["index"]))
+                failed += r["status"] != "completed"
+        del records
+        todo = [(v, i) for v, i in mc.plan(names, n) if (v, i) not in done]
+        total = n * len(names)
+        interrupted = False
+        if todo:
+            interrupted = _execute(mc, todo, path, workers, scheduler,
+                                   Progress(total, progress, unit="samples", done=len(done)),
+                                   failed)
+        summary = summarise(mc, read_samples(path, variants=mc.fingerprints), n)
+        write_json_atomic(out / SUMMARY_FILE, summary)
+        if plots:
+            write_plots(mc, summary, out, n, experiment=experiment)
+    finally:
+        os.close(lock)
+    if interrupted:
+        raise KeyboardInterrupt
+    return summary
+
+
+def _execute(mc: MonteCarlo, todo: list, path: Path, workers, scheduler, bar: Progress,
+             failed: int) -> bool:
+    """Submit `todo` with a bounded number in flight; append each result as it arrives."""
+    from concurrent.futures import CancelledError
+
+    from distributed import as_completed
+
+    appender = _Appender(path)
+    client, cluster, n_workers = _open_client(workers, scheduler)
+    pending = iter(todo)
+    meta: dict[str, Sample] = {}
+    ac = as_completed()
+
+    def submit() -> bool:
+        try:
+            v, i = next(pending)
+        except StopIteration:
+            return False
+        s = mc.sample(v, i)
+        key = f"cellshape-mc-{mc.variants[v].fingerprint[:8]}-{v}-{i}"
+        future = client.submit(run_sample, s.data, s.seed, list(mc.outputs),
+                               f"{mc.source} [variant {v}, sample {i}]", key=key, pure=False)
+        meta[future.key] = s
+        ac.add(future)
+        return True
+
+    try:
+        for _ in range(IN_FLIGHT_PER_WORKER * n_workers):
+            if not submit():
+                break
+        for future in ac:
+            s = meta.pop(future.key)
+            try:
+                result = future.result()
+            except CancelledError as err:
+                raise MonteCarloError(str(path), "", "a cluster that keeps the tasks (Dask "
+                                      f"cancelled sample {s.index} of {s.variant}: {err}); "
+                                      "re-run the same command to resume") from None
+            except Exception as err:  # noqa: BLE001 - e.g. KilledWorker: record, go on
+                result = {"status": "error", "error": f"{type(err).__name__}: {err}",
+                          "outputs": None, "wall_time_s": None}
+            del future
+            if result["status"] != "interrupted":          # an interrupted run is redone
+                appender.write({"variant": s.variant, "index": s.index, "seed": s.seed,
+                                "definition": mc.variants[s.variant].fingerprint,
+                                "parameters": s.parameters, "status": result["status"],
+                                "error": result["error"], "outputs": result["outputs"],
+                                "wall_time_s": result["wall_time_s"]})
+                failed += result["status"] != "completed"
+                bar.update(bar.done + 1, f", {failed} failed")
+            submit()
+        return False
+    except KeyboardInterrupt:
+        return True
+    finally:
+        bar.close()
+        appender.close()
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+

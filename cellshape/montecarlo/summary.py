@@ -1,0 +1,108 @@
+"""Per-variant summaries of the recorded samples: P(phase 3), its error, statistics."""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, Iterable, Sequence
+
+import numpy as np
+
+from ..stats import mc_error
+
+if TYPE_CHECKING:
+    from .spec import MonteCarlo
+
+
+def _stats(values: Sequence[float]) -> dict:
+    x = np.asarray([v for v in values if v is not None], dtype=float)
+    if x.size == 0:
+        return {"n": 0, "mean": None, "sd": None, "median": None, "q1": None, "q3": None,
+                "min": None, "max": None}
+    q1, med, q3 = np.percentile(x, [25, 50, 75])
+    return {"n": int(x.size), "mean": float(x.mean()),
+            "sd": float(x.std(ddof=1)) if x.size > 1 else None,
+            "median": float(med), "q1": float(q1), "q3": float(q3),
+            "min": float(x.min()), "max": float(x.max())}
+
+
+def _by_variant(mc: MonteCarlo, records: Iterable[dict], samples: int) -> dict[str, list[dict]]:
+    """Records of the current definition with index < samples, once per (variant, index)."""
+    out: dict[str, dict[int, dict]] = {v: {} for v in mc.variants}
+    for r in records:
+        v = mc.variants.get(r["variant"])
+        if v is None or r["definition"] != v.fingerprint or r["index"] >= samples:
+            continue
+        out[r["variant"]].setdefault(r["index"], r)
+    return {v: [rs[i] for i in sorted(rs)] for v, rs in out.items()}
+
+
+def _ok(record: dict) -> bool:
+    return record["status"] == "completed" and record["outputs"] is not None
+
+
+def _durations(ok: list[dict]) -> tuple[list[dict], str]:
+    """Samples whose phase durations are final (transit complete) when that is recorded."""
+    if ok and all("transit_complete" in r["outputs"] for r in ok):
+        return [r for r in ok if r["outputs"]["transit_complete"]], "completed transits"
+    return ok, "all completed runs"
+
+
+def summarise(mc: MonteCarlo, records: Iterable[dict], samples: int | None = None) -> dict:
+    """Per-variant statistics of the recorded samples (see the module docstring)."""
+    from ..phases import phase3_probability
+
+    n_target = mc.samples if samples is None else samples
+    grouped = _by_variant(mc, records, n_target)
+    out = {"name": mc.name, "description": mc.description, "source": mc.source,
+           "base": mc.base, "root_seed": mc.seed, "samples": n_target,
+           "tolerances": list(mc.tolerances), "variants": {}}
+    for name, recs in grouped.items():
+        if not recs:
+            continue
+        variant = mc.variants[name]
+        ok = [r for r in recs if _ok(r)]
+        bad = [r for r in recs if not _ok(r)]
+        entry: dict[str, Any] = {
+            "description": variant.description,
+            "n": len(ok), "records": len(recs), "samples_planned": n_target,
+            "complete": len(recs) == n_target,
+            "failures": len(bad),
+            "failure_examples": [{"index": r["index"], "status": r["status"], "error": r["error"]}
+                                 for r in bad[:5]],
+            "tolerance": variant.tolerance,
+            "parameters": {k: d.spec() for k, d in variant.distributions.items()},
+        }
+        if ok and "phase3" in mc.outputs:
+            p = float(np.mean([bool(r["outputs"]["phase3"]) for r in ok]))
+            entry["p_phase3"] = p
+            entry["mc_error"] = float(mc_error(p, len(ok)))
+        if ok and "transit_complete" in mc.outputs:
+            entry["n_transit_complete"] = int(sum(bool(r["outputs"]["transit_complete"]) for r in ok))
+        if ok and "max_fallback" in mc.outputs:
+            m = [r["outputs"]["max_fallback"] for r in ok if r["outputs"]["max_fallback"] is not None]
+            if m:
+                p_tol, err_tol = phase3_probability(m, np.asarray(mc.tolerances))
+                entry["phase3_vs_tolerance"] = {"tolerance": list(mc.tolerances),
+                                                "p": p_tol.tolist(), "mc_error": err_tol.tolist(),
+                                                "n": len(m)}
+        if ok and "phase_durations" in mc.outputs:
+            chosen, over = _durations(ok)
+            entry["phase_durations"] = {
+                ph: _stats([(r["outputs"]["phase_durations"] or {}).get(ph) for r in chosen])
+                for ph in ("1", "2", "3", "4")}
+            entry["phase_durations_over"] = f"{over} ({len(chosen)} samples)"
+        scalars = {}
+        for o in mc.outputs:
+            if o in ("phase3", "phase_durations", "phase_intervals", "phase_events",
+                     "transit_complete", "cells", "sources_on"):
+                continue
+            values = [r["outputs"].get(o) for r in ok]
+            if values and all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
+                              for v in values):
+                scalars[o] = _stats(values)
+        entry["outputs"] = scalars
+        wall = [r["wall_time_s"] for r in recs if r["wall_time_s"] is not None]
+        entry["wall_time_s"] = {"total": float(sum(wall)),
+                                "mean": float(np.mean(wall)) if wall else None}
+        out["variants"][name] = entry
+    return out
+
+
