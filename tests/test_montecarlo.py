@@ -327,6 +327,42 @@ def test_a_store_of_another_definition_is_refused_whole(reference, tmp_path, cap
     assert (tmp_path / "copy" / "samples.jsonl").read_bytes() == before    # not appended to
 
 
+def test_a_killed_scheduler_gives_one_line_with_the_resume_hint(tmp_path):
+    path = write_mc(tmp_path, dict(MC, samples=200))
+    info, out = tmp_path / "scheduler.json", tmp_path / "out"
+    procs = []
+    try:
+        procs.append(start([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host",
+                            "127.0.0.1", "--port", "0", "--no-dashboard",
+                            "--scheduler-file", str(info)], tmp_path / "scheduler.log"))
+        deadline = time.monotonic() + TIMEOUT
+        while not (info.exists() and info.stat().st_size > 0):
+            assert time.monotonic() < deadline, "the scheduler did not start"
+            time.sleep(0.1)
+        address = json.loads(info.read_text())["address"]
+        procs.append(start([sys.executable, "-m", "distributed.cli.dask_worker", address,
+                            "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
+                            "--death-timeout", "60"], tmp_path / "worker.log"))
+        run = start([sys.executable, "-m", "cellshape", "montecarlo", str(path), "--out",
+                     str(out), "--scheduler", address, "-q", "--no-plots"], tmp_path / "mc.log")
+        procs.append(run)
+        samples = out / "samples.jsonl"
+        while not (samples.exists() and samples.read_bytes().count(b"\n") >= 3):
+            assert run.poll() is None, (tmp_path / "mc.log").read_text()
+            assert time.monotonic() < deadline, "no samples within the time budget"
+            time.sleep(0.05)
+        os.killpg(procs[0].pid, signal.SIGKILL)
+        assert run.wait(TIMEOUT) == 1
+    finally:
+        for p in reversed(procs):
+            stop(p)
+    err = (tmp_path / "mc.log").read_text()
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert "connection to the scheduler was lost" in err
+    assert "re-run the same command to resume" in err
+    assert len(mcmod.read_samples(samples)) >= 3                   # what finished is kept
+
+
 def test_failed_samples_are_recorded_once_and_the_run_goes_on(scheduler, tmp_path):
     mc = dict(MC, samples=10, variants={
         "wild": {"parameters": {"motility.V": {"normal": {"mean": 2.0, "sd": 3.0}}}}})

@@ -1,6 +1,8 @@
 """Running a Monte Carlo on Dask: one sample's work, the cluster, streaming the results."""
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import copy
 import logging
 import os
@@ -153,6 +155,7 @@ def _execute(mc: MonteCarlo, todo: list, path: Path, workers, scheduler, bar: Pr
     pending = iter(todo)
     meta: dict[str, Sample] = {}
     ac = as_completed()
+    quiet = False
 
     def submit() -> bool:
         try:
@@ -176,9 +179,14 @@ def _execute(mc: MonteCarlo, todo: list, path: Path, workers, scheduler, bar: Pr
             try:
                 result = future.result()
             except CancelledError as err:
+                lost = "scheduler-connection-lost" in str(err)
+                quiet = lost
+                why = ("the connection to the scheduler was lost" if lost else
+                       " ".join(str(err).split()))
                 raise MonteCarloError(str(path), "", "a cluster that keeps the tasks (Dask "
-                                      f"cancelled sample {s.index} of {s.variant}: {err}); "
-                                      "re-run the same command to resume") from None
+                                      f"cancelled sample {s.index} of {s.variant}: {why}); "
+                                      "the finished samples are saved: re-run the same "
+                                      "command to resume") from None
             except Exception as err:  # noqa: BLE001 - e.g. KilledWorker: record, go on
                 result = {"status": "error", "error": f"{type(err).__name__}: {err}",
                           "outputs": None, "wall_time_s": None}
@@ -198,8 +206,31 @@ def _execute(mc: MonteCarlo, todo: list, path: Path, workers, scheduler, bar: Pr
     finally:
         bar.close()
         appender.close()
-        client.close()
+        with _without_reconnect_noise(quiet):
+            client.close()
         if cluster is not None:
             cluster.close()
+
+
+class _DropCancelled(logging.Filter):
+    """Drops the traceback Dask logs when closing cancels its reconnection attempts."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not (record.exc_info and record.exc_info[0] is not None
+                    and issubclass(record.exc_info[0], asyncio.CancelledError))
+
+
+@contextlib.contextmanager
+def _without_reconnect_noise(active: bool):
+    """While a client that lost its scheduler closes: no reconnect traceback on stderr."""
+    if not active:
+        yield
+        return
+    logger, drop = logging.getLogger("distributed.client"), _DropCancelled()
+    logger.addFilter(drop)
+    try:
+        yield
+    finally:
+        logger.removeFilter(drop)
 
 
