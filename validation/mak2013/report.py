@@ -27,6 +27,8 @@ import numpy as np
 import yaml
 from scipy import stats
 
+from cellshape.stats import mc_error, wilson_interval
+
 HERE = Path(__file__).resolve().parent
 MECHANISMS = ["chemotaxis", "v10", "v6_15", "v6_20"]
 PHASES = ["1", "2", "3", "4"]
@@ -53,7 +55,7 @@ def p_phase3(records) -> tuple[float, float, int]:
     good = ok(records)
     n = len(good)
     p = float(np.mean([r["outputs"]["phase3"] for r in good])) if n else float("nan")
-    return p, math.sqrt(p * (1 - p) / n) if n else float("nan"), n
+    return p, float(mc_error(p, n)) if n else float("nan"), n
 
 
 def durations(records, phase: str) -> np.ndarray:
@@ -76,12 +78,7 @@ def median_ci(x: np.ndarray) -> tuple[float, float, float]:
 
 def wilson(p: float, n: int) -> tuple[float, float]:
     """95% Wilson score interval of a binomial proportion (sensible also at p = 0 or 1)."""
-    if n == 0:
-        return float("nan"), float("nan")
-    z2 = Z95 ** 2
-    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
-    half = Z95 * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    return wilson_interval(round(p * n), n)
 
 
 def fmt_p(p, e, n):
