@@ -26,8 +26,8 @@ for D ~ 200 um^2/min.  Point sources are taken at their positions and rates of t
 time level (the caller passes them); a source outside the domain is clamped to the
 nearest boundary point (:func:`cellshape.coupling.locate`).
 
-Cost (issue 7): on a :class:`GridMesh` the convection load is an array stencil
-(`_GridConvection`, the same sums as `_Convection`), skipped where v = 0 (it is exactly
+Cost (issue 7): the convection load is a compiled grid stencil (`_GridConvection`; the
+reference is the scikit-fem form :func:`cellshape.reference.convection`), skipped where v = 0 (it is exactly
 zero there), and the point-source load is cached while the sources and rates stay the
 same; the recovered grad c is evaluated only at the vertices around the sampled points.
 
@@ -75,53 +75,8 @@ def assemble_matrices(mesh: GridMesh) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.
     return M, K, R
 
 
-class _Convection:
-    """Vectorised ``C_i(v, c) = int c v . grad phi_i`` for P1 c and v (exact quadrature).
-
-    On a triangle e, ``int_e lambda_a lambda_b = |e| (1 + delta_ab) / 12``, so
-    ``int_e c v = |e| / 12 (sum_a c_a sum_b v_b + sum_a c_a v_a)``; each sum over the
-    three vertices is a sparse product with the element-vertex incidence ``S``, and the
-    scatter ``sum_e grad phi_i|_e . int_e c v`` another sparse product ``B``.
-    """
-
-    def __init__(self, mesh: GridMesh) -> None:
-        p, t = mesh.p, mesh.t
-        ne, nv = mesh.n_elements, mesh.n_vertices
-        x, y = p[0, t], p[1, t]
-        det = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0])
-        # grad phi_k = (gx, gy) / det; times |e| / 12 = det / 24
-        gx = np.stack([y[1] - y[2], y[2] - y[0], y[0] - y[1]]) / 24.0
-        gy = np.stack([x[2] - x[1], x[0] - x[2], x[1] - x[0]]) / 24.0
-        rows = np.tile(np.arange(ne), 3)
-        cols = t.ravel()
-        self.S = sp.csr_matrix((np.ones(3 * ne), (rows, cols)), shape=(ne, nv))
-        self.B = sp.csr_matrix(
-            (np.concatenate([gx.ravel(), gy.ravel()]),
-             (np.concatenate([cols, cols]), np.concatenate([rows, rows + ne]))),
-            shape=(nv, 2 * ne),
-        )
-
-    def __call__(self, c: np.ndarray, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """The load vector (nv,); with ``out`` given it is added to ``out`` (returned)."""
-        X = np.empty((c.size, 5))
-        X[:, 0] = c
-        X[:, 1:3] = v
-        np.multiply(c[:, None], v, out=X[:, 3:5])
-        Y = self.S @ X  # (ne, 5) sums over each triangle's vertices
-        integral = np.empty((2, Y.shape[0]))  # 12 int_e c v / |e|, components x then y
-        np.multiply(Y[:, 0], Y[:, 1], out=integral[0])
-        integral[0] += Y[:, 3]
-        np.multiply(Y[:, 0], Y[:, 2], out=integral[1])
-        integral[1] += Y[:, 4]
-        load = self.B @ integral.ravel()
-        if out is None:
-            return load
-        out += load
-        return out
-
-
 class _GridConvection:
-    """:class:`_Convection` as a compiled stencil on a tensor grid (same sums, up to rounding).
+    """``C_i(v, c) = int c v . grad phi_i`` for P1 c and v (exact), a compiled grid stencil.
 
     On a :class:`GridMesh` rectangle (i, j) of size hx x hy holds the lower-right triangle
     (v00, v10, v11) and the upper-left one (v00, v11, v01), both of area hx hy / 2, with
@@ -202,7 +157,7 @@ def convection_load(mesh: GridMesh, c, v) -> np.ndarray:
 
     ``c`` (nv,), ``v`` (nv, 2) nodal P1 fields; exact for P1 c and v.
     """
-    return _Convection(mesh)(np.asarray(c, float), np.asarray(v, float).reshape(-1, 2))
+    return _GridConvection(mesh)(np.asarray(c, float), np.asarray(v, float).reshape(-1, 2))
 
 
 class Signal:
@@ -221,9 +176,9 @@ class Signal:
         Time step (min).
     fast : bool
         True: system matrix assembled and LU-factorised once, one solve per step.
-        False: the reference path -- every step assembles M, K, R, the convection and
-        the point sources with scikit-fem forms (``BilinearForm``, ``LinearForm``,
-        ``Basis.probes``) and solves with ``spsolve``; slow, for verification.
+        False: the reference implementation (:func:`cellshape.reference.signal_step`):
+        every step assembles the matrices, the convection and the point sources with
+        scikit-fem forms and solves with ``spsolve``; slow, the oracle of the tests.
 
     Attributes
     ----------
@@ -234,6 +189,8 @@ class Signal:
     """
 
     def __init__(self, mesh: GridMesh, D: float, kappa: float, dt: float, fast: bool = True) -> None:
+        if not isinstance(mesh, GridMesh):
+            raise TypeError(f"Signal needs a cellshape.mesh.GridMesh, got {type(mesh).__name__}")
         if not (D > 0 and kappa >= 0 and dt > 0):
             raise ValueError(f"Signal needs D > 0, kappa >= 0, dt > 0; got D={D}, kappa={kappa}, dt={dt}")
         self.mesh = mesh
@@ -251,8 +208,7 @@ class Signal:
             self.A = (self.M / self.dt + self._steady_matrix).tocsc()
             self._lu = spla.splu(self.A, permc_spec="MMD_AT_PLUS_A")
             self._steady_lu = None
-            self._convection = _GridConvection(mesh) if isinstance(mesh, GridMesh) else _Convection(mesh)
-            self._M_dt = (self.M / self.dt).tocsr()  # M / dt, applied to c^n every step
+            self._convection = _GridConvection(mesh)
         self._source_cache: tuple | None = None  # (sources bytes, rates bytes, load)
 
     def fresh(self) -> "Signal":
@@ -325,61 +281,19 @@ class Signal:
         v = None if velocity is None else np.asarray(velocity, dtype=float).reshape(-1, 2)
         if self.fast:
             moving = v is not None and v.any()   # the convection load is exactly 0 where v = 0
-            if isinstance(self._convection, _GridConvection):
-                rhs = self._convection.step_load(self.c, v if moving else None, 1.0 / self.dt,
-                                                 self._source_load(sources, rates))
-            else:
-                rhs = self._M_dt @ self.c
-                rhs += self._source_load(sources, rates)
-                if moving:
-                    self._convection(self.c, v, out=rhs)
+            rhs = self._convection.step_load(self.c, v if moving else None, 1.0 / self.dt,
+                                             self._source_load(sources, rates))
             if extra_load is not None:
                 rhs += extra_load
             self._c = self._lu.solve(rhs)      # a new (nv,) float array: no setter checks
             self._grad_cache = None
         else:
-            self.c = self._reference_step(sources, rates, v, extra_load)
+            from .reference import signal_step
+
+            self.c = signal_step(self.mesh, self.c, self.D, self.kappa, self.dt, sources,
+                                 rates, v, extra_load)
         self.time += self.dt
         return self.c
-
-    def _reference_step(self, sources, rates, v, extra_load) -> np.ndarray:
-        from skfem import Basis, BilinearForm, ElementTriP1, FacetBasis, LinearForm
-        from skfem.helpers import dot, grad
-
-        D, kappa, dt = self.D, self.kappa, self.dt
-
-        @BilinearForm
-        def system(u, w, _):
-            return u * w / dt + D * dot(grad(u), grad(w))
-
-        @BilinearForm
-        def robin(u, w, _):
-            return D * kappa * u * w
-
-        @LinearForm
-        def old(w, prm):
-            out = prm["c"] * w / dt
-            if "vx" in prm:
-                out = out + prm["c"] * (prm["vx"] * grad(w)[0] + prm["vy"] * grad(w)[1])
-            return out
-
-        skmesh = self.mesh.skfem
-        basis = Basis(skmesh, ElementTriP1())
-        fbasis = FacetBasis(skmesh, ElementTriP1())
-        A = system.assemble(basis) + robin.assemble(fbasis)
-        fields = {"c": basis.interpolate(self.c)}
-        if v is not None:
-            fields["vx"] = basis.interpolate(v[:, 0])
-            fields["vy"] = basis.interpolate(v[:, 1])
-        b = old.assemble(basis, **fields)
-        rates = np.asarray(rates, dtype=float).ravel()
-        on = rates != 0.0
-        if on.any():
-            pts = np.asarray(sources, dtype=float).reshape(-1, 2)[on]
-            b = b + basis.probes(pts.T).T @ rates[on]
-        if extra_load is not None:
-            b = b + extra_load
-        return spla.spsolve(A.tocsc(), b)
 
     def solve_steady(self, sources, rates, extra_load=None) -> np.ndarray:
         """Steady state of Eq 7.1 with v = 0: ``(D K + D kappa R) c = sum_s k_s phi(x_s)``.

@@ -13,13 +13,13 @@ from cellshape.simulation import Simulation
 
 def _kernels():
     found = {}
-    for info in pkgutil.iter_modules(cellshape.__path__):
-        if info.name == "__main__":
+    for info in pkgutil.walk_packages(cellshape.__path__, "cellshape."):
+        if info.name == "cellshape.__main__":
             continue
-        mod = importlib.import_module(f"cellshape.{info.name}")
+        mod = importlib.import_module(info.name)
         for name, obj in vars(mod).items():
             if isinstance(obj, CPUDispatcher) and obj.__module__ == mod.__name__:
-                found[f"{info.name}.{name}"] = obj
+                found[f"{info.name[len('cellshape.'):]}.{name}"] = obj
     return found
 
 
@@ -37,7 +37,8 @@ def test_warm_up_loads_the_kernels_of_every_step():
     new = {name: after[name][len(before[name]):] for name in kernels if after[name] != before[name]}
     assert not new, f"kernels compiled after the warm-up (types it does not cover): {new}"
     # (kernels called only from other kernels are compiled into their callers)
-    for name in ("substrate._grid_convect", "substrate._grid_gradient", "substrate._grid_known_load", "substrate._grid_eps_load",
-                 "substrate._lagged_strain", "signal._grid_step_load", "coupling._locate",
+    for name in ("substrate.transport._grid_convect", "substrate.kernels._grid_gradient",
+                 "substrate.kernels._grid_known_load", "substrate.kernels._grid_eps_load",
+                 "substrate.kernels._lagged_strain", "substrate.kernels._eps_stress", "signal._grid_step_load", "coupling._locate",
                  "coupling._interpolate", "coupling._point_load", "coupling._recovered_at"):
         assert after[name], f"{name} was not used by the steps"

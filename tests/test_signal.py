@@ -207,27 +207,23 @@ def test_fast_path_equals_reference_path(make_mesh):
                                atol=1e-9 * np.abs(ref.gradient(loc)).max())
 
 
-def test_grid_convection_equals_the_sparse_one_and_is_exact():
-    """The tensor-grid stencil of int c v . grad phi_i == the sparse element sums, and both
-    equal the exact integral for linear c and v (checked against quadrature)."""
-    from cellshape.signal import _Convection, _GridConvection
+def test_grid_convection_is_the_exact_integral():
+    """The tensor-grid stencil of int c v . grad phi_i == the reference form
+    (cellshape.reference.convection) integrated exactly for linear c and v (order 3)."""
+    from cellshape.reference import convection
+    from cellshape.signal import _GridConvection
 
     mesh = graded_grid(50.0, 40.0, 1.0, 6.0, x_band=(15, 30), y_band=(18, 24))
     rng = np.random.default_rng(12)
     c = rng.random(mesh.n_vertices)
     v = rng.standard_normal((mesh.n_vertices, 2))
-    sparse = _Convection(mesh)(c, v)
     grid = _GridConvection(mesh)(c, v)
-    np.testing.assert_allclose(grid, sparse, rtol=0, atol=1e-13 * np.abs(sparse).max())
     basis = Basis(mesh.skfem, ElementTriP1(), intorder=3)
-
-    @LinearForm
-    def form(w, p):
-        return p["c"] * (p["vx"] * w.grad[0] + p["vy"] * w.grad[1])
-
-    exact = form.assemble(basis, c=basis.interpolate(c), vx=basis.interpolate(v[:, 0]),
-                          vy=basis.interpolate(v[:, 1]))
+    exact = convection.assemble(basis, c=basis.interpolate(c), vx=basis.interpolate(v[:, 0]),
+                                vy=basis.interpolate(v[:, 1]))
     np.testing.assert_allclose(grid, exact, rtol=0, atol=1e-12 * np.abs(exact).max())
+    np.testing.assert_allclose(convection_load(mesh, c, v), exact, rtol=0,
+                               atol=1e-12 * np.abs(exact).max())
 
 
 def test_source_load_is_cached_per_sources_and_rates():
@@ -244,8 +240,9 @@ def test_source_load_is_cached_per_sources_and_rates():
 
 
 def test_grid_step_load_is_mass_source_and_convection():
-    """The fused grid right-hand side == M c / dt + base + the sparse convection load."""
-    from cellshape.signal import _Convection, _GridConvection
+    """The fused grid right-hand side == M c / dt + base + the convection load (reference form)."""
+    from cellshape.reference import convection
+    from cellshape.signal import _GridConvection
 
     mesh = graded_grid(50.0, 40.0, 1.0, 6.0, x_band=(15, 30), y_band=(18, 24))
     M, _, _ = assemble_matrices(mesh)
@@ -259,5 +256,7 @@ def test_grid_step_load_is_mass_source_and_convection():
     want = M @ c / dt + base
     np.testing.assert_allclose(still, want, rtol=0, atol=1e-13 * np.abs(want).max())
     moving = grid.step_load(c, v, 1.0 / dt, base)
-    want = want + _Convection(mesh)(c, v)
+    basis = Basis(mesh.skfem, ElementTriP1(), intorder=3)
+    want = want + convection.assemble(basis, c=basis.interpolate(c),
+                                      vx=basis.interpolate(v[:, 0]), vy=basis.interpolate(v[:, 1]))
     np.testing.assert_allclose(moving, want, rtol=0, atol=1e-13 * np.abs(want).max())

@@ -6,7 +6,9 @@ from skfem.models.elasticity import lame_parameters, linear_elasticity
 
 from cellshape.coupling import locate, point_load
 from cellshape.mesh import graded_grid, uniform_grid
-from cellshape.substrate import Substrate, SubstrateParams, strain_update
+from cellshape.reference import SubstrateReference, strain_update
+from cellshape.substrate import Substrate, SubstrateParams
+from cellshape.substrate.assembly import _components
 
 
 def ring(centre, R=4.0, P=20.0, N=40):
@@ -264,12 +266,12 @@ def test_convection_of_the_strain(small):
     # a constant strain is not changed by transport
     const = np.tile(np.array([0.1, -0.02, 0.05])[:, None], (1, small.n_elements))
     assert np.allclose(s._convect(const, v), const, rtol=0, atol=1e-15)
-    # the fast (sparse) and reference (edge-by-edge) upwind operators agree
+    # the production (grid stencil) and reference (edge-by-edge) upwind operators agree
     e = 0.01 * rng.standard_normal((small.n_elements, 2, 2))
     e = e + np.swapaxes(e, 1, 2)
-    fast = s._convect(Substrate._components(e), 0.3 * v)
-    ref = s._reference_convect(e, 0.3 * v)
-    assert np.allclose(fast, Substrate._components(ref), rtol=0, atol=1e-14)
+    fast = s._convect(_components(e), 0.3 * v)
+    ref, _ = SubstrateReference(small).convect(e, 0.3 * v, 0.1)
+    assert np.allclose(fast, _components(ref), rtol=0, atol=1e-14)
     # uniform flow over a linear strain eps_xx = g . x: eps_xx changes by -dt (v . g).
     # First-order upwind on triangles is exact only on average over the two triangles of a
     # grid rectangle (the lower/upper halves get 2/3 and 4/3 of the rate for flow along x).
@@ -322,44 +324,46 @@ def test_pickle_round_trip_continues_identically(small, scheme):
 
 
 # ------------------------------------------------------------------ fast-step kernels
-def test_grid_kernels_equal_the_sparse_operators():
-    """The tensor-grid stencils (gradient, upwind transport with sub-cycling) == the sparse
-    operators they replace, on a graded grid with random fields."""
+def test_grid_kernels_equal_the_reference_operators():
+    """The tensor-grid stencils (gradient, upwind transport with sub-cycling, loads of P0
+    stresses) == the reference operators (element by element, scikit-fem's mesh) and the
+    sparse P1 gradient B, on a graded grid with random fields."""
+    from cellshape.substrate.assembly import _gradient_tensor, _to_tensor
+    from cellshape.substrate.kernels import _lagged_known
+
     mesh = graded_grid(60.0, 40.0, 1.0, 8.0, x_band=(20, 35), y_band=(15, 25))
     s = Substrate(mesh, SubstrateParams(), 0.1, scheme="lagged")
-    assert s._grid is not None
+    ref = SubstrateReference(mesh)
     rng = np.random.default_rng(5)
     v = rng.standard_normal((mesh.n_vertices, 2))
     v[mesh.boundary_vertices] = 0.0
     L = (s._B @ v.ravel()).reshape(4, -1)
     assert rel(s._grid.grad(v.ravel()), L) < 1e-14
+    assert rel(_gradient_tensor(s._grid.grad(v.ravel())), ref.gradient(v.ravel())) < 1e-14
     e = 1e-2 * rng.standard_normal((3, mesh.n_elements))
     for scale in (1e-2, 40.0):          # Courant bound met (1 sub-step) and failed (several)
-        grid = s._grid
-        s._grid = None
-        sparse = s._convect(e, scale * v)
-        n_sparse = s.stats.substeps
-        s._grid = grid
+        want, n_ref = ref.convect(_to_tensor(e), scale * v, 0.1)
         stencil = s._convect(e, scale * v)
-        assert s.stats.substeps == n_sparse
-        assert rel(stencil - e, sparse - e) < 1e-12
-    assert n_sparse > 1
+        assert s.stats.substeps == n_ref
+        assert rel(stencil - e, _components(want) - e) < 1e-12
+    assert n_ref > 1
     # the lagged step's known parts and the load of their stress in one grid pass ==
-    # the element kernel and the sparse product it replaces
-    from cellshape.substrate import _lagged_known
+    # the element kernel and the sparse load B^T (|e| S)
     Lc = 1e-2 * rng.standard_normal((4, mesh.n_elements))
     load = rng.standard_normal(2 * mesh.n_vertices)
     Y, S = np.empty_like(e), np.empty_like(e)
     _lagged_known(e, Lc, 0.1, s._c2mu, s._clam, Y, S)
-    sparse = load[s._free_idx] - s._SfT @ S.ravel()
+    S4 = np.stack([S[0], S[1], S[1], S[2]])
+    sparse = load[s._free_idx] - s._load_of_stress(S4)[s._free_idx]
     Yg, b = s._grid.known_load(e, Lc, 0.1, s._c2mu, s._clam, load, s._free_idx)
     assert np.array_equal(Yg, Y)
     assert rel(b, sparse) < 1e-13
-    # the eps-dependent part of the implicit operator applied to free-DOF vectors
+    # the eps-dependent part of the implicit operator applied to free-DOF vectors ==
+    # the element matrices it stands for (K(eps) - K0, assembled)
+    K_eps = s._assemble(e) - s._K0
     for x in (v.ravel()[s._free_idx], rng.standard_normal(s._free_idx.size)):
-        sparse = s._BfT @ (s._eps_stress_flat((s._Bf @ x).reshape(4, -1), e) * s._area).ravel()
         grid = s._grid.eps_load(x, s._free_idx, e, s._k2mu, s._klam)
-        assert rel(grid, sparse) < 1e-13
+        assert rel(grid, K_eps @ x) < 1e-12
     # a uniform strain is not changed by its transport (every upwind jump is zero)
     uniform = np.repeat([[1e-2], [-3e-3], [5e-3]], mesh.n_elements, axis=1)
     assert np.array_equal(s._convect(uniform, 40.0 * v), uniform)

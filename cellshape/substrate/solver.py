@@ -1,0 +1,137 @@
+"""The substrate's linear solves: LU-preconditioned GMRES (implicit scheme), one triangular
+solve with the factorised constant operator (lagged scheme).
+
+The GMRES is written out (not ``scipy.sparse.linalg.gmres``): right-preconditioned, so
+that the stopping test is on the true residual ``||b - K v|| <= rtol ||b||`` of the free
+DOFs, with reorthogonalised classical Gram-Schmidt on einsum (no BLAS threads: see
+:func:`_norm`); see the commit that split this module for the comparison with scipy's.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import SolverError
+
+__all__: list[str] = []
+
+
+def _norm(x: np.ndarray) -> float:
+    """2-norm of a vector without BLAS.
+
+    numpy's ``norm``/``dot``/``@`` go to multithreaded OpenBLAS; on a loaded 2-core
+    machine its worker threads turned these microsecond calls into milliseconds (they
+    wait for descheduled threads).  ``einsum`` runs in the calling thread.
+    """
+    return math.sqrt(float(np.einsum("i,i->", x, x)))
+
+
+
+class _Solver:
+    """The solve methods of :class:`cellshape.substrate.Substrate`."""
+
+    def _apply(self, x: np.ndarray, ec: np.ndarray) -> np.ndarray:
+        """K(eps) x over the free DOFs; the eps-dependent part matrix-free (grid stencil)."""
+        return self._K0 @ x + self._grid.eps_load(x, self._free_idx, ec, self._k2mu,
+                                                  self._klam)
+
+    def _solve_constant(self, b: np.ndarray) -> np.ndarray:
+        """K0 v = b with the stored factorisation of the constant operator (lagged scheme)."""
+        st = self.stats
+        x = self._lu.solve(b)
+        K0 = self._K0
+
+        def residual() -> float:
+            nb = _norm(b)
+            return _norm(b - K0 @ x) / nb if nb > 0 else 0.0
+
+        st.iterations = 1
+        st.defer_residual(residual)
+        st.total_iterations += 1
+        return x
+
+    def _solve_fast(self, b: np.ndarray, ec: np.ndarray) -> np.ndarray:
+        """K(eps*) v = b by LU-preconditioned GMRES from the extrapolated v; refactorises as needed.
+
+        A cycle of at most ``max_iterations`` iterations; if it does not converge the
+        operator is refactorised at the current strain and one more cycle runs from the
+        last iterate (then `SolverError`).  A solve that needed ``refactor_after`` or more
+        iterations refactorises for the steps that follow.
+        """
+        st = self.stats
+        nb = _norm(b)
+        if nb == 0.0:
+            st.iterations, st.residual = 0, 0.0
+            return np.zeros_like(b)
+        if not math.isfinite(nb):     # NaN/inf loads: v is NaN (`finite` tells the caller)
+            st.iterations, st.residual = 0, math.nan
+            return np.full_like(b, math.nan)
+        tol = self.rtol * nb
+        x = self.v.reshape(-1)[self._free_idx]
+        if self.extrapolate:
+            x = 2.0 * x - self._v_prev.reshape(-1)[self._free_idx]
+        total = 0
+        refreshed = False
+        while True:
+            x, res, it = self._gmres(b, x, ec, tol)
+            total += it
+            if res <= tol:
+                break
+            if refreshed:
+                raise SolverError(
+                    f"Substrate solve did not converge: residual {res / nb:.3e} > rtol "
+                    f"{self.rtol:.1e} after {total} iterations, the last "
+                    f"{self.max_iterations} with a fresh factorisation; reduce dt or the "
+                    "forces, or loosen rtol")
+            self._factorise(ec)
+            refreshed = True
+        st.iterations = total
+        st.residual = res / nb
+        st.total_iterations += total
+        if total >= self.refactor_after and not refreshed:
+            self._factorise(ec)  # the next steps start from an up-to-date preconditioner
+        return x
+
+    def _gmres(self, b: np.ndarray, x0: np.ndarray, ec: np.ndarray, tol: float):
+        """One cycle of right-preconditioned GMRES (preconditioner: the stored LU).
+
+        Minimises the true residual ``||b - K x||`` over ``x0 + LU^{-1} Krylov``; returns
+        (x, residual norm, iterations).  Classical Gram-Schmidt with one
+        reorthogonalisation, least squares on the small Hessenberg matrix.
+        """
+        m = self.max_iterations
+        r = b - self._apply(x0, ec)
+        beta = _norm(r)
+        if beta <= tol:
+            return x0, beta, 0
+        V = np.empty((m + 1, b.size))
+        Z = np.empty((m, b.size))
+        H = np.zeros((m + 1, m))
+        V[0] = r / beta
+        res, y, j = beta, None, 0
+        for j in range(m):  # Krylov iterations
+            Z[j] = self._lu.solve(V[j])
+            w = self._apply(Z[j], ec)
+            Vj = V[: j + 1]
+            h = np.einsum("ij,j->i", Vj, w)  # einsum, not BLAS: see _norm
+            w -= np.einsum("i,ij->j", h, Vj)
+            h2 = np.einsum("ij,j->i", Vj, w)
+            w -= np.einsum("i,ij->j", h2, Vj)
+            H[: j + 1, j] = h + h2
+            H[j + 1, j] = _norm(w)
+            rhs = np.zeros(j + 2)
+            rhs[0] = beta
+            y = np.linalg.lstsq(H[: j + 2, : j + 1], rhs, rcond=None)[0]
+            res = float(np.linalg.norm(rhs - H[: j + 2, : j + 1] @ y))
+            if res <= tol or H[j + 1, j] <= 1e-14 * beta:
+                break
+            V[j + 1] = w / H[j + 1, j]
+        return x0 + np.einsum("i,ij->j", y, Z[: j + 1]), res, j + 1
+
+    def solve_floor(self) -> np.ndarray:
+        """One triangular solve with the stored factorisation (benchmark 'floor'), free DOFs."""
+        if not self.fast:
+            raise RuntimeError("Substrate.solve_floor needs the fast path (fast=True)")
+        return self._lu.solve(np.ones(self._nf))
+
