@@ -20,6 +20,6 @@ def warm_up() -> None:
     compilation).  The CLI and the Monte Carlo workers call it; a script that starts
     several processes of its own on a new installation should call it in each first.
     """
-    from ._jit import warm_up as _warm_up
+    from .warmup import warm_up as _warm_up
 
     _warm_up()

@@ -10,7 +10,8 @@ loops compiled by numba: one pass, no temporaries.
 beside the module, or numba's user cache directory when that is not writable), so a
 process pays the compilation once per installation, and releases the GIL.  Kernels are
 private (``_`` names) and called by the public functions of their module, which check
-and convert the arguments.
+and convert the arguments.  This module imports nothing of the package (it is below
+every kernel); loading the kernels of a step once a process is :mod:`cellshape.warmup`.
 """
 from __future__ import annotations
 
@@ -20,64 +21,3 @@ from numba import njit
 def kernel(fn):
     """Compile ``fn`` with numba (nopython, on-disk cache, no GIL)."""
     return njit(cache=True, nogil=True)(fn)
-
-
-_warm = False
-
-#: A small channel scenario whose first steps call every kernel of a step with the
-#: argument types of real runs (signal, lagged substrate with wall forces, walls).
-_WARM_UP_SCENARIO = {
-    "name": "jit_warm_up",
-    "time": {"dt": 0.07, "t_end": 0.35, "output_every": 1},
-    "domain": {"width": 130, "height": 60},
-    "mesh": {"h": 4.0, "h_coarse": 12.0},
-    "substrate": {"scheme": "lagged"},
-    "signal": {"D": 874.5, "sources": [{"x": 120, "y": 30, "engulf": False}]},
-    "motility": {"mechanism": "chemotaxis"},
-    "cell_defaults": {"traction": 20.0, "phenotype": "cancer"},
-    "cells": [{"centre": [30, 30], "shape": {"kind": "circle", "R": 9}}],
-    "channel": {"x_start": 15, "y_axis": 30},
-}
-
-
-def warm_up() -> None:
-    """Load (or, on a new installation, compile) the kernels of a step, once a process.
-
-    numba's on-disk cache is not safe when several processes write it at the same time
-    (numba issues #4807, #10128: segfaults); Monte Carlo workers or a batch of `cellshape
-    run` jobs start together.  So the first use in a process runs a tiny simulation
-    under an exclusive lock file: the first process compiles and writes the cache, the
-    others then only read it.  Called by the CLI, the Monte Carlo client (before it starts
-    its workers) and each worker; `cellshape.warm_up` for scripts.
-    """
-    global _warm
-    if _warm:
-        return
-    _warm = True
-    import hashlib
-    import tempfile
-    from pathlib import Path
-
-    here = str(Path(__file__).resolve().parent)
-    lock_path = Path(tempfile.gettempdir()) / (
-        "cellshape-jit-" + hashlib.sha1(here.encode()).hexdigest()[:12] + ".lock")
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX: no lock
-        fcntl = None
-    with open(lock_path, "a") as lock:
-        if fcntl is not None:
-            fcntl.flock(lock, fcntl.LOCK_EX)
-        try:
-            from .runner import run
-            from .scenario import from_data
-
-            run(from_data(_WARM_UP_SCENARIO, "<jit warm-up>"), None, seed=0, gif=False,
-                plots=False, progress=False)
-            implicit = {**_WARM_UP_SCENARIO, "substrate": {"scheme": "implicit"},
-                        "time": {"dt": 0.07, "t_end": 0.14}}      # its operator's kernel
-            run(from_data(implicit, "<jit warm-up>"), None, seed=0, gif=False, plots=False,
-                progress=False)
-        finally:
-            if fcntl is not None:
-                fcntl.flock(lock, fcntl.LOCK_UN)

@@ -254,9 +254,9 @@ def main(argv: list[str] | None = None) -> int:
     warnings.showwarning = one_line
     try:
         if args.func in (_cmd_run, _cmd_validate, _cmd_bench):
-            from ._jit import warm_up
+            from .warmup import warm_up
 
-            warm_up()   # the compiled kernels, under a lock (see cellshape._jit)
+            warm_up()   # the compiled kernels, under a lock (see cellshape.warmup)
         return args.func(args)
     except CellshapeError as err:
         print(f"cellshape: error: {err}", file=sys.stderr)

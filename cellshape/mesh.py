@@ -32,8 +32,6 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     import skfem
 
-    from cellshape.coupling import Located
-
 __all__ = ["GridMesh", "uniform_grid", "graded_lines", "graded_grid"]
 
 
@@ -157,12 +155,6 @@ class GridMesh:
         return skfem.MeshTri(np.array(self.p), np.array(self.t), sort_t=False)
 
     # -------------------------------------------------------------- helpers
-    def locate(self, points) -> "Located":
-        """Locate points (n, 2) (um); see :func:`cellshape.coupling.locate`."""
-        from cellshape.coupling import locate
-
-        return locate(self, points)
-
     def element_index(self, i, j, upper) -> np.ndarray:
         """Element index of half ``upper`` (0 lower-right, 1 upper-left) of rectangle (i, j)."""
         return 2 * (np.asarray(i) + self.nx * np.asarray(j)) + np.asarray(upper, dtype=np.int64)

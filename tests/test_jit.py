@@ -6,7 +6,7 @@ import pkgutil
 from numba.core.registry import CPUDispatcher
 
 import cellshape
-from cellshape import _jit
+from cellshape import warmup
 from cellshape.scenario import load
 from cellshape.simulation import Simulation
 
@@ -24,7 +24,7 @@ def _kernels():
 
 
 def test_warm_up_loads_the_kernels_of_every_step():
-    _jit.warm_up()
+    warmup.warm_up()
     kernels = _kernels()
     assert len(kernels) >= 8
     before = {name: list(k.signatures) for name, k in kernels.items()}

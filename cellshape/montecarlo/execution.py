@@ -11,10 +11,10 @@ from pathlib import Path
 from typing import Sequence
 
 from .. import scenario as sc
-from .._jit import warm_up
 from ..errors import MonteCarloError, ScenarioError
 from ..output import jsonable, write_json_atomic
 from ..progress import Progress
+from ..warmup import warm_up
 from .plots import write_plots
 from .spec import MAX_SAMPLES, MonteCarlo, Sample
 from .store import SAMPLES_FILE, _Appender, _lock, read_samples

@@ -1,0 +1,68 @@
+"""Load (or, on a new installation, compile) the compiled kernels of a step, once a process.
+
+Above the kernels (:mod:`cellshape._jit`) and the run machinery: it runs a tiny
+simulation through :func:`cellshape.runner.run`.
+"""
+from __future__ import annotations
+
+import hashlib
+import tempfile
+from pathlib import Path
+
+__all__ = ["warm_up"]
+
+_warm = False
+
+#: A small channel scenario whose first steps call every kernel of a step with the
+#: argument types of real runs (signal, lagged substrate with wall forces, walls).
+_WARM_UP_SCENARIO = {
+    "name": "jit_warm_up",
+    "time": {"dt": 0.07, "t_end": 0.35, "output_every": 1},
+    "domain": {"width": 130, "height": 60},
+    "mesh": {"h": 4.0, "h_coarse": 12.0},
+    "substrate": {"scheme": "lagged"},
+    "signal": {"D": 874.5, "sources": [{"x": 120, "y": 30, "engulf": False}]},
+    "motility": {"mechanism": "chemotaxis"},
+    "cell_defaults": {"traction": 20.0, "phenotype": "cancer"},
+    "cells": [{"centre": [30, 30], "shape": {"kind": "circle", "R": 9}}],
+    "channel": {"x_start": 15, "y_axis": 30},
+}
+
+
+def warm_up() -> None:
+    """Load (or, on a new installation, compile) the kernels of a step, once a process.
+
+    numba's on-disk cache is not safe when several processes write it at the same time
+    (numba issues #4807, #10128: segfaults); Monte Carlo workers or a batch of `cellshape
+    run` jobs start together.  So the first use in a process runs a tiny simulation
+    under an exclusive lock file: the first process compiles and writes the cache, the
+    others then only read it.  Called by the CLI, the Monte Carlo client (before it starts
+    its workers) and each worker; `cellshape.warm_up` for scripts.
+    """
+    global _warm
+    if _warm:
+        return
+    _warm = True
+    here = str(Path(__file__).resolve().parent)
+    lock_path = Path(tempfile.gettempdir()) / (
+        "cellshape-jit-" + hashlib.sha1(here.encode()).hexdigest()[:12] + ".lock")
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: no lock
+        fcntl = None
+    with open(lock_path, "a") as lock:
+        if fcntl is not None:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            from .runner import run
+            from .scenario import from_data
+
+            run(from_data(_WARM_UP_SCENARIO, "<jit warm-up>"), None, seed=0, gif=False,
+                plots=False, progress=False)
+            implicit = {**_WARM_UP_SCENARIO, "substrate": {"scheme": "implicit"},
+                        "time": {"dt": 0.07, "t_end": 0.14}}      # its operator's kernel
+            run(from_data(implicit, "<jit warm-up>"), None, seed=0, gif=False, plots=False,
+                progress=False)
+        finally:
+            if fcntl is not None:
+                fcntl.flock(lock, fcntl.LOCK_UN)
