@@ -38,16 +38,15 @@ import os
 import resource
 import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
 from .runner import Recorder, after_step, columns_for
 from .output import RunWriter
+from . import shipped
 from .scenario import Scenario, load
 from .simulation import Simulation
 
-SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 PARTS = ["sense", "cells_contact", "forces", "substrate", "signal", "behaviours", "output"]
 
 
@@ -205,7 +204,7 @@ def run_bench(names=("microtube_snb10", "migration"), steps: int = 300,
     workers = workers or os.cpu_count() or 1
     report = {"workers": workers, "scenarios": []}
     for name in names:
-        s = load(SCENARIO_DIR / f"{name}.yaml")
+        s = load(shipped.directory() / f"{name}.yaml")
         r = bench_scenario(s, steps)
         if s.channel is not None:
             n_steps = transit_steps(s, transit_seeds)

@@ -24,6 +24,7 @@ from typing import Any, Literal, Union
 
 import yaml
 
+from . import shipped
 from .errors import ScenarioError, ScenarioWarning, _repr_prefix, _show  # noqa: F401 (re-exported)
 
 MAX_FILE_BYTES = 1_000_000
@@ -615,8 +616,12 @@ def from_data(data: Any, source: str = "<scenario>", overrides: typing.Sequence[
 
 
 def load(path: str | Path, overrides: typing.Sequence[str] = ()) -> Scenario:
-    """Read, check and freeze the scenario in `path`, after applying `overrides`."""
-    path = Path(path)
+    """Read, check and freeze the scenario in `path`, after applying `overrides`.
+
+    `path` may also be the name of a shipped scenario (``migration``; see
+    :mod:`cellshape.shipped`) when no such file exists.
+    """
+    path = shipped.resolve(path)
     return from_data(_read_yaml(path), str(path), overrides)
 
 

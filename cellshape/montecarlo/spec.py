@@ -20,6 +20,7 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 
 from .. import scenario as sc
+from .. import shipped
 from ..errors import ScenarioError
 from ..scenario import Scenario
 from .distributions import Distribution, _number
@@ -309,8 +310,12 @@ def _check_names(source: str, key: str, mapping: dict) -> None:
 
 
 def load(path: str | Path) -> MonteCarlo:
-    """Read and check a Monte Carlo file; build one scenario per variant to check it."""
-    path = Path(path)
+    """Read and check a Monte Carlo file; build one scenario per variant to check it.
+
+    `path` may also be the name of a shipped file (``mak2013_snb10``) when no such file
+    exists (:mod:`cellshape.shipped`).
+    """
+    path = shipped.resolve(path)
     source = str(path)
     raw = sc._read_yaml(path)
     if not isinstance(raw, dict):
