@@ -10,7 +10,6 @@ state only what differs.  Units: um, min, kg; stresses in kg/(um min^2) (= 277.7
 """
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
 import os
@@ -24,7 +23,7 @@ from typing import Any, Literal, Union
 
 import yaml
 
-from . import shipped
+from . import keypath, shipped
 from .errors import ScenarioError, ScenarioWarning, _repr_prefix, _show  # noqa: F401 (re-exported)
 
 MAX_FILE_BYTES = 1_000_000
@@ -398,6 +397,15 @@ class _Builder:
             if value not in args:
                 self.fail(key, "one of " + ", ".join(repr(a) for a in args), value)
             return value
+        if hint is Any:
+            return value
+        if origin is dict:                  # free keys (Monte Carlo: key path -> value)
+            if not isinstance(value, dict):
+                self.fail(key, "a mapping", value)
+            for k in value:
+                if not isinstance(k, str):
+                    self.fail(_join(key, _label(k)), "a string key")
+            return {k: self.convert(args[1], v, _join(key, k)) for k, v in value.items()}
         if origin is list:
             if not isinstance(value, list):
                 self.fail(key, "a list", value)
@@ -541,57 +549,22 @@ def _read_yaml(path: Path) -> Any:
     return _parse(text, source)
 
 
-def _parse_path(path: str, source: str) -> list:
-    """'cells[1].shape.a' or 'cells.1.shape.a' -> ['cells', 1, 'shape', 'a']."""
-    parts: list = []
-    for piece in path.split("."):
-        if not piece:
-            raise ScenarioError(source, path, "a key path like cells[1].shape.a")
-        name, *indices = piece.split("[")
-        if name:
-            parts.append(int(name) if name.isascii() and name.isdigit() else name)
-        for index in indices:
-            if not index.endswith("]") or not (index[:-1].isascii() and index[:-1].isdigit()):
-                raise ScenarioError(source, path, "a key path like cells[1].shape.a")
-            parts.append(int(index[:-1]))
-    if not parts or any(p == "" for p in parts):
-        raise ScenarioError(source, path, "a key path like cells[1].shape.a")
-    return parts
-
-
 def apply_override(data: dict, assignment: str, source: str) -> dict:
-    """Apply one ``key.path=value`` (value read as YAML) to plain scenario data, in place."""
+    """Apply one ``key.path=value`` (value read as YAML) to plain scenario data, in place.
+
+    The key path grammar is :mod:`cellshape.keypath`'s (shared with Monte Carlo files).
+    """
     origin = f"{source} (--set {_one_line(assignment)})"
     if "=" not in assignment:
         raise ScenarioError(origin, "", "an override of the form key.path=value")
     path, text = assignment.split("=", 1)
     path = path.strip()
-    parts = _parse_path(path, origin)
+    parts = keypath.parse(path, origin)
     try:
         value = _yaml(text) if text.strip() else None
     except yaml.YAMLError:
         value = text
-    node: Any = data
-    walked = ""
-    for part, nxt in zip(parts, parts[1:] + [None]):
-        label = f"{walked}[{part}]" if isinstance(part, int) else _join(walked, part)
-        if isinstance(part, int):
-            if not isinstance(node, list) or not -len(node) <= part < len(node):
-                size = len(node) if isinstance(node, list) else 0
-                raise ScenarioError(origin, label, f"an index below {size} (the list's length)")
-        elif not isinstance(node, dict):
-            raise ScenarioError(origin, label, "a key of a mapping")
-        if nxt is None:
-            node[part] = value
-        else:
-            if isinstance(part, str) and node.get(part) is None:
-                node[part] = {}
-            child = node[part]
-            if isinstance(child, (dict, list)):  # copy on write: aliases and the caller's data stay
-                child = node[part] = copy.copy(child)
-            node = child
-        walked = label
-    return data
+    return keypath.assign(data, parts, value, origin)
 
 
 def from_data(data: Any, source: str = "<scenario>", overrides: typing.Sequence[str] = ()) -> Scenario:

@@ -20,10 +20,10 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 
 from .. import scenario as sc
-from .. import shipped
+from .. import keypath, shipped
 from ..errors import ScenarioError
 from ..scenario import Scenario
-from .distributions import Distribution, _number
+from .distributions import Distribution
 
 FORMAT = 1
 MAX_SAMPLES = 10_000_000
@@ -33,36 +33,11 @@ CHANNEL_OUTPUTS = ("phase3", "phase_durations", "phase_intervals", "phase_events
 GENERAL_OUTPUTS = ("steps", "t_end", "cells", "sources_on", "wound_area_ratio")
 DEFAULT_OUTPUTS = ("phase3", "phase_durations", "max_fallback", "transit_complete",
                    "pressure_max_kpa")
-TOP_KEYS = ("name", "description", "base", "set", "seed", "samples", "parameters",
-            "variants", "outputs", "tolerances")
-VARIANT_KEYS = ("description", "set", "parameters")
 _NAME = re.compile(r"^[A-Za-z0-9_-]+$")
-_PIECE = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
 
 
 # ---------------------------------------------------------------------------------------
 # Key paths into a scenario
-
-def _parts(path: Any, source: str, key: str) -> tuple:
-    """'cells[0].shape.R' -> ('cells', 0, 'shape', 'R')."""
-    if not isinstance(path, str) or not path:
-        raise ScenarioError(source, key, "a scenario key path like cells[0].shape.R", path)
-    parts: list = []
-    for piece in path.split("."):
-        m = _PIECE.match(piece)
-        if not m:
-            raise ScenarioError(source, key, "a scenario key path like cells[0].shape.R", path)
-        parts.append(m.group(1))
-        parts += [int(i) for i in re.findall(r"\[(\d+)\]", m.group(2))]
-    return tuple(parts)
-
-
-def _path(parts: Sequence) -> str:
-    out = ""
-    for p in parts:
-        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else p)
-    return out
-
 
 def _leaf_type(scenario: Scenario, parts: tuple, source: str, key: str, *, section_ok: bool):
     """Walk the typed scenario along `parts`; return the type hint of the value reached.
@@ -74,7 +49,7 @@ def _leaf_type(scenario: Scenario, parts: tuple, source: str, key: str, *, secti
     obj: Any = scenario
     hint: Any = Scenario
     for depth, part in enumerate(parts):
-        here = _path(parts[:depth]) or "(top level)"
+        here = keypath.format(parts[:depth]) or "(top level)"
         if obj is None:
             raise ScenarioError(source, key, f"a key of a section the scenario has "
                                 f"({here} is absent: set the whole section first)")
@@ -104,29 +79,41 @@ def _leaf_type(scenario: Scenario, parts: tuple, source: str, key: str, *, secti
     return base
 
 
-def _assign(data: dict, parts: tuple, value: Any) -> None:
-    """Set `value` at `parts` in explicit scenario data (as `Scenario.to_dict` gives).
+# ---------------------------------------------------------------------------------------
+# The file's schema (checked by the scenario schema builder: types, ranges, unknown keys)
 
-    A mapping is merged into a mapping (recursively), except that a mapping with a
-    different ``kind`` (a shape) replaces it.
-    """
-    node: Any = data
-    for part in parts[:-1]:
-        node = node[part]
-    last = parts[-1]
-    old = node[last]
-    node[last] = _merge(old, value)
+def _nonempty(what):
+    return sc._check(what, lambda v: len(v) > 0)
 
 
-def _merge(old: Any, new: Any) -> Any:
-    same_kind = isinstance(old, dict) and isinstance(new, dict) \
-        and new.get("kind", old.get("kind")) == old.get("kind")
-    if same_kind:
-        out = dict(old)
-        for k, v in new.items():
-            out[k] = _merge(old[k], v) if k in old else copy.deepcopy(v)
-        return out
-    return copy.deepcopy(new)
+@dataclass(frozen=True)
+class _VariantFile:
+    description: str = sc._f("", None, "free text")
+    set: dict[str, Any] | None = sc._f(None, None, "scenario key path -> value, after the common set")
+    parameters: dict[str, Any] | None = sc._f(None, None, "scenario key path -> distribution")
+
+
+@dataclass(frozen=True)
+class _MonteCarloFile:
+    name: str | None = sc._f(None, None, "written to the outputs (default: the file's stem)")
+    description: str = sc._f("", None, "free text")
+    base: str | None = sc._f(None, None, "the scenario file, relative to this file")
+    set: dict[str, Any] | None = sc._f(None, None, "scenario key path -> value, on top of the base")
+    seed: int = sc._f(0, sc.at_least(0), "root seed")
+    samples: int | None = sc._f(None, sc.between(1, MAX_SAMPLES, "an integer"), "samples per variant")
+    parameters: dict[str, Any] | None = sc._f(None, None, "distributions common to every variant")
+    variants: dict[str, _VariantFile] | None = sc._f(
+        None, _nonempty("a non-empty mapping of variant names to {set, parameters}"),
+        "the mechanisms (default: one variant, base)")
+    outputs: list[str] | None = sc._f(None, _nonempty("a non-empty list of output names"),
+                                      "run summary keys recorded per sample")
+    tolerances: list[float] = sc._f(list(DEFAULT_TOLERANCES), sc._check(
+        "a non-empty list of tolerances >= 0 (um)", lambda v: len(v) > 0 and min(v) >= 0),
+        "fall-back tolerances of the P(phase 3) curve (um)")
+
+
+# The builder names a mapping of the wrong type by its class: "a mapping of variant keys".
+_VariantFile.__name__ = "Variant"
 
 
 # ---------------------------------------------------------------------------------------
@@ -189,7 +176,7 @@ class MonteCarlo:
         drawn = {}
         for key, dist in v.distributions.items():
             value = dist.draw(rng, index)
-            _assign(data, _parts(key, self.source, key), value)
+            keypath.assign(data, keypath.parse(key, self.source), value, self.source, merge=True)
             drawn[key] = value
         data["seed"] = seed
         return Sample(variant, int(index), seed, drawn, data)
@@ -239,17 +226,15 @@ def _build(data: dict, source: str) -> Scenario:
 def _apply_sets(scenario: Scenario, data: dict, sets: Any, source: str, prefix: str) -> tuple[dict, list]:
     """Apply a `set` mapping to explicit data; return (data, [(parts, mc key)])."""
     key = f"{prefix}set" if prefix else "set"
-    if sets is None:
+    if not sets:
         return data, []
-    if not isinstance(sets, dict):
-        raise ScenarioError(source, key, "a mapping of scenario key paths to values", sets)
     data = copy.deepcopy(data)
     applied = []
     for path, value in sets.items():
         k = f"{key}.{path}"
-        parts = _parts(path, source, k)
+        parts = keypath.parse(path, source, k)
         _leaf_type(scenario, parts, source, k, section_ok=True)
-        _assign(data, parts, value)
+        keypath.assign(data, parts, value, source, merge=True)
         applied.append((parts, k))
     return data, applied
 
@@ -268,7 +253,7 @@ def _check_built(data: dict, applied: list, source: str, fallback_key: str) -> S
         return _build(data, source)
     except ScenarioError as err:
         for parts, k in applied:
-            p = _path(parts)
+            p = keypath.format(parts)
             if err.key == p or err.key.startswith(p + ".") or err.key.startswith(p + "["):
                 raise _remap(err, source, k + err.key[len(p):]) from None
         raise _remap(err, source, fallback_key, "") from None
@@ -276,21 +261,19 @@ def _check_built(data: dict, applied: list, source: str, fallback_key: str) -> S
 
 def _parse_distributions(spec: Any, scenario: Scenario, source: str, prefix: str) -> dict:
     key = f"{prefix}parameters" if prefix else "parameters"
-    if spec is None:
+    if not spec:
         return {}
-    if not isinstance(spec, dict):
-        raise ScenarioError(source, key, "a mapping of scenario key paths to distributions", spec)
     out = {}
     for path, dspec in spec.items():
         k = f"{key}.{path}"
-        parts = _parts(path, source, k)
+        parts = keypath.parse(path, source, k)
         dist = Distribution.parse(dspec, source, k)
         hint = _leaf_type(scenario, parts, source, k, section_ok=False)
         if dist.continuous and hint is not float:
             raise ScenarioError(source, f"{k}.{dist.kind}", f"a distribution of values the key "
-                                f"takes ({_path(parts)} takes {_describe(hint)}, not any number: "
+                                f"takes ({keypath.format(parts)} takes {_describe(hint)}, not any number: "
                                 "use fixed or choice)")
-        canonical = _path(parts)
+        canonical = keypath.format(parts)
         if canonical in out:
             raise ScenarioError(source, k, "each key once (it is drawn twice)")
         out[canonical] = (dist, k)
@@ -320,102 +303,67 @@ def load(path: str | Path) -> MonteCarlo:
     raw = sc._read_yaml(path)
     if not isinstance(raw, dict):
         raise ScenarioError(source, "(top level)", "a YAML mapping of Monte Carlo keys", raw)
-    for k in raw:
-        if k not in TOP_KEYS:
-            raise ScenarioError(source, str(k), f"one of the keys {', '.join(TOP_KEYS)} (unknown key)")
-    name = raw.get("name", path.stem)
-    description = raw.get("description", "")
-    for k, v in (("name", name), ("description", description)):
-        if not isinstance(v, str):
-            raise ScenarioError(source, k, "a string", v)
-
-    seed = raw.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ScenarioError(source, "seed", "an integer >= 0", seed)
-    samples = raw.get("samples")
-    if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= MAX_SAMPLES:
+    f = sc._Builder(source).build(_MonteCarloFile, raw)
+    name = path.stem if f.name is None else f.name
+    seed = f.seed
+    if f.samples is None:
         raise ScenarioError(source, "samples", f"an integer in [1, {MAX_SAMPLES}]",
-                            samples if "samples" in raw else "nothing (missing)")
-
-    base = raw.get("base")
-    if not isinstance(base, str) or not base:
+                            None if "samples" in raw else "nothing (missing)")
+    samples = f.samples
+    if not f.base:
         raise ScenarioError(source, "base", "the path of a scenario file, relative to this file",
-                            base if "base" in raw else "nothing (missing)")
-    base_path = path.parent / base
+                            f.base if "base" in raw else "nothing (missing)")
+    base_path = path.parent / f.base
     if not base_path.is_file():
-        raise ScenarioError(source, "base", f"an existing scenario file ({base_path} not found)", base)
+        raise ScenarioError(source, "base", f"an existing scenario file ({base_path} not found)",
+                            f.base)
     base_scenario = sc.load(base_path)          # errors name the base file and its key
     base_data = base_scenario.to_dict()
 
-    common_data, common_applied = _apply_sets(base_scenario, base_data, raw.get("set"), source, "")
+    common_data, common_applied = _apply_sets(base_scenario, base_data, f.set, source, "")
     common = _check_built(common_data, common_applied, source, "set")
     common_data = common.to_dict()
-    common_dists = _parse_distributions(raw.get("parameters"), common, source, "")
+    common_dists = _parse_distributions(f.parameters, common, source, "")
 
-    outputs = raw.get("outputs")
+    outputs = f.outputs
     if outputs is None:
         outputs = list(DEFAULT_OUTPUTS) if common.channel is not None else ["steps", "t_end"]
-    if not isinstance(outputs, list) or not outputs:
-        raise ScenarioError(source, "outputs", "a non-empty list of output names", outputs)
     for i, o in enumerate(outputs):
         if o not in CHANNEL_OUTPUTS + GENERAL_OUTPUTS:
             raise ScenarioError(source, f"outputs[{i}]", "one of "
                                 + ", ".join(CHANNEL_OUTPUTS + GENERAL_OUTPUTS), o)
         if outputs.index(o) != i:
             raise ScenarioError(source, f"outputs[{i}]", "each output once", o)
-
-    tolerances = raw.get("tolerances", list(DEFAULT_TOLERANCES))
-    what = "a non-empty list of tolerances >= 0 (um)"
-    if not isinstance(tolerances, list) or not tolerances:
-        raise ScenarioError(source, "tolerances", what, tolerances)
-    tolerances = tuple(_number(t, source, "tolerances", what) for t in tolerances)
-    if min(tolerances) < 0:
-        raise ScenarioError(source, "tolerances", what, raw["tolerances"])
-
-    variants_raw = raw.get("variants")
-    if variants_raw is None:
-        variants_raw = {"base": {}}
-    if not isinstance(variants_raw, dict) or not variants_raw:
-        raise ScenarioError(source, "variants", "a non-empty mapping of variant names to "
-                            "{set, parameters}", variants_raw)
+    tolerances = tuple(f.tolerances)
+    variants_raw = {"base": _VariantFile()} if f.variants is None else f.variants
     _check_names(source, "variants", variants_raw)
 
     variants = {}
     streams: dict[int, str] = {}
-    for vname, vraw in variants_raw.items():
+    for vname, vf in variants_raw.items():
         prefix = f"variants.{vname}."
-        vraw = {} if vraw is None else vraw
-        if not isinstance(vraw, dict):
-            raise ScenarioError(source, f"variants.{vname}", "a mapping with set and/or parameters", vraw)
-        for k in vraw:
-            if k not in VARIANT_KEYS:
-                raise ScenarioError(source, f"{prefix}{k}",
-                                    f"one of the keys {', '.join(VARIANT_KEYS)} (unknown key)")
-        vdesc = vraw.get("description", "")
-        if not isinstance(vdesc, str):
-            raise ScenarioError(source, f"{prefix}description", "a string", vdesc)
-        data, applied = _apply_sets(common, common_data, vraw.get("set"), source, prefix)
+        data, applied = _apply_sets(common, common_data, vf.set, source, prefix)
         scenario = _check_built(data, applied, source, f"{prefix}set")
         data = scenario.to_dict()                    # explicit and normalised (10 -> 10.0)
-        own = _parse_distributions(vraw.get("parameters"), scenario, source, prefix)
-        set_paths = {_path(p) for p, _ in applied}
+        own = _parse_distributions(vf.parameters, scenario, source, prefix)
+        set_paths = {keypath.format(p) for p, _ in applied}
         dists = {p: dk for p, dk in common_dists.items() if p not in set_paths and p not in own}
         dists.update(own)
         for p, (dist, k) in dists.items():
-            _leaf_type(scenario, _parts(p, source, k), source, k, section_ok=False)
+            _leaf_type(scenario, keypath.parse(p, source, k), source, k, section_ok=False)
         for parts, k in common_applied + applied:
             shadow = _shadowed(scenario, parts)
             if shadow:
                 raise ScenarioError(source, k, f"a key that takes effect ({shadow} of the base "
                                     "scenario overrides it; set that instead)")
         for p, (dist, k) in dists.items():
-            shadow = _shadowed(scenario, _parts(p, source, k))
+            shadow = _shadowed(scenario, keypath.parse(p, source, k))
             if shadow:
                 raise ScenarioError(source, k, f"a key that takes effect ({shadow} of the base "
                                     "scenario overrides it; draw that instead)")
             for value in dist.candidates():          # each value the draws can take, alone
                 trial = copy.deepcopy(data)
-                _assign(trial, _parts(p, source, k), value)
+                keypath.assign(trial, keypath.parse(p, source, k), value, source, merge=True)
                 try:
                     _build(trial, source)
                 except ScenarioError as err:
@@ -424,7 +372,8 @@ def load(path: str | Path) -> MonteCarlo:
         if dists:                                    # and all together
             trial = copy.deepcopy(data)
             for p, (dist, k) in dists.items():
-                _assign(trial, _parts(p, source, k), dist.candidates()[0])
+                keypath.assign(trial, keypath.parse(p, source, k), dist.candidates()[0], source,
+                               merge=True)
             try:
                 _build(trial, source)
             except ScenarioError as err:
@@ -440,9 +389,9 @@ def load(path: str | Path) -> MonteCarlo:
                                 f"from variant {streams[stream]}'s (rename one)")
         streams[stream] = vname
         plain = {p: d for p, (d, _) in dists.items()}
-        variants[vname] = Variant(vname, vdesc, stream, data, scenario, plain,
+        variants[vname] = Variant(vname, vf.description, stream, data, scenario, plain,
                                   _fingerprint(vname, data, plain, seed, outputs))
-    return MonteCarlo(name=name, description=description, source=source, base=str(base_path),
+    return MonteCarlo(name=name, description=f.description, source=source, base=str(base_path),
                       seed=seed, samples=samples, variants=variants, outputs=tuple(outputs),
                       tolerances=tolerances)
 
