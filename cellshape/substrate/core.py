@@ -13,7 +13,7 @@ from ..mesh import GridMesh
 from .assembly import (_Assembly, _components, _fill_reducing_order, _gradient_tensor,
                        _to_tensor, p1_gradients)
 from .kernels import _displace, _GridKernels, _lagged_strain
-from .params import SolveStats, SubstrateParams
+from .params import SolveStats, SubstrateParams, _schema
 from .solver import _Solver
 
 __all__ = ["Substrate"]
@@ -37,7 +37,8 @@ class Substrate(_Assembly, _Solver):
         (:class:`cellshape.reference.SubstrateReference`: scikit-fem assembly and spsolve
         every step), the oracle of the tests.
     rtol : float
-        Relative residual tolerance of the fast solver, ``||b - K v|| <= rtol ||b||``.
+        Relative residual tolerance of the fast solver, ``||b - K v|| <= rtol ||b||``
+        (default: the scenario schema's ``substrate.rtol``).
     convection : bool
         Include the explicit upwind transport (v . grad) eps of the material derivative.
     refactor_after : int
@@ -59,9 +60,9 @@ class Substrate(_Assembly, _Solver):
     """
 
     def __init__(self, mesh, params: SubstrateParams | None = None, dt: float = 0.1, *,
-                 fast: bool = True, rtol: float = 1e-10, convection: bool = True,
+                 fast: bool = True, rtol: float = _schema("rtol"), convection: bool = True,
                  refactor_after: int = 6, max_iterations: int = 30,
-                 extrapolate: bool = True, scheme: str = "implicit") -> None:
+                 extrapolate: bool = True, scheme: str = _schema("scheme")) -> None:
         if not dt > 0:
             raise ValueError(f"Substrate dt must be > 0 (min), got {dt}")
         if not 0 < rtol < 1:
