@@ -363,6 +363,26 @@ def test_a_killed_scheduler_gives_one_line_with_the_resume_hint(tmp_path):
     assert len(mcmod.read_samples(samples)) >= 3                   # what finished is kept
 
 
+def test_only_the_reconnect_noise_of_a_lost_scheduler_is_dropped():
+    """Under load Dask's client may give up reconnecting (30 s) before the run stops: that
+    message and the traceback of cancelled reconnect attempts are dropped, nothing else."""
+    import asyncio
+    import logging
+
+    from cellshape.montecarlo.execution import _ReconnectNoise
+
+    def record(msg, exc=None):
+        return logging.LogRecord("distributed.client", logging.ERROR, __file__, 1, msg,
+                                 (30.0,), (exc, exc(), None) if exc else None)
+
+    noise = _ReconnectNoise()
+    assert not noise.filter(record("Failed to reconnect to scheduler after %.2f seconds, "
+                                   "closing client"))
+    assert not noise.filter(record("", asyncio.CancelledError))
+    assert noise.filter(record("Worker %s failed", ValueError))
+    assert noise.filter(record("something else"))
+
+
 def test_failed_samples_are_recorded_once_and_the_run_goes_on(scheduler, tmp_path):
     mc = dict(MC, samples=10, variants={
         "wild": {"parameters": {"motility.V": {"normal": {"mean": 2.0, "sd": 3.0}}}}})

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import copy
 import logging
 import os
@@ -152,10 +151,11 @@ def _execute(mc: MonteCarlo, todo: list, path: Path, workers, scheduler, bar: Pr
 
     appender = _Appender(path)
     client, cluster, n_workers = _open_client(workers, scheduler)
+    noise = _ReconnectNoise()            # a lost scheduler gives our one line, not Dask's
+    logging.getLogger("distributed.client").addFilter(noise)
     pending = iter(todo)
     meta: dict[str, Sample] = {}
     ac = as_completed()
-    quiet = False
 
     def submit() -> bool:
         try:
@@ -180,7 +180,6 @@ def _execute(mc: MonteCarlo, todo: list, path: Path, workers, scheduler, bar: Pr
                 result = future.result()
             except CancelledError as err:
                 lost = "scheduler-connection-lost" in str(err)
-                quiet = lost
                 why = ("the connection to the scheduler was lost" if lost else
                        " ".join(str(err).split()))
                 raise MonteCarloError(str(path), "", "a cluster that keeps the tasks (Dask "
@@ -206,31 +205,19 @@ def _execute(mc: MonteCarlo, todo: list, path: Path, workers, scheduler, bar: Pr
     finally:
         bar.close()
         appender.close()
-        with _without_reconnect_noise(quiet):
-            client.close()
+        client.close()
+        logging.getLogger("distributed.client").removeFilter(noise)
         if cluster is not None:
             cluster.close()
 
 
-class _DropCancelled(logging.Filter):
-    """Drops the traceback Dask logs when closing cancels its reconnection attempts."""
+class _ReconnectNoise(logging.Filter):
+    """Drops what Dask's client logs when it loses its scheduler: its failed reconnection
+    ("Failed to reconnect ...") and the traceback of the attempts that closing cancels.
+    The run then stops with one line and the resume hint (`MonteCarloError`)."""
 
     def filter(self, record: logging.LogRecord) -> bool:
-        return not (record.exc_info and record.exc_info[0] is not None
-                    and issubclass(record.exc_info[0], asyncio.CancelledError))
-
-
-@contextlib.contextmanager
-def _without_reconnect_noise(active: bool):
-    """While a client that lost its scheduler closes: no reconnect traceback on stderr."""
-    if not active:
-        yield
-        return
-    logger, drop = logging.getLogger("distributed.client"), _DropCancelled()
-    logger.addFilter(drop)
-    try:
-        yield
-    finally:
-        logger.removeFilter(drop)
-
-
+        if record.exc_info and record.exc_info[0] is not None \
+                and issubclass(record.exc_info[0], asyncio.CancelledError):
+            return False
+        return not str(record.msg).startswith("Failed to reconnect to scheduler")
