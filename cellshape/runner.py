@@ -14,7 +14,6 @@ import contextlib
 import logging
 import math
 import signal
-import sys
 import time as wallclock
 from pathlib import Path
 
@@ -25,6 +24,7 @@ from .geometry import area_perimeter
 from .errors import OutputError
 from .output import RunWriter, package_versions
 from .phases import PhaseTracker
+from .progress import Progress
 from .scenario import Scenario
 from .simulation import KPA, Simulation, SimulationError
 
@@ -50,36 +50,6 @@ def columns_for(s: Scenario) -> list[str]:
     if s.wound is not None:
         cols += ["wound_area_ratio"]
     return cols
-
-
-class Progress:
-    """A one-line progress bar on a terminal; silent when stderr is not a TTY."""
-
-    def __init__(self, total: int, enabled: bool | None = None, stream=sys.stderr):
-        self.total, self.stream = total, stream
-        self.enabled = stream.isatty() if enabled is None else enabled
-        self.start = wallclock.perf_counter()
-        self.last = 0.0
-
-    def update(self, done: int, note: str = "") -> None:
-        if not self.enabled:
-            return
-        now = wallclock.perf_counter()
-        if now - self.last < 0.2 and done < self.total:
-            return
-        self.last = now
-        elapsed = now - self.start
-        frac = done / self.total if self.total else 1.0
-        eta = elapsed / frac - elapsed if frac > 0 else float("nan")
-        bar = "#" * int(30 * frac)
-        self.stream.write(f"\r[{bar:<30}] {done}/{self.total} steps  {elapsed:6.1f}s  "
-                          f"eta {eta:6.1f}s {note}")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            self.stream.write("\n")
-            self.stream.flush()
 
 
 class Recorder:
