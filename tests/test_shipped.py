@@ -32,11 +32,11 @@ def test_a_shipped_scenario_loads_by_name(tmp_path, monkeypatch):
 def test_the_package_data_covers_every_shipped_file():
     """pyproject's package-data globs name every shipped file (an install copies them; the
     README's `pip install .` check runs the CLI by name outside the clone)."""
+    import tomllib
     from fnmatch import fnmatch
 
-    from setuptools.config.pyprojecttoml import read_configuration
-
-    globs = read_configuration(ROOT / "pyproject.toml")["tool"]["setuptools"]["package-data"]
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    globs = config["tool"]["setuptools"]["package-data"]
     for path in shipped.directory().glob("*.yaml"):
         rel = f"scenarios/{path.name}"
         assert any(fnmatch(rel, g) for g in globs["cellshape"]), rel
