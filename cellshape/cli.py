@@ -8,6 +8,7 @@ import sys
 
 from . import __version__
 from .errors import EXIT_INTERRUPTED, CellshapeError, ScenarioError
+from .scenario import DEFAULT_LIMITS
 
 EXIT_BAD_INPUT = ScenarioError.exit_code
 
@@ -17,6 +18,19 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario value, e.g. --set motility.beta_0=5 or "
                         "--set cells[1].shape.R=4 (repeatable; VALUE is read as YAML)")
+
+
+def _limits(args):
+    """The resource caps of `scenario.check_limits` from --no-limits and --max-memory."""
+    import dataclasses
+
+    if args.max_memory is not None and not (args.max_memory > 0 and args.max_memory < 1e9):
+        raise ScenarioError("--max-memory", "", "a number of GB > 0", args.max_memory)
+    if args.no_limits:
+        return None
+    if args.max_memory is not None:
+        return dataclasses.replace(DEFAULT_LIMITS, max_memory_gb=args.max_memory)
+    return DEFAULT_LIMITS
 
 
 def _cmd_check(args) -> int:
@@ -30,12 +44,18 @@ def _cmd_check(args) -> int:
 def _cmd_run(args) -> int:
     from .output import safe_name
     from .runner import StopRequest, run
-    from .scenario import load
+    from .scenario import check_limits, load
 
     if args.seed is not None and args.seed < 0:
         raise ScenarioError("--seed", "", "an integer >= 0", args.seed)
-    scenario = load(args.scenario, args.overrides)
+    limits = _limits(args)
+    scenario = load(args.scenario, args.overrides, limits=limits)
+    source = args.scenario + (" (with --set)" if args.overrides else "")
+    check_limits(scenario, limits, source, keep_fields=not args.no_gif or args.vtk)
     out = args.out or f"results/{safe_name(scenario.name)}"
+    from .warmup import warm_up
+
+    warm_up()   # the compiled kernels, under a lock (see cellshape.warmup)
     stop = StopRequest()
     with stop.installed():
         summary, _ = run(scenario, out, seed=args.seed, gif=not args.no_gif, vtk=args.vtk,
@@ -174,6 +194,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="seed of the run (default: the scenario's seed)")
     p.add_argument("--no-gif", action="store_true", help="do not write animation.gif")
     p.add_argument("--vtk", action="store_true", help="write fields.pvd + fields/*.vtu for ParaView")
+    p.add_argument("--max-memory", type=float, metavar="GB",
+                   help="refuse a run whose estimated memory exceeds GB (default "
+                        f"{DEFAULT_LIMITS.max_memory_gb:g}; README, Limits)")
+    p.add_argument("--no-limits", action="store_true",
+                   help="lift the caps on steps, output rows, mesh vertices and memory")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_run)
 
@@ -253,7 +278,7 @@ def main(argv: list[str] | None = None) -> int:
     default_showwarning = warnings.showwarning
     warnings.showwarning = one_line
     try:
-        if args.func in (_cmd_run, _cmd_validate, _cmd_bench):
+        if args.func in (_cmd_validate, _cmd_bench):   # `run`: after its scenario is checked
             from .warmup import warm_up
 
             warm_up()   # the compiled kernels, under a lock (see cellshape.warmup)
@@ -264,6 +289,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("cellshape: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except MemoryError:
+        print("cellshape: error: out of memory (the estimate of README, Limits, was passed: "
+              "lower mesh.h, time.t_end or the outputs)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

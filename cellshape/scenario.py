@@ -11,9 +11,12 @@ state only what differs.  Units: um, min, kg; stresses in kg/(um min^2) (= 277.7
 from __future__ import annotations
 
 import dataclasses
+import errno
 import math
 import os
 import re
+import stat
+import time
 import types
 import warnings
 import typing
@@ -28,6 +31,8 @@ from .errors import ScenarioError, ScenarioWarning, _repr_prefix, _show  # noqa:
 
 MAX_FILE_BYTES = 1_000_000
 MAX_YAML_ALIASES = 100
+MAX_YAML_DEPTH = 32          # collections inside collections; a scenario needs 6
+MAX_PARSE_SECONDS = 2.0      # of the event pass that checks the caps above
 
 
 class _Loader(yaml.SafeLoader):
@@ -84,12 +89,36 @@ def _yaml(text: str) -> Any:
         raise yaml.MarkedYAMLError(problem=_one_line(f"a value that cannot be read: {err}")) from None
 
 
+def _bounded(text: str, source: str) -> None:
+    """Refuse YAML that is too deep, has too many aliases or parses too long, from its
+    events alone (PyYAML's composer and constructor are quadratic in the nesting depth: a
+    1 MB ``[[[...]]]`` took minutes; the event pass stops at the first excess)."""
+    aliases = depth = 0
+    deadline = time.monotonic() + MAX_PARSE_SECONDS
+    for k, event in enumerate(yaml.parse(text, Loader=_Loader)):
+        if isinstance(event, yaml.AliasEvent):
+            aliases += 1
+        elif isinstance(event, yaml.CollectionStartEvent):
+            depth += 1
+            if depth > MAX_YAML_DEPTH:
+                mark = event.start_mark
+                raise ScenarioError(source, "", f"YAML nested at most {MAX_YAML_DEPTH} levels "
+                                    f"deep (a scenario needs 6), got deeper at line "
+                                    f"{mark.line + 1}, column {mark.column + 1}")
+        elif isinstance(event, yaml.CollectionEndEvent):
+            depth -= 1
+        if k % 1000 == 999 and time.monotonic() > deadline:
+            raise ScenarioError(source, "", f"a YAML file that parses within "
+                                f"{MAX_PARSE_SECONDS:g} s (stopped after {k + 1} events)")
+    if aliases > MAX_YAML_ALIASES:
+        raise ScenarioError(source, "", f"at most {MAX_YAML_ALIASES} YAML aliases", aliases)
+
+
 def _parse(text: str, source: str) -> Any:
-    """YAML text -> plain data, with the alias cap; errors as one-line ScenarioErrors."""
+    """YAML text -> plain data, with the depth, alias and time caps; errors as one-line
+    ScenarioErrors."""
     try:
-        aliases = sum(isinstance(e, yaml.AliasEvent) for e in yaml.parse(text, Loader=_Loader))
-        if aliases > MAX_YAML_ALIASES:
-            raise ScenarioError(source, "", f"at most {MAX_YAML_ALIASES} YAML aliases", aliases)
+        _bounded(text, source)
         return _yaml(text)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
@@ -506,8 +535,20 @@ def _check_scenario(s: Scenario, fail, warn) -> None:
             warn(f"{key}: E_c * time.dt = {E_c * s.time.dt:g} >= 1: the spring update of Eq 7.12 "
                  "overshoots the template each step (decaying oscillation); use a smaller time.dt")
 
-    from shapely.geometry import Polygon
+    from shapely.geometry import Polygon, box
 
+    walls, channel_x = [], None
+    if s.channel is not None:      # the channel's wall material: |y - y_axis| > w(x) / 2
+        c = s.channel
+        edges = [c.x_start, c.x_start + c.lc_length_before,
+                 c.x_start + c.lc_length_before + c.snb_length,
+                 c.x_start + c.lc_length_before + c.snb_length + c.lc_length_after]
+        widths = [c.lc_width, c.snb_width, c.lc_width]
+        names = ["the first large channel", "the subnuclear barrier", "the second large channel"]
+        channel_x = (edges[0], edges[-1])
+        for x0, x1, w, name in zip(edges, edges[1:], widths, names):
+            walls.append((f"the upper wall of {name}", box(x0, c.y_axis + w / 2, x1, H)))
+            walls.append((f"the lower wall of {name}", box(x0, 0.0, x1, c.y_axis - w / 2)))
     polygons = []
     for i, cell in enumerate(s.cells):
         params = {k: v for k, v in dataclasses.asdict(cell.shape).items() if k != "kind"}
@@ -520,6 +561,15 @@ def _check_scenario(s: Scenario, fail, warn) -> None:
         polygon = Polygon(nodes)
         if not polygon.is_valid:
             fail(f"cells[{i}].shape", "parameters that give a simple (non-self-intersecting) polygon")
+        overlaps = [(polygon.intersection(wall).area, name, wall) for name, wall in walls]
+        area, name, wall = max(overlaps, key=lambda o: o[0], default=(0.0, None, None))
+        if area > 1e-12:                               # named: the wall it overlaps most
+            x0, y0, x1, y1 = wall.bounds
+            side = f"y >= {y0:g}" if y1 >= H else f"y <= {y1:g}"
+            fail(f"cells[{i}].centre", "a cell in the channel's free region or wholly outside "
+                 f"the channel (x in [{channel_x[0]:g}, {channel_x[1]:g}] um), not overlapping "
+                 f"its walls: cell {i} overlaps {name} (x in [{x0:g}, {x1:g}], {side} um)",
+                 list(cell.centre))
         for j, other in enumerate(polygons):
             if polygon.intersects(other):
                 fail(f"cells[{i}].centre", f"a cell that does not overlap cells[{j}]", list(cell.centre))
@@ -527,16 +577,152 @@ def _check_scenario(s: Scenario, fail, warn) -> None:
 
 
 # ---------------------------------------------------------------------------------------
+# Resource limits: what a run would need, estimated at load (before anything is allocated).
+
+@dataclass(frozen=True)
+class Limits:
+    """Caps on what one run may need, checked at load (`check_limits`; README "Limits").
+
+    ``cellshape run/check --no-limits`` lifts them all, ``--max-memory GB`` sets the
+    memory cap.  A run above a cap stops at load with one line giving the estimate.
+    """
+    max_steps: int = 10_000_000          # time steps, t_end / dt
+    max_output_rows: int = 20_000_000    # rows of timeseries.csv (output times x cells)
+    max_vertices: int = 2_000_000        # mesh vertices
+    max_memory_gb: float = 8.0           # estimated peak resident memory (GB = 1e9 bytes)
+
+
+DEFAULT_LIMITS = Limits()
+
+#: Memory model of a run (bytes), from peak RSS measured on this project's scenarios:
+#: 150 MB of code and libraries plus ~15 kB per mesh vertex (matrices, factorisations,
+#: fields: 205-1020 MB measured for 3.6k-58k vertices), the trajectory (8 bytes x 5 per
+#: step and cell), ~800 bytes per recorded row, the node arrays of every output time and,
+#: for the GIF/VTK, c, v and u (5 values) per vertex and output time.
+MEMORY_BASE = 150e6
+MEMORY_PER_VERTEX = 15e3
+MEMORY_PER_ROW = 800.0
+
+
+def _ceil(v: float) -> float:
+    """math.ceil as a float, for counts too large for exact integers (inf stays inf)."""
+    return float(math.ceil(v)) if v < 1e15 else float(v)
+
+
+def _lines(a: float, b: float, h: float, h_coarse: float, ratio: float, band) -> float:
+    """Number of grid lines `mesh.graded_lines` makes on [a, b] (within one or two a side),
+    in closed form and floating point: nothing is allocated, any h gives a number."""
+    if band is None:
+        return _ceil((b - a) / h_coarse - 1e-9) + 1
+    lo, hi = min(max(band[0], a), b), min(max(band[1], a), b)
+    n = _ceil((hi - lo) / h - 1e-9) if hi > lo else 0.0
+    h_band = (hi - lo) / n if n else h
+
+    def side(length):
+        if length <= 0:
+            return 0.0
+        if ratio <= 1.0 or h_band * ratio >= h_coarse:
+            return _ceil(length / min(h_band * ratio, h_coarse))
+        k = _ceil(math.log(h_coarse / h_band) / math.log(ratio))    # terms until h_coarse
+        grown = h_band * ratio * (ratio ** min(k, 1e4) - 1) / (ratio - 1)
+        if length <= grown:
+            return _ceil(math.log1p(length * (ratio - 1) / (h_band * ratio)) / math.log(ratio))
+        return k + _ceil((length - grown) / h_coarse)
+    return n + 1 + side(lo - a) + side(b - hi)
+
+
+def mesh_vertices(s: "Scenario") -> float:
+    """Vertices of the scenario's mesh (as `simulation.build_mesh` makes it), estimated
+    without building it."""
+    W, H, m = s.domain.width, s.domain.height, s.mesh
+    if m.h_coarse is None:
+        return float(_lines(0, W, m.h, m.h, 1.0, None) * _lines(0, H, m.h, m.h, 1.0, None))
+    x_band, y_band = m.x_band, m.y_band
+    if s.channel is not None and (x_band is None or y_band is None):
+        c = s.channel
+        radius = max([_cell_radius(cell.shape) for cell in s.cells], default=0.0)
+        reach = max(c.lc_width, 2 * radius) + 5.0
+        x_end = c.x_start + c.lc_length_before + c.snb_length + c.lc_length_after
+        x_band = x_band or (max(0.0, c.x_start - reach - 5.0), min(W, x_end + 10.0))
+        half = max(c.lc_width / 2, radius) + 5.0
+        y_band = y_band or (max(0.0, c.y_axis - half), min(H, c.y_axis + half))
+    return float(_lines(0, W, m.h, m.h_coarse, m.ratio, x_band)
+                 * _lines(0, H, m.h, m.h_coarse, m.ratio, y_band))
+
+
+def _cell_radius(shape) -> float:
+    return {"circle": lambda: shape.R, "ellipse": lambda: max(shape.a, shape.b),
+            "hypocycloid": lambda: shape.a}[shape.kind]()
+
+
+def estimate(s: "Scenario", keep_fields: bool = False) -> dict:
+    """What a run of `s` needs: steps, output rows, mesh vertices, memory (bytes)."""
+    steps = s.time.t_end / s.time.dt                           # may be inf: nothing is built
+    outputs = steps / s.time.output_every + 2
+    cells = len(s.cells)
+    rows = outputs * cells
+    vertices = mesh_vertices(s)
+    nodes = sum(s.cell_param(i, "n_nodes") for i in range(cells))
+    memory = (MEMORY_BASE + MEMORY_PER_VERTEX * vertices + 40.0 * (steps + 1) * cells
+              + MEMORY_PER_ROW * rows + outputs * (16.0 * nodes + 150.0 * cells)
+              + (40.0 * vertices * outputs if keep_fields else 0.0))
+    return {"steps": steps, "output_rows": rows, "vertices": vertices, "memory": memory}
+
+
+def check_limits(s: "Scenario", limits: Limits | None = DEFAULT_LIMITS, source: str = "<scenario>",
+                 keep_fields: bool = False) -> dict:
+    """Refuse (ScenarioError, one line with the estimate) a run above one of `limits`."""
+    need = estimate(s, keep_fields)
+    if limits is None:
+        return need
+    gb = need["memory"] / 1e9
+    lift = "--no-limits lifts the caps"
+    problems = [
+        ("time", need["steps"] > limits.max_steps,
+         f"at most {limits.max_steps:,} time steps, got t_end / dt = {s.time.t_end:g} / "
+         f"{s.time.dt:g} = {need['steps']:.3g} steps"),
+        ("time.output_every", need["output_rows"] > limits.max_output_rows,
+         f"at most {limits.max_output_rows:,} rows of timeseries.csv, got "
+         f"{need['output_rows']:.3g} (output times x {len(s.cells)} cells)"),
+        ("mesh.h", need["vertices"] > limits.max_vertices,
+         f"a mesh of at most {limits.max_vertices:,} vertices, got about "
+         f"{need['vertices']:.3g} vertices for h = {s.mesh.h:g} um"),
+        ("(resources)", gb > limits.max_memory_gb,
+         f"a run needing at most {limits.max_memory_gb:g} GB of memory (--max-memory), got "
+         f"an estimated {gb:.3g} GB ({need['steps']:.3g} steps, {need['output_rows']:.3g} "
+         f"output rows, {need['vertices']:.3g} mesh vertices"
+         + (", fields kept for the GIF/VTK" if keep_fields else "") + ")"),
+    ]
+    for key, over, text in problems:
+        if over:
+            raise ScenarioError(source, key, f"{text}; {lift}")
+    return need
+
+
+# ---------------------------------------------------------------------------------------
 # Reading files and overrides.
 
 def _read_yaml(path: Path) -> Any:
     source = str(path)
-    try:
-        with path.open("rb") as stream:
-            raw = stream.read(MAX_FILE_BYTES + 1)
-            size = os.fstat(stream.fileno()).st_size
+    try:   # O_NONBLOCK: opening a FIFO does not wait for a writer; it is then refused
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
     except OSError as err:
         raise ScenarioError(source, "", "a readable file", err.strerror) from None
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        if stat.S_ISDIR(mode):
+            raise ScenarioError(source, "", "a readable file", os.strerror(errno.EISDIR))
+        kind = ("a directory" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode)
+                else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "a socket"
+                if stat.S_ISSOCK(mode) else "something else")
+        raise ScenarioError(source, "", f"a regular file (this is {kind})")
+    with os.fdopen(fd, "rb") as stream:
+        try:
+            raw = stream.read(MAX_FILE_BYTES + 1)
+            size = os.fstat(fd).st_size
+        except OSError as err:
+            raise ScenarioError(source, "", "a readable file", err.strerror) from None
     if len(raw) > MAX_FILE_BYTES:
         got = f"{size} bytes" if size > MAX_FILE_BYTES else f"more than {MAX_FILE_BYTES} bytes"
         raise ScenarioError(source, "", f"a scenario file under {MAX_FILE_BYTES} bytes", got)
@@ -561,14 +747,19 @@ def apply_override(data: dict, assignment: str, source: str) -> dict:
     path = path.strip()
     parts = keypath.parse(path, origin)
     try:
+        if text.strip():
+            _bounded(text, origin)
         value = _yaml(text) if text.strip() else None
     except yaml.YAMLError:
         value = text
     return keypath.assign(data, parts, value, origin)
 
 
-def from_data(data: Any, source: str = "<scenario>", overrides: typing.Sequence[str] = ()) -> Scenario:
-    """Build and check a Scenario from plain data (as read from YAML)."""
+def from_data(data: Any, source: str = "<scenario>", overrides: typing.Sequence[str] = (),
+              limits: Limits | None = None) -> Scenario:
+    """Build and check a Scenario from plain data (as read from YAML); `limits` (default
+    None: no caps; `cellshape run` passes `DEFAULT_LIMITS`) bounds what the run may need
+    (`check_limits`)."""
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -585,19 +776,23 @@ def from_data(data: Any, source: str = "<scenario>", overrides: typing.Sequence[
         warnings.warn(f"{where}: {message}", ScenarioWarning, stacklevel=4)
 
     _check_scenario(scenario, builder.fail, warn)
+    if limits is not None:
+        check_limits(scenario, limits, where)
     return scenario
 
 
-def load(path: str | Path, overrides: typing.Sequence[str] = ()) -> Scenario:
+def load(path: str | Path, overrides: typing.Sequence[str] = (),
+         limits: Limits | None = None) -> Scenario:
     """Read, check and freeze the scenario in `path`, after applying `overrides`.
 
     `path` may also be the name of a shipped scenario (``migration``; see
     :mod:`cellshape.shipped`) when no such file exists.
     """
     path = shipped.resolve(path)
-    return from_data(_read_yaml(path), str(path), overrides)
+    return from_data(_read_yaml(path), str(path), overrides, limits)
 
 
-def loads(text: str, source: str = "<string>", overrides: typing.Sequence[str] = ()) -> Scenario:
+def loads(text: str, source: str = "<string>", overrides: typing.Sequence[str] = (),
+          limits: Limits | None = None) -> Scenario:
     """As `load`, from YAML text."""
-    return from_data(_parse(text, source), source, overrides)
+    return from_data(_parse(text, source), source, overrides, limits)

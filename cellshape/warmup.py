@@ -24,7 +24,9 @@ _WARM_UP_SCENARIO = {
     "signal": {"D": 874.5, "sources": [{"x": 120, "y": 30, "engulf": False}]},
     "motility": {"mechanism": "chemotaxis"},
     "cell_defaults": {"traction": 20.0, "phenotype": "cancer"},
-    "cells": [{"centre": [30, 30], "shape": {"kind": "circle", "R": 9}}],
+    # R = 7.5: the cell touches both walls of the 15 um LC (nodes on them: the wall
+    # kernels run) without overlapping them (a scenario may not start a cell in a wall)
+    "cells": [{"centre": [30, 30], "shape": {"kind": "circle", "R": 7.5}}],
     "channel": {"x_start": 15, "y_axis": 30},
 }
 

@@ -358,6 +358,13 @@ def documents(draw):
                        lc_width=lc, snb_width=snb, lc_length_before=rest * k[0] / 64,
                        snb_length=rest * (k[1] - k[0]) / 64, lc_length_after=rest * (64 - k[1]) / 64)
         doc["channel"] = channel
+        x_end, r = W, 0.4 * pitch               # every outline lies within 0.4 pitch
+
+        def clear_of_the_walls(cell):           # outside the channel, or in its narrowest lumen
+            cx, cy = cell["centre"]
+            return cx + r < x_start or cx - r > x_end or abs(cy - channel["y_axis"]) + r < snb / 2
+        if "cells" in doc:
+            doc["cells"] = [c for c in doc["cells"] if clear_of_the_walls(c)]
     elif draw(maybe):
         doc["channel"] = None
     if draw(st.integers(0, 2)) == 0:
