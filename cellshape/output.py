@@ -13,6 +13,11 @@ Files written into the output directory:
 - ``cells.npz``: ``t`` (n_out,), and ``cell<i>`` (n_out, N_i, 2) node coordinates (um).
 - ``summary.json``: status, scenario name, seed, versions, steps, wall time, final values.
 - PNG plots and ``animation.gif`` (`plots`), ``fields/*.vtu`` + ``fields.pvd`` (`write_vtk`).
+
+The directory is a transactional store (`RunWriter`): locked, marked ``running`` before the
+first step, every file written in ``.cellshape-tmp/`` and renamed into place when complete,
+summary.json last with the true status; `run_status` reads it (``killed`` for a run that
+died without writing its summary).
 """
 from __future__ import annotations
 

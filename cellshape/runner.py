@@ -3,10 +3,12 @@
 Outputs (see `output`): scenario.yaml, timeseries.csv, cells.npz, summary.json, PNG plots,
 animation.gif, and with `vtk=True` a ParaView series fields.pvd + fields/*.vtu of c, v, u.
 
-A run that fails numerically (`SimulationError`) or is interrupted (Ctrl-C, SIGTERM) still
-leaves every file consistent: the CSV holds every row recorded so far, cells.npz the same
-output times, and summary.json says ``status: failed`` (with the reason) or
-``status: interrupted``.
+A run that fails (any exception: recorded as ``failed`` with its class and message) or is
+interrupted (Ctrl-C, SIGTERM) still leaves every file consistent: the CSV holds every row
+recorded so far, cells.npz the same output times, and summary.json, written last, says
+``status: failed`` (with the reason) or ``status: interrupted``; a run killed outright
+leaves ``status: running``, which ``cellshape status`` reports as ``killed``
+(`output.RunWriter`, `output.run_status`).
 """
 from __future__ import annotations
 
