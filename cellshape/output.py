@@ -263,12 +263,20 @@ class RunWriter:
                         "started": datetime.datetime.now(datetime.timezone.utc).isoformat(
                             timespec="seconds"),
                         "seed": seed}
+        self._marked = False                      # summary.json says running (ours)
         try:
             self._open(scenario_yaml, scenario_name, steps_planned)
         except BaseException as err:
+            problem = output_error(err) if isinstance(err, OSError) else err
+            if self._marked:                      # the truth, if it can still be written
+                with contextlib.suppress(OSError):
+                    write_json_atomic(self.dir / SUMMARY, {
+                        "kind": RUN_KIND, "status": "failed", "reason": f"{type(problem).__name__}: "
+                        f"{problem}", "scenario": scenario_name, **self.started,
+                        "cellshape_version": __version__, "steps_planned": steps_planned})
             self._release()
-            if isinstance(err, OSError):
-                raise output_error(err) from None
+            if problem is not err:
+                raise problem from None
             raise
 
     # ----------------------------------------------------------------- set-up
@@ -285,6 +293,7 @@ class RunWriter:
         write_json_atomic(self.dir / SUMMARY, {
             "kind": RUN_KIND, "status": "running", "reason": None, "scenario": scenario_name,
             **self.started, "cellshape_version": __version__, "steps_planned": steps_planned})
+        self._marked = True
         self._remove_old_outputs()
         self.staging = self.dir / STAGING
         os.mkdir(self.staging, 0o755)             # fresh: nothing planted in it

@@ -373,3 +373,18 @@ def test_a_second_sigint_stops_at_once_without_a_traceback(tmp_path):
     assert "Traceback" not in stderr
     summary = _consistent(out, "interrupted")
     assert summary["steps"] < summary["steps_planned"]
+
+
+def test_an_output_error_after_the_running_mark_records_failed(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "run"
+    assert main(["run", TWO_CELLS, "--out", str(out), "--set", "time.t_end=0.3", "--no-gif",
+                 "-q"]) == 0
+
+    def denied(path):
+        raise PermissionError(errno.EACCES, "Permission denied", str(path))
+
+    monkeypatch.setattr(output, "_remove", denied)      # the old files cannot be removed
+    assert main(["run", TWO_CELLS, "--out", str(out), "--set", "time.t_end=0.3", "-q"]) == 3
+    assert _one_line(capsys.readouterr().err).endswith(": Permission denied")
+    status, summary = output.run_status(out)
+    assert status == "failed" and summary["reason"].startswith("OutputError: ")
