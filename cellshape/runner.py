@@ -334,22 +334,24 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
     sim = Simulation(scenario, seed=seed, fast=fast)
     resolved = scenario.replace(seed=sim.seed)
     writer = None
-    if out_dir is not None:
-        with signals_deferred():
+    with signals_deferred():
+        if out_dir is not None:
             writer = RunWriter(out_dir, columns_for(scenario), resolved.dump(), seed=sim.seed,
                                scenario_name=scenario.name, steps_planned=sim.n_steps)
-    rec = Recorder(sim, writer, keep_fields=(gif or vtk) and out_dir is not None)
-    bar = Progress(sim.n_steps, progress)
-    status, reason, error = _advance(sim, rec, bar, stop)
-    with signals_deferred():
-        bar.close()
-        summary = summarise(sim, rec, status, reason, wallclock.perf_counter() - start)
-    if writer is None:
-        return summary, rec
+        rec = Recorder(sim, writer, keep_fields=(gif or vtk) and out_dir is not None)
+        bar = Progress(sim.n_steps, progress)
+    summary, error, data_done = None, None, False
     try:
+        status, reason, error = _advance(sim, rec, bar, stop)
+        with signals_deferred():
+            bar.close()
+            summary = summarise(sim, rec, status, reason, wallclock.perf_counter() - start)
+        if writer is None:
+            return summary, rec
         if error is None:
             with signals_deferred():
                 writer.finish_data()
+                data_done = True
         if error is None and rec.times and (plots or gif or vtk):
             if hasattr(stop, "at_once"):
                 stop.at_once = True        # from here a signal stops at once
@@ -358,10 +360,7 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
                 with signals_deferred():
                     writer.publish()
             except KeyboardInterrupt:
-                summary["status"] = "interrupted"
-                summary["reason"] = ("interrupted by signal while the figures were drawn "
-                                     "(time series complete, figures not written)"
-                                     if status == "completed" else summary["reason"])
+                _interrupted(summary, status)
             except OutputError:
                 raise
             except Exception as err:       # a figure that cannot be drawn: the run says so
@@ -370,11 +369,25 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
                 log.info("figures failed: %s", err, exc_info=log.isEnabledFor(logging.INFO))
     except OutputError as err:
         error = err
-        summary["status"], summary["reason"] = "failed", f"OutputError: {err}"
-    if error is not None:
-        writer.abort()
-    summary["wall_time_s"] = wallclock.perf_counter() - start
-    with signals_deferred():
+    except KeyboardInterrupt:              # a signal between the guarded parts
+        if writer is None:
+            raise
+        with signals_deferred():
+            if summary is None:
+                summary = summarise(sim, rec, "interrupted", "interrupted by signal",
+                                    wallclock.perf_counter() - start)
+            else:
+                _interrupted(summary, summary["status"])
+    with signals_deferred():               # the commit: summary.json last, whatever came
+        if error is None and not data_done:
+            try:
+                writer.finish_data()
+            except OutputError as err:
+                error = err
+        if error is not None:
+            summary["status"], summary["reason"] = "failed", f"OutputError: {error}"
+            writer.abort()
+        summary["wall_time_s"] = wallclock.perf_counter() - start
         try:
             writer.commit(summary)
         except OutputError as err:
@@ -382,3 +395,11 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
     if error is not None:
         raise error
     return summary, rec
+
+
+def _interrupted(summary: dict, status: str) -> None:
+    """Record an interrupt that came after the time loop (while the figures were drawn)."""
+    summary["status"] = "interrupted"
+    if status == "completed":
+        summary["reason"] = ("interrupted by signal while the figures were drawn (time series "
+                             "complete, figures not written)")

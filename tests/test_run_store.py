@@ -357,13 +357,14 @@ def test_sigterm_while_the_gif_is_written_stops_at_once_and_consistently(tmp_pat
     assert not (out / "animation.gif").exists() and not (out / "csi_area.png").exists()
 
 
-def test_a_second_sigint_stops_at_once_without_a_traceback(tmp_path):
+@pytest.mark.parametrize("gap", [0.0, 0.003, 0.02, 0.2])     # s between the two signals
+def test_a_second_sigint_stops_at_once_without_a_traceback(tmp_path, gap):
     out = tmp_path / "run"
     proc = _start("run", MIGRATION, "--out", str(out), "--set", "time.t_end=5000", "-q")
     try:
         _wait_for(lambda: _streamed_rows(out) > 40, "the run streamed rows")
         proc.send_signal(signal.SIGINT)
-        time.sleep(0.02)
+        time.sleep(gap)
         proc.send_signal(signal.SIGINT)
         _, stderr = proc.communicate(timeout=60)
     finally:
