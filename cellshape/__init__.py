@@ -7,7 +7,8 @@ import logging
 
 __version__ = "0.1.0"
 
-from .errors import (CellshapeError, MonteCarloError, OutputError, ScenarioError,  # noqa: E402
+from .errors import (CellshapeError, MonteCarloError, OutputConflictError,  # noqa: E402
+                     OutputError, ScenarioError,
                      SimulationError, SolverError)
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())

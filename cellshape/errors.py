@@ -14,9 +14,13 @@ class                   exit  meaning
 `SolverError`           1     a field solver that did not converge
 `MonteCarloError`       1     a Monte Carlo run that cannot go on (damaged results
                               file, lost scheduler, ...)
-`OutputError`           3     an output directory that cannot be used (locked by
-                              another run, not a cellshape run, permission, disk
-                              full)
+`OutputConflictError`   2     an output directory that is not this run's to write
+                              (another run is writing to it, it holds files that
+                              are not a cellshape run's, a Monte Carlo store of
+                              another definition): choose another ``--out``
+`OutputError`           3     an output directory or file the system refuses
+                              (permission, not a directory, disk full) or a
+                              damaged results file
 ======================  ====  ===================================================
 
 An interrupted run (Ctrl-C, SIGTERM) exits 130.  This module imports nothing of the package.
@@ -27,7 +31,8 @@ import dataclasses
 from typing import Any
 
 __all__ = ["CellshapeError", "ScenarioError", "ScenarioWarning", "SimulationError",
-           "SolverError", "MonteCarloError", "OutputError", "EXIT_INTERRUPTED"]
+           "SolverError", "MonteCarloError", "OutputError", "OutputConflictError",
+           "EXIT_INTERRUPTED"]
 
 EXIT_INTERRUPTED = 130
 
@@ -137,3 +142,10 @@ class OutputError(CellshapeError):
     def __init__(self, path: str, problem: str):
         self.path, self.problem = path, problem
         super().__init__(f"{path}: {problem}")
+
+
+class OutputConflictError(OutputError):
+    """An output directory that belongs to another run or holds someone else's files: the
+    user must choose another one (a usage error, like bad input: exit 2)."""
+
+    exit_code = 2

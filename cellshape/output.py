@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .errors import OutputError
+from .errors import OutputConflictError, OutputError
 
 log = logging.getLogger(__name__)
 
@@ -312,7 +312,7 @@ class RunWriter:
             os.close(fd)
             owner = read_json_nofollow(self.dir / SUMMARY) or {}
             pid = f" (pid {owner['pid']})" if isinstance(owner, dict) and owner.get("pid") else ""
-            raise OutputError(str(self.dir), f"another cellshape run is writing to this "
+            raise OutputConflictError(str(self.dir), f"another cellshape run is writing to this "
                                              f"directory{pid}; choose another --out") from None
         self._lock_fd = fd
 
@@ -322,7 +322,7 @@ class RunWriter:
             return
         summary = read_json_nofollow(self.dir / SUMMARY)
         if not is_run_summary(summary):
-            raise OutputError(str(self.dir), f"is not empty and not a cellshape run (no "
+            raise OutputConflictError(str(self.dir), f"is not empty and not a cellshape run (no "
                                              f"{SUMMARY} of a run; {len(entries)} entries); "
                                              "refusing to write into it: choose another --out")
         self.previous = summary.get("status")

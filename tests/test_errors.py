@@ -26,6 +26,8 @@ def test_exit_codes_distinguish_bad_input_from_a_failed_run_and_an_unusable_dire
     assert errors.ScenarioError.exit_code == 2
     assert errors.SimulationError.exit_code == errors.SolverError.exit_code == 1
     assert errors.OutputError.exit_code == 3
+    assert errors.OutputConflictError.exit_code == 2        # choose another --out
+    assert issubclass(errors.OutputConflictError, errors.OutputError)
     message = str(errors.ScenarioError("a.yaml", "cells[0].E_c", "a number > 0", -1))
     assert message == "a.yaml: cells[0].E_c: expected a number > 0, got -1"
     assert str(errors.OutputError("out/x", "disk full")) == "out/x: disk full"

@@ -266,7 +266,7 @@ def test_a_damaged_middle_line_or_a_changed_definition_is_refused(reference, tmp
     fd = os.open(busy / mcmod.LOCK_FILE, os.O_RDWR | os.O_CREAT)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)
-        assert main(["montecarlo", str(path), "--out", str(busy), "-q"]) == 3
+        assert main(["montecarlo", str(path), "--out", str(busy), "-q"]) == 2
     finally:
         os.close(fd)
     err = capsys.readouterr().err
@@ -276,7 +276,7 @@ def test_a_damaged_middle_line_or_a_changed_definition_is_refused(reference, tmp
                                    "motility.mu_m": {"uniform": [0.6, 1.0]}})
     other = write_mc(tmp_path / "changed", changed)
     shutil.copytree(ref_out, tmp_path / "copy")
-    assert main(["montecarlo", str(other), "--out", str(tmp_path / "copy"), "-q"]) == 3
+    assert main(["montecarlo", str(other), "--out", str(tmp_path / "copy"), "-q"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "same Monte Carlo definition" in err
     assert (tmp_path / "copy" / "samples.jsonl").read_bytes() == (ref_out / "samples.jsonl").read_bytes()
@@ -319,7 +319,7 @@ def test_a_store_of_another_definition_is_refused_whole(reference, tmp_path, cap
     shutil.copytree(ref_out, tmp_path / "copy")
     before = (tmp_path / "copy" / "samples.jsonl").read_bytes()
     assert main(["montecarlo", str(other), "--out", str(tmp_path / "copy"), "-q",
-                 "--no-plots"]) == 3
+                 "--no-plots"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1, err
     assert "expected samples of this Monte Carlo file's variants (slow, chemo2; got 'chemo')" in err

@@ -163,7 +163,7 @@ def test_a_second_run_into_a_running_directory_is_refused_and_the_first_is_intac
     try:
         _wait_for(lambda: _streamed_rows(out) > 20, "the first run streamed rows")
         second = _cli("run", TWO_CELLS, "--out", str(out), "--set", "time.t_end=1", "-q")
-        assert second.returncode == 3
+        assert second.returncode == 2
         line = _one_line(second.stderr)
         assert line == (f"cellshape: error: {out}: another cellshape run is writing to this "
                         f"directory (pid {first.pid}); choose another --out")
@@ -214,7 +214,7 @@ def test_a_symlinked_summary_or_a_foreign_directory_is_refused_untouched(tmp_pat
     foreign.mkdir()
     (foreign / "thesis.tex").write_text("do not touch\n")
     code = main(["run", TWO_CELLS, "--out", str(foreign), "--set", "time.t_end=0.5", "-q"])
-    assert code == 3
+    assert code == 2
     assert _one_line(capsys.readouterr().err) == (
         f"cellshape: error: {foreign}: is not empty and not a cellshape run (no summary.json "
         "of a run; 1 entries); refusing to write into it: choose another --out")
@@ -228,7 +228,7 @@ def test_a_symlinked_summary_or_a_foreign_directory_is_refused_untouched(tmp_pat
     real = tmp_path / "a-summary.json"
     real.write_text(json.dumps({"status": "completed", "steps_planned": 1}))
     (planted / "summary.json").symlink_to(real)
-    assert main(["run", TWO_CELLS, "--out", str(planted), "--set", "time.t_end=0.5", "-q"]) == 3
+    assert main(["run", TWO_CELLS, "--out", str(planted), "--set", "time.t_end=0.5", "-q"]) == 2
     assert json.loads(real.read_text()) == {"status": "completed", "steps_planned": 1}
 
 

@@ -6,7 +6,7 @@ import logging
 import os
 from pathlib import Path
 
-from ..errors import OutputError
+from ..errors import OutputConflictError, OutputError
 from ..output import jsonable
 from .spec import MAX_SAMPLES
 
@@ -115,12 +115,12 @@ def read_samples(path: str | Path, repair: bool = False, variants: dict | None =
         if variants is not None:
             v = record["variant"]
             if v not in variants:
-                raise OutputError(str(path), f"line {no}: expected samples of this Monte Carlo "
+                raise OutputConflictError(str(path), f"line {no}: expected samples of this Monte Carlo "
                                              f"file's variants ({', '.join(variants)}; got "
                                              f"{v!r}): the file was written by another "
                                              "definition; use another --out")
             if record["definition"] != variants[v]:
-                raise OutputError(str(path), f"variant {v}: expected samples of the same Monte "
+                raise OutputConflictError(str(path), f"variant {v}: expected samples of the same Monte "
                                              "Carlo definition (the file or its base scenario "
                                              "changed since these samples; use another --out)")
         records.append(record)
@@ -141,7 +141,7 @@ def _lock(out: Path) -> int:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
         os.close(fd)
-        raise OutputError(str(out), "another `cellshape montecarlo` is writing to this "
+        raise OutputConflictError(str(out), "another `cellshape montecarlo` is writing to this "
                                     "output directory") from None
     return fd
 
