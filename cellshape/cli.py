@@ -110,7 +110,9 @@ def _cmd_montecarlo(args) -> int:
         import distributed  # noqa: F401 - importing it sets its loggers up; quieten them after
 
         logging.getLogger("distributed").setLevel(logging.ERROR)
-    out = args.out or f"results/{mc.name}"
+    from .output import safe_name
+
+    out = args.out or f"results/{safe_name(mc.name)}"     # one path component, as for runs
 
     def on_term(signum, frame):
         raise KeyboardInterrupt

@@ -389,3 +389,22 @@ def test_an_output_error_after_the_running_mark_records_failed(tmp_path, monkeyp
     assert _one_line(capsys.readouterr().err).endswith(": Permission denied")
     status, summary = output.run_status(out)
     assert status == "failed" and summary["reason"].startswith("OutputError: ")
+
+
+def test_a_monte_carlo_name_is_one_path_component_too(tmp_path, monkeypatch):
+    from cellshape import montecarlo
+
+    seen = {}
+
+    def fake_run(mc, out, **kwargs):
+        seen["out"] = out
+        return {"variants": {}}
+
+    mc_file = tmp_path / "mc.yaml"
+    mc_file.write_text(Path(ROOT / "scenarios/mak2013_snb10.yaml").read_text()
+                       .replace("name: mak2013_snb10", "name: ../../escaped")
+                       .replace("base: microtube_snb10.yaml",
+                                f"base: {ROOT / 'scenarios/microtube_snb10.yaml'}"))
+    monkeypatch.setattr(montecarlo, "run", fake_run)
+    assert main(["montecarlo", str(mc_file), "-q"]) == 0
+    assert seen["out"] == "results/_.._escaped"
