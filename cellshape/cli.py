@@ -143,7 +143,8 @@ def _cmd_validate(args) -> int:
         result = fe_convergence(levels=args.levels, n_nodes=args.nodes, forces=args.forces,
                                 exclude_radius=args.exclude_radius)
         if args.json:
-            keys = ("observed_rate", "rates", "h", "errors", "pairwise_rates")
+            keys = ("observed_rate", "pairwise_rates", "pairwise_errors", "rates_vs_finest",
+                    "rates", "h", "errors", "theory")
             out = {k: result[k] for k in keys if k in result}
             out["configuration"] = {"n_nodes": args.nodes, "forces": args.forces,
                                     "exclude_radius": args.exclude_radius}
@@ -155,15 +156,16 @@ def _cmd_validate(args) -> int:
                                           if args.exclude_radius else "") + ".")
         print("L2 error of the velocity against the finest mesh (the thesis's measure):")
         print(f"{'h':>10} {'L2 error':>12} {'rate':>7} {'rate (consecutive meshes)':>26}")
-        rates = [float("nan")] + list(result["rates"])
-        pair = [float("nan")] + list(result.get("pairwise_rates", [])) + [float("nan")]
+        rates = [float("nan")] + list(result["rates_vs_finest"])
+        pair = [float("nan")] + list(result["pairwise_rates"]) + [float("nan")]
         for h, e, r, q in zip(result["h"], result["errors"], rates, pair):
             print(f"{h:10.4g} {e:12.4e} {r:7.3f} {q:26.3f}")
-        print(f"observed rate {result['observed_rate']:.4f} (thesis: 1.8998; P1 theory for a "
-              "smooth solution: 2)")
-        print("Note: with point forces sparser than the mesh (e.g. --nodes 40) v has a log")
-        print("singularity at each force and the global L2 rate is ~1 (theory); away from the")
-        print("forces (--exclude-radius 0.1) or with smoothed forces (--forces gaussian) it is 2.")
+        print(f"observed rate {result['observed_rate']:.4f}: the last consecutive-mesh rate "
+              "(the rates against the finest mesh are biased upwards at the last level); "
+              "thesis: 1.8998")
+        print(f"Theory: {result['theory']}.")
+        print("(--forces gaussian: smooth forces; --exclude-radius 0.1: the error away from the "
+              "force points; --nodes 40: point forces sparser than the mesh.)")
         return 0
     raise AssertionError(args.what)
 

@@ -35,7 +35,8 @@ nu = 0.3, mu_1 = mu_2 = 1, alpha = 0.1, 10 steps of dt = 0.1; tests/test_verific
   errors ``C h^p`` aligned between levels the last ratio is ``2^p + 1`` instead of
   ``2^p`` (p = 1.5 reads as 1.94).  The consecutive-mesh rates
   ``log2(|v_k - v_{k+1}| / |v_{k+1} - v_{k+2}|)`` are returned too
-  (``pairwise_rates``), free of that bias.
+  (``pairwise_rates``), free of that bias; the last of them is the headline
+  ``observed_rate``.
 * P sets the strain: the singular strain at the force points grows like 1/h, and the
   (1 - tr eps) and rotation terms of Eq 7.2 are nonlinear, so with strains of order one
   near the points the far field stops converging cleanly (P = 1: max strain 0.39 on the
@@ -49,7 +50,16 @@ import time
 
 import numpy as np
 
-__all__ = ["circle_traction", "fe_convergence"]
+__all__ = ["THEORY", "circle_traction", "fe_convergence"]
+
+#: The expected L2 order of the velocity per force model (printed with every result).
+THEORY = {
+    "dirac": ("Dirac point loads make v log-singular at each force point; on uniform meshes "
+              "the global L2 error of P1 elements is then O(h) (rate 1), O(h^2 |log h|) away "
+              "from the points or for point forces denser than the mesh"),
+    "gaussian": ("Gaussian-smoothed forces (thesis Part II) give a smooth solution, for which "
+                 "P1 elements recover the L2 error O(h^2) (rate 2)"),
+}
 
 
 def circle_traction(n_nodes: int = 40, radius: float = 0.3, centre=(0.5, 0.5),
@@ -109,10 +119,13 @@ def fe_convergence(levels: int = 5, h0: float = 1.0 / 8.0, *, n_nodes: int = 40,
 
     Returns
     -------
-    dict with ``observed_rate`` (the last rate against the finest mesh), ``rates``,
-    ``h`` (spacings of the compared levels), ``errors`` (L2 errors against the finest
-    mesh), ``pairwise_errors`` (``||v_k - v_{k+1}||``) and ``pairwise_rates``,
-    ``max_strain`` (largest |eps| component on the finest mesh), ``seconds``.
+    dict with ``observed_rate`` (the headline: the last consecutive-mesh rate,
+    ``pairwise_rates[-1]``, free of the finest-mesh bias), ``pairwise_errors``
+    (``||v_k - v_{k+1}||``) and ``pairwise_rates`` (``log2`` of their ratios), ``h``
+    (spacings of the compared levels), ``errors`` (L2 errors against the finest mesh) and
+    ``rates_vs_finest`` (their rates; also under the old name ``rates``), ``theory``
+    (the expected order for the ``forces`` given, one sentence), ``max_strain`` (largest
+    |eps| component on the finest mesh), ``seconds``.
     """
     import skfem
     from scipy.spatial import cKDTree
@@ -154,8 +167,10 @@ def fe_convergence(levels: int = 5, h0: float = 1.0 / 8.0, *, n_nodes: int = 40,
     rates = np.log2(errors[:-1] / errors[1:])
     pair_rates = np.log2(pairwise[:-1] / pairwise[1:])
     return {
-        "observed_rate": float(rates[-1]),
+        "observed_rate": float(pair_rates[-1]),
+        "rates_vs_finest": rates.tolist(),
         "rates": rates.tolist(),
+        "theory": THEORY[forces],
         "h": hs[:-1],
         "errors": errors.tolist(),
         "pairwise_errors": pairwise.tolist(),

@@ -31,8 +31,19 @@ def test_validate_fe_convergence_json_reports_second_order():
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout)
     assert result["observed_rate"] >= 1.8
-    assert len(result["rates"]) == len(result["h"]) - 1
-    assert result["observed_rate"] == result["rates"][-1]
+    assert len(result["rates_vs_finest"]) == len(result["h"]) - 1
+    assert result["observed_rate"] == result["pairwise_rates"][-1]   # the headline (issue 14)
+    assert "O(h)" in result["theory"]
+
+
+def test_validate_fe_convergence_gaussian_headline_is_the_last_consecutive_rate():
+    proc = _cli("validate", "fe-convergence", "--forces", "gaussian", "--json")
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert result["observed_rate"] == result["pairwise_rates"][-1]
+    assert result["observed_rate"] >= 1.8, result
+    assert "O(h^2)" in result["theory"]
+    assert len(result["pairwise_rates"]) == len(result["rates_vs_finest"])
 
 
 def test_run_writes_every_result_file_and_vtk(tmp_path, capsys):

@@ -37,7 +37,7 @@ def test_second_order_with_smooth_forces():
 
 def test_second_order_away_from_the_point_forces():
     r = fe_convergence(exclude_radius=0.1)
-    assert r["observed_rate"] >= 1.8, r
+    assert r["rates_vs_finest"][-1] >= 1.8, r
     assert r["pairwise_rates"][-1] >= 1.6, r  # h^2 |log h| between 1/64 and 1/128 reads 1.78
     assert r["max_strain"] < 0.02  # the linear regime the rates refer to
     assert r["seconds"] < 30
