@@ -11,10 +11,29 @@ times t, centre x_c, front (largest node x) and rear (smallest node x) - the pha
    until the rear passes s1;
 4. from the rear passing s1 until the front reaches x_end or the run ends.
 
+**Observation.**  The phases are detected on the transit *as observed*: with
+``observe_every = tau`` (min; the scenario key ``phases.observe_every``) the centre,
+front and rear are read at the fixed times ``t_0 + m tau`` (m = 0, 1, ...), the
+trajectory linearly interpolated between the two time steps around each (an observation
+time within 1e-9 tau of a step time takes that step's sample exactly), like the frames
+of the experiment's time-lapse.  Everything below - events, fall-backs, labels - is then
+defined on the observations, not on the time steps.  Why: the fall-back of phase 3 is a
+running-maximum statistic of a path with a random walk (increment sigma_rw sqrt(dt) per
+step, 0.26 um at dt = 0.07 against the 0.5 um tolerance), so read at every step it grows
+as dt shrinks (the maximum of a Brownian path sampled every dt misses ~0.58 sigma
+sqrt(dt)); read on a grid fixed in minutes it does not depend on dt.  When tau is a
+multiple of dt the observations are step samples, whose random-walk part has the exact
+distribution of the continuous path at those times for every dt, and only the O(dt)
+error of the drift remains.  ``observe_every = None`` reads every step (the old
+behaviour, dt-dependent); with ``observe_every == dt`` the labels are exactly those of
+the per-step detection.  The default and its measurement: see
+``cellshape.scenario.Phases`` and validation/mak2013/convergence.py.
+
 Decisions (the thesis and MODEL.md leave these open):
 
-* **event times are the first sample time at which the condition holds** (no
-  interpolation), so every event is late by less than one sampling interval.  "Reaches"
+* **event times are the first observation time at which the condition holds** (no
+  interpolation between observations), so every event is late by less than one
+  observation interval.  "Reaches"
   and "passes" are ``>=``: front >= x_start, front >= s0, rear >= s1, front >= x_end.
 * Events are first passages searched in order: each is looked for only at or after the
   previous one, so phases never overlap and a later re-crossing (a cell backing out of
@@ -61,6 +80,7 @@ __all__ = [
     "detect_phases",
     "fallback_profile",
     "max_fallback",
+    "observe",
     "phase3_probability",
     "sections",
     "window_speed",
@@ -78,6 +98,9 @@ class Phases:
 
     Attributes
     ----------
+    times : (n,) float array
+        The observation times (min): the sample times, or the fixed grid of
+        ``observe_every``.
     intervals : dict
         ``{"1": (start, end) | None, ..., "4": ...}`` times (min).
     durations : dict
@@ -85,7 +108,7 @@ class Phases:
     phase3 : bool
         Whether the cell fell back by more than ``tolerance`` while in the SNB.
     labels : (n,) int array
-        Per-sample phase: 0 before, 1-4, 5 after the front reached x_end.
+        Per-observation phase: 0 before, 1-4, 5 after the front reached x_end.
     events : dict
         First-sample times (min) of "enter" (front >= x_start), "s0" (front >= s0),
         "phase3", "s1" (rear >= s1), "exit" (front >= x_end); None if not reached.
@@ -101,6 +124,7 @@ class Phases:
         Label of the last sample (the phase the run ended in).
     """
 
+    times: np.ndarray
     intervals: dict
     durations: dict
     phase3: bool
@@ -111,6 +135,75 @@ class Phases:
     complete: bool
     exited: bool
     last_phase: int
+
+
+class _Grid:
+    """Fixed observation times t_0 + m tau of a growing sampled trajectory (tau in min).
+
+    :meth:`add` takes the next sample (t, values) and returns the observations (time,
+    values) that fall in (t_previous, t]: the first sample is the observation at t_0,
+    and an observation time within 1e-9 tau of t is taken at t with the sample itself
+    (so with tau == dt the observations are the samples, bit for bit); the others are
+    the linear interpolation between the previous sample and this one.  ``tau = None``:
+    every sample is an observation.
+    """
+
+    __slots__ = ("tau", "eps", "t0", "m", "prev")
+
+    def __init__(self, tau: float | None):
+        if tau is not None and not (tau > 0.0 and np.isfinite(tau)):
+            raise ValueError(f"observe_every must be a positive number of minutes or None, got {tau}")
+        self.tau = None if tau is None else float(tau)
+        self.eps = 0.0 if tau is None else 1e-9 * float(tau)
+        self.t0 = None
+        self.m = 0          # index of the next observation time
+        self.prev = None    # previous sample (t, values)
+
+    def add(self, t: float, values: tuple) -> list:
+        if self.tau is None:
+            return [(t, values)]
+        out = []
+        if self.t0 is None:
+            self.t0, self.m = t, 1
+            out.append((t, values))
+        else:
+            tp, vp = self.prev
+            while True:
+                tm = self.t0 + self.m * self.tau
+                if tm > t + self.eps:
+                    break
+                if tm >= t - self.eps:
+                    out.append((t, values))
+                else:
+                    w = (tm - tp) / (t - tp)
+                    out.append((tm, tuple(a + w * (b - a) for a, b in zip(vp, values))))
+                self.m += 1
+        self.prev = (t, values)
+        return out
+
+
+def observe(t, *series, every: float | None):
+    """The trajectory as observed every ``every`` minutes (see the module docstring).
+
+    t : (n,) non-decreasing sample times (min); series : (n,) arrays (e.g. centre x,
+    front, rear in um).  Returns (tau, *observed): the observation times t_0 + m every
+    up to t[-1] (min) and each series linearly interpolated there.  ``every = None``
+    returns the inputs unchanged.
+    """
+    t, *series = _as_series(t, *series)
+    if every is None:
+        return (t, *series)
+    if np.any(np.diff(t) < 0.0):
+        raise ValueError("observe: sample times t must be non-decreasing")
+    grid = _Grid(every)
+    times, values = [], []
+    rows = np.column_stack(series).tolist() if series else [[]] * t.size
+    for tk, row in zip(t.tolist(), rows):
+        for tm, v in grid.add(tk, tuple(row)):
+            times.append(tm)
+            values.append(v)
+    obs = np.asarray(values, dtype=float).reshape(len(times), len(series))
+    return (np.asarray(times, dtype=float), *(obs[:, j].copy() for j in range(len(series))))
 
 
 def _as_series(*arrays):
@@ -165,8 +258,17 @@ def fallback_profile(centre_x, front, rear, *, s0: float, s1: float) -> np.ndarr
     return _profile(centre_x, front, rear, float(s0), float(s1))[0]
 
 
-def max_fallback(centre_x, front, rear, *, s0: float, s1: float) -> float:
-    """Largest value of :func:`fallback_profile` (um); phase 3 <=> max_fallback > tolerance."""
+def max_fallback(centre_x, front, rear, *, s0: float, s1: float, t=None,
+                 observe_every: float | None = None) -> float:
+    """Largest value of :func:`fallback_profile` (um); phase 3 <=> max_fallback > tolerance.
+
+    With ``observe_every`` (min) the series are first observed at that interval
+    (:func:`observe`; needs the sample times ``t``, min), as in :func:`detect_phases`.
+    """
+    if observe_every is not None:
+        if t is None:
+            raise ValueError("max_fallback: observe_every needs the sample times t")
+        _, centre_x, front, rear = observe(t, centre_x, front, rear, every=observe_every)
     return float(np.max(fallback_profile(centre_x, front, rear, s0=s0, s1=s1)))
 
 
@@ -185,7 +287,8 @@ def phase3_probability(max_fallbacks, tolerances):
 
 
 def detect_phases(t, centre_x, front, rear, *, x_start: float, s0: float, s1: float,
-                  x_end: float, tolerance: float = 0.5) -> Phases:
+                  x_end: float, tolerance: float = 0.5,
+                  observe_every: float | None = None) -> Phases:
     """Split one sampled transit into the phases of Mak et al. (MODEL.md section 6).
 
     Parameters
@@ -201,14 +304,19 @@ def detect_phases(t, centre_x, front, rear, *, x_start: float, s0: float, s1: fl
     tolerance : float
         Fall-back tolerance for phase 3 (um, default 0.5; P(phase 3) is very sensitive
         to it - report it with every probability).
+    observe_every : float or None
+        Observation interval tau (min): the phases are detected on the trajectory
+        observed at t_0 + m tau (:func:`observe`); None: at every sample.
 
     Returns
     -------
     Phases
+        Its ``times`` are the observation times and ``labels`` are per observation.
     """
     t, centre_x, front, rear = _as_series(t, centre_x, front, rear)
     if np.any(np.diff(t) < 0.0):
         raise ValueError("detect_phases: sample times t must be non-decreasing")
+    t, centre_x, front, rear = observe(t, centre_x, front, rear, every=observe_every)
     if not x_start <= s0 < s1 <= x_end:
         raise ValueError(
             f"detect_phases: need x_start <= s0 < s1 <= x_end, got {x_start}, {s0}, {s1}, {x_end}"
@@ -244,6 +352,7 @@ def detect_phases(t, centre_x, front, rear, *, x_start: float, s0: float, s1: fl
         durations[key] = t1 - float(t[i0])
 
     return Phases(
+        times=t,
         intervals=intervals,
         durations=durations,
         phase3=i_p3 is not None,
@@ -268,15 +377,18 @@ class PhaseTracker:
     instead of detect_phases' O(n) a call.  The running maximum of the centre and the
     first-passage indices are the state carried from sample to sample.
 
-    Parameters are those of :func:`detect_phases`: x_start, s0, s1, x_end (um) and
-    tolerance (um).
+    Parameters are those of :func:`detect_phases`: x_start, s0, s1, x_end (um),
+    tolerance (um) and observe_every (min).  With ``observe_every`` the samples given
+    to :meth:`update` (the time steps) are observed on its fixed grid as in
+    detect_phases, :attr:`n` counts observations and :attr:`label` is the label of the
+    latest observation at or before the latest sample.
     """
 
     __slots__ = ("x_start", "s0", "s1", "x_end", "tolerance", "n", "max_fallback",
-                 "_t_last", "_enter", "_s0", "_p3", "_s1", "_exit", "_run_max")
+                 "_t_last", "_enter", "_s0", "_p3", "_s1", "_exit", "_run_max", "_grid", "front", "samples")
 
     def __init__(self, *, x_start: float, s0: float, s1: float, x_end: float,
-                 tolerance: float = 0.5):
+                 tolerance: float = 0.5, observe_every: float | None = None):
         if not x_start <= s0 < s1 <= x_end:
             raise ValueError(
                 f"PhaseTracker: need x_start <= s0 < s1 <= x_end, got {x_start}, {s0}, {s1}, {x_end}"
@@ -294,13 +406,30 @@ class PhaseTracker:
         # first-passage sample indices (None: not yet)
         self._enter = self._s0 = self._p3 = self._s1 = self._exit = None
         self._run_max = 0.0
+        self._grid = _Grid(observe_every)
+        #: samples given to :meth:`update` (time steps; n counts observations)
+        self.samples = 0
+        #: front (largest node x, um) at the latest observation; NaN before the first
+        self.front = float("nan")
 
     def update(self, t: float, centre_x: float, front: float, rear: float) -> int:
-        """Add the next sample (min, um, um, um) and return the label of it (0-5)."""
+        """Add the next sample (min, um, um, um) and return the current label (0-5)."""
         t, cx, front, rear = float(t), float(centre_x), float(front), float(rear)
         if self._t_last is not None and t < self._t_last:
             raise ValueError("PhaseTracker: sample times t must be non-decreasing")
         self._t_last = t
+        self.samples += 1
+        for _, (ox, of, orr) in self._grid.add(t, (cx, front, rear)):
+            self._observe(ox, of, orr)
+        return self.label if self.n else BEFORE
+
+    @property
+    def exited(self) -> bool:
+        """Whether the front has been observed at or beyond x_end after phase 4 began."""
+        return self._exit is not None
+
+    def _observe(self, cx: float, front: float, rear: float) -> None:
+        self.front = front
         k = self.n
         self.n = k + 1
         if self._enter is None and front >= self.x_start:
@@ -330,7 +459,6 @@ class PhaseTracker:
                     self._p3 = k
         if self._s1 is not None and self._exit is None and front >= self.x_end:
             self._exit = k
-        return self.label
 
     @property
     def label(self) -> int:

@@ -25,7 +25,6 @@ from . import __version__
 from .geometry import area_perimeter
 from .errors import OutputError
 from .output import RunWriter, package_versions
-from .phases import PhaseTracker
 from .progress import Progress
 from .scenario import Scenario
 from .simulation import KPA, Simulation, SimulationError
@@ -60,8 +59,8 @@ class Recorder:
     A row's centre, front and rear are those of the step's trajectory row
     (``Simulation.track``: node mean, largest and smallest node x of the final nodes of
     the step), its area, perimeter and CSI come from one `geometry.area_perimeter` call,
-    and the phase column from a `phases.PhaseTracker` fed the trajectory rows since the
-    last output: the same values as ``cell.centre``, ``cell.area``, ``cell.perimeter``,
+    and the phase column from ``Simulation.tracker(0)`` (a `phases.PhaseTracker` fed the
+    trajectory rows since it was last asked): the same values as ``cell.centre``, ``cell.area``, ``cell.perimeter``,
     ``cell.csi`` and ``sim.phases(0).labels[-1]``, without re-detecting the phases over
     the whole trajectory at every output (O(n) an output, O(n^2) a run).
     """
@@ -75,26 +74,13 @@ class Recorder:
         self.fields: list[dict[str, np.ndarray]] = []
         self.wound: list[np.ndarray] = []
         self.sources_on: list[np.ndarray] = []
-        self._tracker: PhaseTracker | None = None
-        self._tracked = 0          # trajectory rows of cell 0 given to the tracker
 
     def _phase(self) -> int | None:
         """Phase label of cell 0 at the current step (``sim.phases(0).labels[-1]``)."""
         sim = self.sim
         if sim.channel is None or not sim.cells:
             return None
-        upto = sim.step_index + 1
-        if self._tracker is None or upto < self._tracked:
-            ch = sim.channel
-            self._tracker = PhaseTracker(x_start=ch.x_start, s0=ch.snb_start, s1=ch.snb_end,
-                                         x_end=ch.x_end, tolerance=sim.scenario.phases.tolerance)
-            self._tracked = 0
-        tracker, track = self._tracker, sim.track
-        for k in range(self._tracked, upto):
-            t, cx, _, front, rear = track[k, 0].tolist()
-            tracker.update(t, cx, front, rear)
-        self._tracked = upto
-        return tracker.label
+        return sim.tracker(0).label
 
     def __call__(self) -> None:
         sim = self.sim

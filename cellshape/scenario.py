@@ -329,6 +329,9 @@ class Wound:
 @dataclass(frozen=True)
 class Phases:
     tolerance: float = _f(0.5, non_negative, "phase-3 fall-back tolerance of the centre (um); MODEL.md 6")
+    observe_every: float | None = _f(
+        None, positive, "observation interval of the transit (min): centre, front and rear read "
+        "at fixed times, interpolated between steps (phases.py); null: every step (dt-dependent)")
 
 
 @dataclass(frozen=True)

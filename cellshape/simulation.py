@@ -43,7 +43,7 @@ from . import cells as cellmod
 from . import contact, coupling, geometry, shapes
 from . import channel as channelmod
 from .mesh import GridMesh, graded_grid, uniform_grid
-from .phases import detect_phases, max_fallback
+from .phases import PhaseTracker, detect_phases
 from .errors import SimulationError  # noqa: F401 (re-exported)
 from .scenario import Scenario
 
@@ -223,6 +223,7 @@ class Simulation:
         self.track = np.full((self.n_steps + 1, len(self.cells), 5), np.nan)
         self._offsets = np.cumsum([0] + [c.n_nodes for c in self.cells])
         self._located: tuple[np.ndarray, coupling.Located] | None = None  # nodes, their location
+        self._trackers: list[PhaseTracker] = []   # per cell, fed lazily (`tracker`)
         self._track_now()
 
     # ---------------------------------------------------------------- the step
@@ -541,25 +542,41 @@ class Simulation:
             row[i, 4] = x[:, 0].min()
 
     def phases(self, i: int = 0):
-        """Transit phases of cell i so far (MODEL.md 6), or None without a channel."""
+        """Transit phases of cell i so far as observed (MODEL.md 6), or None without a channel."""
         if self.channel is None:
             return None
         tr = self.track[: self.step_index + 1, i]
         ch = self.channel
         return detect_phases(tr[:, 0], tr[:, 1], tr[:, 3], tr[:, 4], x_start=ch.x_start,
                              s0=ch.snb_start, s1=ch.snb_end, x_end=ch.x_end,
-                             tolerance=self.scenario.phases.tolerance)
+                             tolerance=self.scenario.phases.tolerance,
+                             observe_every=self.scenario.phases.observe_every)
+
+    def tracker(self, i: int = 0) -> PhaseTracker:
+        """Cell i's `phases.PhaseTracker` (channel only) fed the trajectory up to this step:
+        its ``label`` is ``phases(i).labels[-1]`` and ``front`` the latest observed front."""
+        ch = self.channel
+        while len(self._trackers) < len(self.cells):
+            self._trackers.append(PhaseTracker(
+                x_start=ch.x_start, s0=ch.snb_start, s1=ch.snb_end, x_end=ch.x_end,
+                tolerance=self.scenario.phases.tolerance,
+                observe_every=self.scenario.phases.observe_every))
+        tracker = self._trackers[i]
+        for t, cx, _, front, rear in self.track[tracker.samples: self.step_index + 1, i].tolist():
+            tracker.update(t, cx, front, rear)
+        return tracker
 
     def transit_done(self) -> bool:
-        """True once every cell's front has reached the channel exit."""
+        """True once every cell's front has been observed at the channel exit (at an
+        observation time of ``phases.observe_every``; at this step if that is None)."""
         if self.channel is None:
             return False
         x_end = self.channel.x_end
-        return all(front >= x_end for front in self.track[self.step_index, :, 3].tolist())
+        return all(self.tracker(i).front >= x_end for i in range(len(self.cells)))
 
     def max_fallback(self, i: int = 0) -> float:
-        tr = self.track[: self.step_index + 1, i]
-        return max_fallback(tr[:, 1], tr[:, 3], tr[:, 4], s0=self.channel.snb_start, s1=self.channel.snb_end)
+        """Cell i's largest observed fall-back in the SNB so far (um; `phases.max_fallback`)."""
+        return self.tracker(i).max_fallback
 
     def wound_area_ratio(self) -> float | None:
         if self.wound is None:
