@@ -35,6 +35,63 @@ PHASES = ["1", "2", "3", "4"]
 Z95 = 1.959964
 
 
+#: Thesis Table 7.6: samples n and "Monte Carlo error of the occurrence of phase 3" e.
+THESIS_TABLE_7_6 = {"chemotaxis": (1400, 9.2171e-3), "v10": (1390, 9.7022e-3),
+                    "v6_15": (1360, 1.2102e-2), "v6_20": (1378, 1.0621e-2)}
+
+
+def thesis_implied(n: int, e: float) -> dict:
+    """P(phase 3) implied by Table 7.6's n and MC error e, in the two readings of e.
+
+    Absolute error (the standard error of a proportion), e = sqrt(p (1-p) / n):
+    p (1 - p) = n e^2, so p = (1 -+ sqrt(1 - 4 n e^2)) / 2 (two roots, p and 1 - p).
+    Relative error (thesis chapter 3: r.e. = sigma / (|mu| sqrt(n)), sigma^2 = p (1-p)),
+    e = sqrt((1 - p) / (p n)): n e^2 = (1 - p) / p, so p = 1 / (1 + n e^2).
+    """
+    q = n * e * e
+    root = math.sqrt(1.0 - 4.0 * q)
+    return {"n": n, "mc_error": e, "n_e2": q,
+            "absolute": ((1.0 - root) / 2.0, (1.0 + root) / 2.0),
+            "relative": 1.0 / (1.0 + q)}
+
+
+def relative_error(p: float, n: int) -> float:
+    """The thesis's relative MC error of a proportion, sqrt((1 - p) / (p n)) (chapter 3)."""
+    return math.sqrt((1.0 - p) / (p * n)) if n and p > 0 else float("nan")
+
+
+def thesis_section(table: dict) -> tuple[list[str], dict]:
+    """Report lines: the thesis-implied P(phase 3) beside ours, both error readings."""
+    lines = ["## The thesis's P(phase 3), implied by Table 7.6", "",
+             "Table 7.6 states, per mechanism, the number of samples n and the \"Monte Carlo "
+             "error of the occurrence of phase 3\" e, not P(phase 3) itself (Fig 7.14 shows it "
+             "only as a bar).  For a proportion p the error is sqrt(p(1-p)/n) if absolute, "
+             "or sqrt((1-p)/(p n)) if relative, as chapter 3 defines the relative MC error "
+             "(r.e. = sigma / (|mu| sqrt n)).  Solving for p:", "",
+             "* absolute: p(1-p) = n e^2, p = (1 - sqrt(1 - 4 n e^2)) / 2 or its complement;",
+             "* relative: n e^2 = (1-p)/p, p = 1 / (1 + n e^2).", "",
+             "| mechanism | n | e | n e^2 | implied P, absolute reading | implied P, relative "
+             "reading | ours: P ± absolute MC error | ours: relative MC error | ours: n |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    implied = {}
+    for name, (n, e) in THESIS_TABLE_7_6.items():
+        d = thesis_implied(n, e)
+        implied[name] = d
+        ours = table.get(name)
+        if ours is not None and ours[2]:
+            p, ea, m = ours
+            cells = f"{p:.3f} ± {ea:.3f} | {relative_error(p, m):.3f} | {m}"
+            d["ours"] = {"p": p, "absolute_error": ea, "relative_error": relative_error(p, m), "n": m}
+        else:
+            cells = "- | - | -"
+        lines.append(f"| {name} | {n} | {e:.4g} | {d['n_e2']:.4f} | {d['absolute'][0]:.3f} "
+                     f"(or {d['absolute'][1]:.3f}) | {d['relative']:.3f} | {cells} |")
+    lines += ["", "The thesis does not say which reading it uses; chapter 3 reports both errors "
+              "and names the relative one separately, so either is possible.  The experiment's "
+              "P(phase 3) stays unknown (see experiment.yaml).", ""]
+    return lines, implied
+
+
 def load_samples(directory: Path) -> dict[str, list[dict]]:
     by_variant: dict[str, list[dict]] = {}
     with open(directory / "samples.jsonl", encoding="utf-8") as fh:
@@ -111,8 +168,12 @@ def build_report(results: Path, refined: Path | None) -> tuple[str, dict]:
         lines.append(f"| {name} | {n} | {fmt_p(p, e, n)} | {exp_text} |")
     if exp_p["value"] is None:
         lines += ["", f"(1) Experimental P(phase 3): {exp_p['missing']}; no comparison is made."]
-    lines += ["", "P(phase 3) ± its Monte Carlo error sqrt(p(1-p)/n); the 95% interval is Wilson's.",
-              "", "## Phase durations (min; completed transits in which the phase occurs)", "",
+    lines += ["", "P(phase 3) ± its (absolute) Monte Carlo error sqrt(p(1-p)/n); the 95% interval "
+              "is Wilson's.  The relative MC error sqrt((1-p)/(p n)) the thesis uses in chapter 3 "
+              "is in the next table.", ""]
+    thesis_lines, implied = thesis_section(table)
+    lines += thesis_lines
+    lines += ["## Phase durations (min; completed transits in which the phase occurs)", "",
               "| variant | " + " | ".join(f"phase {ph}: median (95%), n" for ph in PHASES) + " |",
               "|---|" + "---|" * len(PHASES)]
     medians: dict[str, dict[str, float]] = {}
@@ -131,7 +192,7 @@ def build_report(results: Path, refined: Path | None) -> tuple[str, dict]:
         "Experimental durations: " + experiment["phase_durations_min"]["1"]["missing"] + ".", ""]
 
     # ---- the thesis's findings
-    findings = {}
+    findings = {"thesis_implied_p_phase3": implied}
     lines += ["## The thesis's findings", ""]
     if {"chemotaxis", "v10"} <= table.keys():
         (p1, e1, _), (p2, e2, _) = table["chemotaxis"], table["v10"]
