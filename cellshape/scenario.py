@@ -330,8 +330,10 @@ class Wound:
 class Phases:
     tolerance: float = _f(0.5, non_negative, "phase-3 fall-back tolerance of the centre (um); MODEL.md 6")
     observe_every: float | None = _f(
-        None, positive, "observation interval of the transit (min): centre, front and rear read "
-        "at fixed times, interpolated between steps (phases.py); null: every step (dt-dependent)")
+        0.07, positive, "observation interval of the transit (min): centre, front and rear read "
+        "at fixed times, interpolated between steps (phases.py); null: every step (dt-dependent). "
+        "0.07 (4.2 s frames): P(phase 3) and the durations are the same at dt 0.07, 0.035, "
+        "0.0175 (validation/mak2013/convergence.py)")
 
 
 @dataclass(frozen=True)
