@@ -12,6 +12,7 @@ from cellshape.phases import (
     detect_phases,
     fallback_profile,
     max_fallback,
+    observe,
     phase3_probability,
     sections,
     window_speed,
@@ -270,24 +271,31 @@ def test_window_speed_recovers_drift_and_averages_noise():
 
 
 # ------------------------------------------------ PhaseTracker: the last label, online
-def assert_tracker_is_detect_phases_on_every_prefix(t, c, front, rear, tol, geom=GEOM):
+def assert_tracker_is_detect_phases_on_every_prefix(t, c, front, rear, tol, geom=GEOM,
+                                                    observe_every=None):
     """Feed the samples one by one; after each, the tracker must say what detect_phases
     says on the samples so far (last label, phase 3, max fall-back)."""
-    tracker = PhaseTracker(**geom, tolerance=tol)
+    tracker = PhaseTracker(**geom, tolerance=tol, observe_every=observe_every)
     labels = []
     for k in range(t.size):
         label = tracker.update(t[k], c[k], front[k], rear[k])
         ph = detect_phases(t[:k + 1], c[:k + 1], front[:k + 1], rear[:k + 1], **geom,
-                           tolerance=tol)
+                           tolerance=tol, observe_every=observe_every)
         assert label == tracker.label == ph.labels[-1] == ph.last_phase, (k, tol)
         assert tracker.phase3 == ph.phase3, (k, tol)
         assert tracker.max_fallback == ph.max_fallback or (
             np.isnan(tracker.max_fallback) and np.isnan(ph.max_fallback)), (k, tol)
-        assert tracker.n == k + 1
+        assert tracker.n == ph.times.size and tracker.samples == k + 1
+        if observe_every is None:
+            assert tracker.n == k + 1
         labels.append(label)
     # no label is revised later: the prefix labels are the full run's labels
-    full = detect_phases(t, c, front, rear, **geom, tolerance=tol)
-    np.testing.assert_array_equal(labels, full.labels)
+    full = detect_phases(t, c, front, rear, **geom, tolerance=tol, observe_every=observe_every)
+    if observe_every is None:
+        np.testing.assert_array_equal(labels, full.labels)
+    else:   # the label after each sample is that of the latest observation at or before it
+        idx = np.searchsorted(full.times, t + 1e-9 * observe_every, side="right") - 1
+        np.testing.assert_array_equal(labels, full.labels[idx])
     return full
 
 
@@ -361,3 +369,105 @@ def test_tracker_matches_detect_phases_on_snb10_transits():
             with_p3 += ph.phase3
             without_p3 += not ph.phase3
     assert with_p3 >= 3 and without_p3 >= 3
+
+
+# ------------------------------------------------ observation at a fixed interval (issue 14)
+def sim_times(dt, t_end):
+    """Step times as the simulation makes them: round(k dt, 12)."""
+    return np.array([round(k * dt, 12) for k in range(int(round(t_end / dt)) + 1)])
+
+
+def smooth_transit(t):
+    """A smooth centre path that stops and falls back 1.2 um in the SNB (um, t in min)."""
+    # forward at 10 um/min, back at 15 um/min for 0.25 min from t = 5.2 (centre ~ 40: in
+    # the SNB), a fall-back of 3.75 um, then forward again
+    c = -12.0 + 10.0 * t - 25.0 * np.clip(t - 5.2, 0.0, 0.25) + 25.0 * np.clip(t - 5.45, 0.0, 0.25)
+    return c
+
+
+@pytest.mark.parametrize("every", [0.07, 0.14, 0.5])
+def test_observed_phases_do_not_depend_on_dt(every):
+    """The same continuous transit sampled at five step sizes (some not dividing the
+    observation interval): the observed events are the same grid times and the largest
+    fall-back agrees to the interpolation error; read at every step they do not."""
+    results, per_step = [], []
+    for dt in (0.07, 0.035, 0.0175, 0.01, 0.007):
+        t = sim_times(dt, 12.6)             # 12.6 min: a whole number of every step size
+        c = smooth_transit(t)
+        ph = detect_phases(t, c, c + HALF, c - HALF, **GEOM, tolerance=0.5, observe_every=every)
+        results.append(ph)
+        per_step.append(detect_phases(t, c, c + HALF, c - HALF, **GEOM, tolerance=0.5))
+    ref = results[-1]
+    for ph in results:
+        assert ph.events == ref.events
+        assert ph.durations == ref.durations
+        assert ph.phase3 == ref.phase3
+        assert ph.max_fallback == pytest.approx(ref.max_fallback, abs=1e-9)
+        np.testing.assert_array_equal(ph.labels, ref.labels)
+        np.testing.assert_allclose(ph.times, ref.times, rtol=0, atol=1e-9)
+    # the per-step reading moves with dt (events on each dt's own sample times)
+    assert len({ph.events["s0"] for ph in per_step}) > 1
+
+
+def test_observed_random_walk_is_the_same_for_a_finer_step():
+    """A random-walk path at dt/4 and its every-4th samples (dt): observed every dt, the
+    same observations, hence bit-identical phases; read at every step, P(phase 3)-like
+    statistics (the largest fall-back) grow with the finer sampling."""
+    rng = np.random.default_rng(3)
+    dt, fine = 0.07, 0.0175
+    t_fine = sim_times(fine, 14.0)
+    c_fine = -12.0 + 8.0 * t_fine + np.concatenate(
+        [[0.0], np.cumsum(rng.standard_normal(t_fine.size - 1) * np.sqrt(fine))])
+    t_coarse, c_coarse = t_fine[::4], c_fine[::4]
+    np.testing.assert_allclose(t_coarse, sim_times(dt, 14.0), atol=1e-12)
+    a = detect_phases(t_fine, c_fine, c_fine + HALF, c_fine - HALF, **GEOM, observe_every=dt)
+    b = detect_phases(t_coarse, c_coarse, c_coarse + HALF, c_coarse - HALF, **GEOM, observe_every=dt)
+    assert a.events == b.events and a.max_fallback == b.max_fallback
+    np.testing.assert_array_equal(a.labels, b.labels)
+    per_fine = max_fallback(c_fine, c_fine + HALF, c_fine - HALF, s0=40.0, s1=50.0)
+    assert per_fine >= a.max_fallback
+    assert max_fallback(c_fine, c_fine + HALF, c_fine - HALF, s0=40.0, s1=50.0,
+                        t=t_fine, observe_every=dt) == a.max_fallback
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31), dt=st.sampled_from([0.07, 0.035, 0.1, 0.0175]),
+       tol=st.floats(0.0, 1.5))
+def test_observing_every_dt_is_the_per_step_detection(seed, dt, tol):
+    rng = np.random.default_rng(seed)
+    t = sim_times(dt, 14.0)
+    c = -12.0 + 9.0 * t + np.concatenate([[0.0], np.cumsum(rng.standard_normal(t.size - 1) * np.sqrt(dt))])
+    a = detect_phases(t, c, c + HALF, c - HALF, **GEOM, tolerance=tol, observe_every=dt)
+    b = detect_phases(t, c, c + HALF, c - HALF, **GEOM, tolerance=tol)
+    np.testing.assert_array_equal(a.labels, b.labels)
+    np.testing.assert_array_equal(a.times, b.times)
+    assert a.events == b.events and a.durations == b.durations
+    assert a.max_fallback == b.max_fallback and a.phase3 == b.phase3
+
+
+@pytest.mark.parametrize("every", [0.07, 0.05, 0.3])
+def test_tracker_matches_detect_phases_with_an_observation_interval(every):
+    rng = np.random.default_rng(11)
+    t = sim_times(0.035, 12.0)
+    c = -12.0 + 10.0 * t + np.concatenate([[0.0], np.cumsum(rng.standard_normal(t.size - 1) * 0.3)])
+    for tol in (0.0, 0.3, 0.8):
+        ph = assert_tracker_is_detect_phases_on_every_prefix(t, c, c + HALF, c - HALF, tol,
+                                                             observe_every=every)
+        assert ph.times[0] == t[0] and np.all(np.diff(ph.times) > 0)
+        np.testing.assert_allclose(np.diff(ph.times), every, rtol=1e-9)
+
+
+def test_observe_interpolates_and_validates():
+    t = np.array([0.0, 0.1, 0.2, 0.3])
+    x = np.array([0.0, 1.0, 3.0, 6.0])
+    tau, xo = observe(t, x, every=0.15)
+    np.testing.assert_allclose(tau, [0.0, 0.15, 0.3])
+    np.testing.assert_allclose(xo, [0.0, 2.0, 6.0])
+    assert xo[-1] == 6.0                      # at a step time: the sample itself
+    tau, xo = observe(t, x, every=None)
+    np.testing.assert_array_equal(xo, x)
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError):
+            observe(t, x, every=bad)
+    with pytest.raises(ValueError):
+        max_fallback(x, x, x, s0=1.0, s1=2.0, observe_every=0.1)   # needs t
