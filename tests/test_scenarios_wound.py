@@ -66,6 +66,20 @@ def test_soft_cell_dips_below_0_9_and_recovers_after_engulfment(migration):
     assert csi[-1] > 0.98
 
 
+def test_every_cell_forms_a_nose_recovers_and_keeps_an_area_loss(migration):
+    """Issue 14 (Fig 7.9), seed 1: every cell's CSI dips at least 0.005 below its start,
+    ends above 0.98 and its area below the initial one; the softest cell dips below 0.9."""
+    summary, rec, _ = migration
+    assert summary["seed"] == 1
+    for i, cell in enumerate(summary["cells"]):
+        csi = _cell_rows(rec, i)["csi"]
+        assert csi.min() <= csi[0] - 0.005, (i, csi[0], csi.min())
+        assert csi[-1] > 0.98, (i, csi[-1])
+        assert cell["area_ratio"] < 1.0, (i, cell["area_ratio"])
+    soft = min(range(len(rec.sim.cells)), key=lambda i: rec.sim.cells[i].E_c)
+    assert _cell_rows(rec, soft)["csi"].min() < 0.90
+
+
 def test_softer_cells_dip_deeper_paired_seeds():
     """Same start, same seed, only E_c differs: the CSI dip on the way is deeper for the
     softer cell (prototype of the node dynamics: ~0.84 for E_c = 1, ~0.97 for E_c = 5)."""
@@ -126,6 +140,13 @@ def test_run_writes_the_result_files(migration):
 
 
 # --------------------------------------------------------------------------- differentiation
+
+def test_the_shipped_control_is_differentiation_without_differentiation():
+    on, off = _load("differentiation"), _load("differentiation_control")
+    assert on.differentiation.enabled and not off.differentiation.enabled
+    assert off.replace(name=on.name, description=on.description,
+                       differentiation=on.differentiation) == on
+
 
 @pytest.fixture(scope="module")
 def differentiation():

@@ -11,10 +11,11 @@ the same drawn parameters and the same run seed: the cases are paired, sample by
 
 * ``dt``: V = 10 um/min at time.dt = 0.07 (shipped), 0.035 and 0.0175 min, everything
   else fixed (the transit observed every ``phases.observe_every`` = 0.07 min, the
-  scenario default), and the same three step sizes observed at every step
-  (``phases.observe_every: null``, the old dt-dependent reading).  Checks (issue 14):
+  scenario default).  Checks (issue 14):
   P(phase 3) of each case within 2.5 combined MC errors of dt/4's, and the median
   phase-3 duration within 15% of dt/4's.
+* ``every_step`` (optional, as costly as ``dt``): the same three step sizes read at
+  every step (``phases.observe_every: null``), the old dt-dependent reading.
 * ``mechanism``: chemotaxis with the shipped gamma = 1e-6, chemotaxis with gamma = 1e-9,
   and V = 10 (the dt = 0.07 case of the dt study), all at the shipped dt.
 
@@ -51,7 +52,8 @@ CASES = {
     "chemotaxis_gamma1e-6": ("mechanism", {"motility.mechanism": "chemotaxis"}),
     "chemotaxis_gamma1e-9": ("mechanism", {"motility.mechanism": "chemotaxis",
                                            "signal.gamma": 1.0e-9}),
-    **{f"v10_dt{dt:g}_every_step": ("dt", {**V10, "time.dt": dt, "phases.observe_every": None})
+    **{f"v10_dt{dt:g}_every_step": ("every_step", {**V10, "time.dt": dt,
+                                                    "phases.observe_every": None})
        for dt in DT},
 }
 MECHANISM_CASES = ("chemotaxis_gamma1e-6", "chemotaxis_gamma1e-9", "v10_dt0.07")
@@ -217,7 +219,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=HERE / "results" / "convergence")
     ap.add_argument("--samples", type=int, default=150)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--studies", default="dt,mechanism")
+    ap.add_argument("--studies", default="dt,mechanism",
+                    help="comma-separated: dt, mechanism, every_step (the old per-step reading "
+                         "at the same three dt: as costly as dt again)")
     ap.add_argument("--report-only", action="store_true", help="only rebuild the tables")
     args = ap.parse_args(argv)
     studies = set(args.studies.split(","))

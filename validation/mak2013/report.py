@@ -1,6 +1,7 @@
 """Validation report: the SNB10 Monte Carlo against Mak et al. (2013) and the thesis's findings.
 
-    python validation/mak2013/report.py RESULTS_DIR [--refined REFINED_DIR] [--out DIR]
+    python validation/mak2013/report.py RESULTS_DIR [--refined REFINED_DIR]
+        [--convergence CONVERGENCE_DIR] [--out DIR]
 
 RESULTS_DIR is the output directory of `cellshape montecarlo scenarios/mak2013_snb10.yaml`
 (its samples.jsonl and summary.json).  With --refined, a second run of the same Monte Carlo
@@ -143,7 +144,35 @@ def fmt_p(p, e, n):
     return f"{p:.3f} ± {e:.3f} (95%: {lo:.3f}-{hi:.3f})"
 
 
-def build_report(results: Path, refined: Path | None) -> tuple[str, dict]:
+def shipped_observation() -> str:
+    """phases.observe_every (min) of the shipped mak2013_snb10.yaml's variants."""
+    from cellshape import montecarlo
+
+    mc = montecarlo.load(HERE.parent.parent / "scenarios" / "mak2013_snb10.yaml")
+    values = {v.scenario.phases.observe_every for v in mc.variants.values()}
+    return ", ".join("every step" if v is None else f"{v:g}" for v in sorted(values, key=str))
+
+
+def observation_lines(summary: dict) -> list[str]:
+    every = shipped_observation()
+    return [f"Observation: the transit is read every `phases.observe_every` = {every} min "
+            "(centre, front and rear at fixed times t_0 + m tau, linearly interpolated between "
+            "time steps; phases.py).  Read at every step instead, the largest fall-back grows "
+            "as dt shrinks (the random walk's increment sigma_rw sqrt(dt) is ~0.26 um at dt = "
+            "0.07, the size of the tolerance), so P(phase 3) measured the time step: V = 10, "
+            "0.31 / 0.55 / 0.55 at dt = 0.07 / 0.035 / 0.0175 in issue 14.  At a fixed "
+            "observation interval it does not (the convergence table below).  The default "
+            "0.07 min (4.2 s frames) is the finest interval that is converged at the shipped "
+            "dt (a multiple of every dt studied, so the observed random walk has the same law "
+            "at every dt) and keeps the shipped cost; coarser frames hide the fall-backs behind "
+            "the forward motion between frames (V = 10: P(phase 3) ~0.12-0.20 at 0.14 min, "
+            "~0.05 at 0.28 min, ~0 from 0.5 min on, at tolerance 0.5 um), so P(phase 3) is a "
+            "property of the model *and* of the observation: quote both with it.  The "
+            "experiment's frame interval is not known to us.", ""]
+
+
+def build_report(results: Path, refined: Path | None, convergence: Path | None = None
+                 ) -> tuple[str, dict]:
     samples = load_samples(results)
     experiment = yaml.safe_load((HERE / "experiment.yaml").read_text())
     summary = json.loads((results / "summary.json").read_text())
@@ -154,6 +183,7 @@ def build_report(results: Path, refined: Path | None) -> tuple[str, dict]:
     tol = next(iter(summary["variants"].values()))["tolerance"]
     lines += [f"Phase-3 fall-back tolerance: {tol} um (MODEL.md 6). P(phase 3) depends strongly "
               "on it; see the tolerance table below.", ""]
+    lines += observation_lines(summary)
 
     # ---- per mechanism
     lines += ["## P(phase 3) per mechanism", "",
@@ -291,6 +321,12 @@ def build_report(results: Path, refined: Path | None) -> tuple[str, dict]:
                   "other's 95% interval): " + ", ".join(
                       f"{k}: {'yes' if v['within_mc_error'] else 'no'} ({v['phase3_flips']} of {v['n']} "
                       "samples change their phase-3 outcome)" for k, v in mesh.items()), ""]
+    if convergence is not None and (convergence / "convergence.md").exists():
+        lines += [(convergence / "convergence.md").read_text().rstrip(), "",
+                  f"(From `{convergence}`: validation/mak2013/convergence.py.)", ""]
+        conv = json.loads((convergence / "convergence.json").read_text())
+        findings["dt_convergence"] = {"checks": conv["checks"],
+                                      "default_converged": conv["default_converged"]}
     lines += ["## Plots", "", "![P(phase 3)](phase3_probability.png)", "", "![durations](phase_durations.png)", "",
               "![tolerance](phase3_tolerance.png)", ""]
     return "\n".join(lines), findings
@@ -301,8 +337,11 @@ def main(argv=None) -> int:
     ap.add_argument("results", type=Path)
     ap.add_argument("--refined", type=Path, default=None)
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--convergence", type=Path, default=None,
+                    help="output directory of validation/mak2013/convergence.py (its tables "
+                         "are included)")
     args = ap.parse_args(argv)
-    text, findings = build_report(args.results, args.refined)
+    text, findings = build_report(args.results, args.refined, args.convergence)
     out = args.out or args.results
     out.mkdir(parents=True, exist_ok=True)
     (out / "report.md").write_text(text + "\n", encoding="utf-8")
