@@ -67,9 +67,12 @@ def timeseries_plots(rec, out: Path) -> list[Path]:
     if rec.sim.channel is not None and n_cells:
         t = _column(rec, "t", 0)
         span = _snb_span(rec)
-        fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
-        for ax, name, label in zip(axes, ["speed", "pressure", "csi"],
-                                   ["velocity (um/min)", "pressure (kPa)", "CSI"]):
+        fig, axes = plt.subplots(4, 1, figsize=(7, 9), sharex=True)
+        depth = rec.sim.scenario.channel.depth
+        for ax, name, label in zip(axes, ["speed", "hertz_load", "wall_stress", "csi"],
+                                   ["velocity (um/min)",
+                                    "(pi/4) d_max E* (kPa um)\n= thesis 'pressure'",
+                                    f"wall contact stress (kPa)\ndepth {depth:g} um", "CSI"]):
             ax.plot(t, _column(rec, name, 0))
             ax.set_ylabel(label)
             ax.grid(alpha=0.3)

@@ -43,11 +43,34 @@ class Interrupted(KeyboardInterrupt):
     wherever it is raised, the CLI reports ``interrupted`` without a traceback)."""
 
 
+def wall_stress_kpa(total_force: float, contact_length: float, depth: float) -> float:
+    """Mean wall contact stress (kPa): the cell's total repelling force on the walls over
+    its contact area, ``total_force / (contact_length * depth)``.
+
+    total_force : `channel.WallLoad.total_force` (kg um/min^2); contact_length :
+    ``WallLoad.contact_length`` (um, both walls); depth : ``channel.depth`` (um), the
+    depth of the 2D model's channel.  kg/(um min^2) -> kPa by
+    `channel.KPA_PER_STRESS_UNIT` (277.78 Pa).  0 without contact.
+    """
+    if contact_length <= 0.0:
+        return 0.0
+    return total_force / (contact_length * depth) * KPA
+
+
 def columns_for(s: Scenario) -> list[str]:
+    """The timeseries.csv columns of a scenario (units: README, "Outputs").
+
+    In a channel: ``hertz_load`` = (pi/4) d_max E* (Eq 7.7 with the largest compression,
+    `channel.WallLoad.pressure`), the thesis's "pressure" of Fig 7.13: a force per unit
+    length (kg/min^2), written in kPa um (the thesis's kPa read at a depth of 1 um);
+    ``contact_length`` (um); ``wall_force`` (kg um/min^2); ``wall_stress`` (kPa), the mean
+    contact stress `wall_stress_kpa` at the scenario's ``channel.depth``.
+    """
     cols = ["t", "cell", "phenotype", "x", "y", "area", "perimeter", "csi", "area_ratio",
             "speed", "traction", "contact_force"]
     if s.channel is not None:
-        cols += ["pressure", "contact_length", "wall_force", "front", "rear", "phase"]
+        cols += ["hertz_load", "contact_length", "wall_force", "wall_stress", "front", "rear",
+                 "phase"]
     if s.wound is not None:
         cols += ["wound_area_ratio"]
     return cols
@@ -89,6 +112,7 @@ class Recorder:
         phase = self._phase()
         wound_ratio = sim.wound_area_ratio()
         channel = sim.channel is not None
+        depth = sim.scenario.channel.depth if channel else None
         track = sim.track
         now = track[k].tolist()                 # per cell: t, centre x, centre y, front, rear
         back = max(0, k - int(round(SPEED_WINDOW / sim.dt)))
@@ -107,9 +131,10 @@ class Recorder:
             if channel:
                 wall = sim.wall[i]
                 if wall is None:
-                    row += [0.0, 0.0, 0.0]
+                    row += [0.0, 0.0, 0.0, 0.0]
                 else:
-                    row += [wall.pressure, wall.contact_length, wall.total_force]
+                    row += [wall.pressure, wall.contact_length, wall.total_force,
+                            wall_stress_kpa(wall.total_force, wall.contact_length, depth)]
                 row += [front, rear, phase]
             if wound_ratio is not None:
                 row.append(wound_ratio)
@@ -196,8 +221,12 @@ def summarise(sim: Simulation, rec: Recorder, status: str, reason: str | None, w
         summary["phase3_tolerance"] = s.phases.tolerance
         summary["max_fallback"] = sim.max_fallback(0)
         summary["transit_complete"] = ph.events.get("exit") is not None
-        pressures = [r[rec.columns.index("pressure")] for r in rec.rows]
-        summary["pressure_max_kpa"] = max(pressures) if pressures else None
+        loads = [r[rec.columns.index("hertz_load")] for r in rec.rows]
+        stresses = [r[rec.columns.index("wall_stress")] for r in rec.rows]
+        # (pi/4) d_max E*, a force per length in kPa um: the thesis's "pressure" (kPa)
+        summary["hertz_load_max_kpa_um"] = max(loads) if loads else None
+        summary["wall_stress_max_kpa"] = max(stresses) if stresses else None
+        summary["channel_depth_um"] = s.channel.depth
     return summary
 
 

@@ -316,6 +316,8 @@ class Channel:
     E_wall: float | None = _f(None, positive, "wall Young's modulus; None: rigid wall")
     nu_wall: float = _f(0.49, poisson, "wall Poisson ratio (only with E_wall; PDMS ~0.49)")
     stop_at_exit: bool = _f(True, None, "end the run once the cell's front reaches the channel exit")
+    depth: float = _f(1.0, positive, "depth of the 2D model's channel (um), for the wall contact "
+                      "stress only (runner.wall_stress_kpa); 1 um: the thesis's implicit value")
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ class Transit:
         rows = [r for r in rec.rows if r[1] == 0]
         col = lambda k: np.array([r[cols.index(k)] for r in rows], float)  # noqa: E731
         return cls(seed, summary, col("t"), np.c_[col("x"), col("y")], col("csi"),
-                   col("pressure"), col("front"), col("rear"), [n[0] for n in rec.nodes])
+                   col("hertz_load"), col("front"), col("rear"), [n[0] for n in rec.nodes])
 
     @property
     def events(self):

@@ -37,8 +37,9 @@ def reference_rows(sim):
                area / extra.area_initial, speed, extra.traction, sim.contact_force[i]]
         if sim.channel is not None:
             wall = sim.wall[i]
-            row += [0.0, 0.0, 0.0] if wall is None else [wall.pressure, wall.contact_length,
-                                                         wall.total_force]
+            row += [0.0, 0.0, 0.0, 0.0] if wall is None else [
+                wall.pressure, wall.contact_length, wall.total_force,
+                runner.wall_stress_kpa(wall.total_force, wall.contact_length, sim.scenario.channel.depth)]
             row += [cell.nodes[:, 0].max(), cell.nodes[:, 0].min(), phase]
         if wound_ratio is not None:
             row += [wound_ratio]

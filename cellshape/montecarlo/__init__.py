@@ -21,7 +21,7 @@ The Monte Carlo file (YAML)::
       v6_15:
         set: {motility.mechanism: velocity}
         parameters: {motility.V: {uniform: [6, 15]}}
-    outputs: [phase3, phase_durations, max_fallback, transit_complete, pressure_max_kpa]
+    outputs: [phase3, phase_durations, max_fallback, transit_complete, hertz_load_max_kpa_um]
     tolerances: [0.1, 0.25, 0.5, 1.0, 2.0]   # P(phase 3) against the tolerance (um)
 
 Distributions (one key each): ``uniform: [low, high]``; ``normal: {mean, sd}``;

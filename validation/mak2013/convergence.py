@@ -71,7 +71,7 @@ def mc_file(case: str, directory: Path) -> Path:
             "parameters": shipped["parameters"],
             "variants": {"paired": {"description": case, "set": sets}},
             "outputs": ["phase3", "phase_durations", "max_fallback", "transit_complete",
-                        "pressure_max_kpa"],
+                        "hertz_load_max_kpa_um", "wall_stress_max_kpa"],
             "tolerances": TOLERANCES}
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / "mc.yaml"

@@ -20,5 +20,5 @@ variants:
   v10:
     description: fixed horizontal velocity V = 10 um/min
     set: {motility.mechanism: velocity, motility.V: 10, motility.direction: [1, 0]}
-outputs: [phase3, phase_durations, max_fallback, transit_complete, pressure_max_kpa]
+outputs: [phase3, phase_durations, max_fallback, transit_complete, hertz_load_max_kpa_um, wall_stress_max_kpa]
 tolerances: [0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.25, 1.5, 2.0]

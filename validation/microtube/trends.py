@@ -41,7 +41,7 @@ def series(rec) -> dict:
     cols = rec.columns
     rows = [r for r in rec.rows if r[1] == 0]
     get = lambda k: np.array([r[cols.index(k)] for r in rows], dtype=float)  # noqa: E731
-    return {k: get(k) for k in ("t", "x", "y", "csi", "pressure", "front", "rear",
+    return {k: get(k) for k in ("t", "x", "y", "csi", "hertz_load", "front", "rear",
                                 "contact_length", "phase")}
 
 
@@ -72,7 +72,7 @@ def trends(s: scenario.Scenario, seed: int, window: float = 1.0) -> dict:
 
     i_csi = int(np.argmin(np.where(during, a["csi"], np.inf)))
     i_v = int(np.argmin(np.where(ok, v, np.inf)))
-    i_p = int(np.argmax(np.where(during, a["pressure"], -np.inf)))
+    i_p = int(np.argmax(np.where(during, a["hertz_load"], -np.inf)))
     lc_v = v[m["lc"] & np.isfinite(v)]
     return {
         "seed": seed,
@@ -87,7 +87,7 @@ def trends(s: scenario.Scenario, seed: int, window: float = 1.0) -> dict:
         if m["lc"].any() else (np.nan, np.nan),
         "csi_min": float(a["csi"][i_csi]), "csi_min_at": at(i_csi),
         "v_min": float(v[i_v]), "v_min_at": at(i_v),
-        "p_max": float(a["pressure"][i_p]), "p_max_at": at(i_p),
+        "p_max": float(a["hertz_load"][i_p]), "p_max_at": at(i_p),
         "v_lc1": mean_speed(m["lc1"]), "v_lc2": mean_speed(m["lc2"]),
         "v_lc_p5_p95": (float(np.percentile(lc_v, 5)), float(np.percentile(lc_v, 95)))
         if lc_v.size else (np.nan, np.nan),
