@@ -41,3 +41,24 @@ def test_wilson_interval_brackets_and_handles_zero():
     assert lo == 0.0 and 0.03 < hi < 0.04
     lo, hi = report.wilson(0.5, 100)
     assert lo == pytest.approx(0.4038, abs=1e-3) and hi == pytest.approx(0.5962, abs=1e-3)
+
+
+def test_thesis_implied_p_phase3_in_both_readings():
+    """Table 7.6's n and MC error imply P(phase 3) (issue 14): absolute reading
+    sqrt(p(1-p)/n) -> 0.138 / 0.155 / 0.275 / 0.193 (or the complements), relative reading
+    sqrt((1-p)/(p n)) -> 0.894 / 0.884 / 0.834 / 0.865; each reproduces its error."""
+    expected = {"chemotaxis": (0.138, 0.894), "v10": (0.155, 0.884), "v6_15": (0.275, 0.834),
+                "v6_20": (0.193, 0.865)}
+    for name, (absolute, relative) in expected.items():
+        n, e = report.THESIS_TABLE_7_6[name]
+        d = report.thesis_implied(n, e)
+        assert d["absolute"][0] == pytest.approx(absolute, abs=5e-4)
+        assert d["absolute"][1] == pytest.approx(1 - absolute, abs=5e-4)
+        assert d["relative"] == pytest.approx(relative, abs=5e-4)
+        for p in d["absolute"]:
+            assert math.sqrt(p * (1 - p) / n) == pytest.approx(e, rel=1e-9)
+        assert report.relative_error(d["relative"], n) == pytest.approx(e, rel=1e-9)
+    lines, implied = report.thesis_section({"v10": (0.3, math.sqrt(0.21 / 100), 100)})
+    text = "\n".join(lines)
+    assert "0.155 (or 0.845) | 0.884 | 0.300 ± 0.046 | 0.153 | 100" in text
+    assert implied["v10"]["ours"]["relative_error"] == pytest.approx(math.sqrt(0.7 / 30))

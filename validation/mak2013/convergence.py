@@ -88,7 +88,9 @@ def run_case(case: str, out: Path, samples: int, workers: int) -> float:
     subprocess.run([sys.executable, "-m", "cellshape", "montecarlo", str(path), "--out",
                     str(directory), "--samples", str(samples), "--workers", str(workers),
                     "--no-plots", "-q"], check=True, env=env, cwd=ROOT)
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    (directory / "wall_s.json").write_text(json.dumps({"wall_s": wall, "workers": workers}) + "\n")
+    return wall
 
 
 def load(out: Path, case: str) -> list[dict]:
@@ -205,7 +207,7 @@ def build(out: Path, walls: dict) -> tuple[str, dict]:
                   "along the channel) and chemotaxis is V = 10 up to the direction of the drive "
                   "node by node (the nose).  The thesis's "
                   "\"the same in the first 3 digits\" (Table 7.6: chemotaxis and V = 10) thus "
-                  "requires a saturated drive (gamma |grad c| >> 1, e.g. gamma = 1e-9 here) and, "
+                  "requires a saturated drive (|grad c| >> gamma, e.g. gamma = 1e-9 here) and, "
                   "to agree to 3 digits at all, a Monte Carlo error below 5e-4, i.e. n ~ 1e6 "
                   "samples for p ~ 0.2-0.5, not the thesis's ~1400 (MC error ~1e-2): with 1400 "
                   "samples two identical mechanisms agree to 3 digits only by chance, or if the "
@@ -227,9 +229,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     studies = set(args.studies.split(","))
     walls = {}
-    old = args.out / "convergence.json"
-    if old.exists():
-        walls = json.loads(old.read_text()).get("wall_s", {})
+    for case in CASES:          # wall time (s) of each case's last run
+        f = args.out / case / "wall_s.json"
+        if f.exists():
+            walls[case] = json.loads(f.read_text())["wall_s"]
     if not args.report_only:
         for case, (study, _) in CASES.items():
             if study in studies or (study == "dt" and "mechanism" in studies and case == "v10_dt0.07"):

@@ -165,8 +165,9 @@ def observation_lines(summary: dict) -> list[str]:
             "0.07 min (4.2 s frames) is the finest interval that is converged at the shipped "
             "dt (a multiple of every dt studied, so the observed random walk has the same law "
             "at every dt) and keeps the shipped cost; coarser frames hide the fall-backs behind "
-            "the forward motion between frames (V = 10: P(phase 3) ~0.12-0.20 at 0.14 min, "
-            "~0.05 at 0.28 min, ~0 from 0.5 min on, at tolerance 0.5 um), so P(phase 3) is a "
+            "the forward motion between frames (V = 10, an exploratory 150 samples not "
+            "regenerated here: P(phase 3) ~0.12-0.20 at 0.14 min, ~0.05 at 0.28 min, ~0 from "
+            "0.5 min on, at tolerance 0.5 um), so P(phase 3) is a "
             "property of the model *and* of the observation: quote both with it.  The "
             "experiment's frame interval is not known to us.", ""]
 

@@ -1,0 +1,38 @@
+# written by validation/mak2013/convergence.py
+name: convergence_chemotaxis_gamma1e-9
+description: issue-14 paired study, case chemotaxis_gamma1e-9
+base: ../../../../../scenarios/microtube_snb10.yaml
+seed: 2013
+samples: 150
+parameters:
+  channel.mu_f:
+    uniform:
+    - 0.03
+    - 0.06
+  motility.mu_m:
+    uniform:
+    - 0.6
+    - 1.0
+variants:
+  paired:
+    description: chemotaxis_gamma1e-9
+    set:
+      motility.mechanism: chemotaxis
+      signal.gamma: 1.0e-09
+outputs:
+- phase3
+- phase_durations
+- max_fallback
+- transit_complete
+- pressure_max_kpa
+tolerances:
+- 0.1
+- 0.15
+- 0.2
+- 0.25
+- 0.3
+- 0.4
+- 0.5
+- 0.6
+- 0.8
+- 1.0
