@@ -5,7 +5,6 @@
 """
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from cellshape import scenario
@@ -31,7 +30,6 @@ def test_channel_run_writes_both_quantities_with_the_depth():
     for name in ("hertz_load", "contact_length", "wall_force", "wall_stress"):
         assert name in cols
     assert "pressure" not in cols
-    rows1, rows4 = np.array([r[:-1] for r in r1.rows if r[1] == 0], dtype=object), None
     i_h, i_l, i_f, i_s = (cols.index(c) for c in ("hertz_load", "contact_length", "wall_force",
                                                    "wall_stress"))
     touching = [r for r in r1.rows if r[i_l] > 0]
@@ -39,7 +37,8 @@ def test_channel_run_writes_both_quantities_with_the_depth():
     for r in touching:
         assert r[i_s] == pytest.approx(r[i_f] / r[i_l] * 1.0 / (1e-6 * 3600.0) / 1000.0, rel=1e-12)
     # the depth only scales the stress: same dynamics, same hertz load
-    same = [(a, b) for a, b in zip(r1.rows, r4.rows)]
+    same = list(zip(r1.rows, r4.rows))
+    assert len(r1.rows) == len(r4.rows)
     assert all(a[i_h] == b[i_h] for a, b in same)
     assert all(b[i_s] == pytest.approx(a[i_s] / 4.0, rel=1e-12, abs=0) for a, b in same)
     assert s1["hertz_load_max_kpa_um"] == max(r[i_h] for r in r1.rows)
