@@ -583,10 +583,21 @@ def local_mutations(draw):
     return doc, put(doc, site.parts, bad), path, expectation, got
 
 
+class _Dumper(getattr(yaml, "CSafeDumper", yaml.SafeDumper)):
+    """libyaml's emitter when present (the test's side only), quoting the strings that the
+    scenario loader reads as numbers (YAML 1.2 floats such as ``0E0``, ``1e5``): a generated
+    key '0E0' is a string, written unquoted it would be read back as the number 0.0."""
+
+
+_Dumper.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+)$"""),
+    list("-+0123456789"))
+
+
 def dump(doc, **options) -> str:
-    """YAML text of a document (libyaml's emitter when present: the test's side only)."""
-    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
-    return yaml.dump(doc, Dumper=dumper, sort_keys=False, allow_unicode=True, **options)
+    """YAML text of a document (see `_Dumper`)."""
+    return yaml.dump(doc, Dumper=_Dumper, sort_keys=False, allow_unicode=True, **options)
 
 
 def expect_error(fn, source, path, expectation, got):
