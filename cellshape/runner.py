@@ -43,18 +43,34 @@ class Interrupted(KeyboardInterrupt):
     wherever it is raised, the CLI reports ``interrupted`` without a traceback)."""
 
 
-def wall_stress_kpa(total_force: float, contact_length: float, depth: float) -> float:
-    """Mean wall contact stress (kPa): the cell's total repelling force on the walls over
-    its contact area, ``total_force / (contact_length * depth)``.
+def wall_stress_kpa(total_force: float, contact_length: float) -> float:
+    """Mean wall contact stress (kPa): the cell's total repelling force on the walls per
+    unit depth over its contact length, ``total_force / contact_length`` (Eq 7.8's Q_m).
 
-    total_force : `channel.WallLoad.total_force` (kg um/min^2); contact_length :
-    ``WallLoad.contact_length`` (um, both walls); depth : ``channel.depth`` (um), the
-    depth of the 2D model's channel.  kg/(um min^2) -> kPa by
+    In the 2D model every force on the substrate is a force per unit depth (the weak form
+    integral sigma : grad w dA over the plane has units kg/min^2), and the Hertz line
+    contact (pi/4) d E* of Eq 7.7-7.8 is a force per unit length of contact along the
+    depth, so the stress needs no depth: a deeper channel pressed as far carries
+    proportionally more force over proportionally more area.
+
+    total_force : `channel.WallLoad.total_force`, read as kg/min^2 per unit depth (the
+    point forces' kg um/min^2 at the model's implicit 1 um); contact_length :
+    ``WallLoad.contact_length`` (um, both walls).  kg/(um min^2) -> kPa by
     `channel.KPA_PER_STRESS_UNIT` (277.78 Pa).  0 without contact.
     """
     if contact_length <= 0.0:
         return 0.0
-    return total_force / (contact_length * depth) * KPA
+    return total_force / contact_length * KPA
+
+
+#: 1 kg um/min^2 in nanonewton: 1e-6 kg m / (60 s)^2 = 2.7778e-10 N.
+NN_PER_FORCE_UNIT = 1e-6 / 3600.0 * 1e9
+
+
+def wall_force_nn(total_force: float, depth: float) -> float:
+    """The wall force of a channel `depth` (um) deep, in nN: the per-depth force
+    ``total_force`` (kg/min^2) times the depth (kg um/min^2, 0.27778 nN each)."""
+    return total_force * depth * NN_PER_FORCE_UNIT
 
 
 def columns_for(s: Scenario) -> list[str]:
@@ -63,8 +79,8 @@ def columns_for(s: Scenario) -> list[str]:
     In a channel: ``hertz_load`` = (pi/4) d_max E* (Eq 7.7 with the largest compression,
     `channel.WallLoad.pressure`), the thesis's "pressure" of Fig 7.13: a force per unit
     length (kg/min^2), written in kPa um (the thesis's kPa read at a depth of 1 um);
-    ``contact_length`` (um); ``wall_force`` (kg um/min^2); ``wall_stress`` (kPa), the mean
-    contact stress `wall_stress_kpa` at the scenario's ``channel.depth``.
+    ``contact_length`` (um); ``wall_force`` (kg/min^2: the total repelling force per unit
+    depth); ``wall_stress`` (kPa), the mean contact stress `wall_stress_kpa` (no depth).
     """
     cols = ["t", "cell", "phenotype", "x", "y", "area", "perimeter", "csi", "area_ratio",
             "speed", "traction", "contact_force"]
@@ -112,7 +128,6 @@ class Recorder:
         phase = self._phase()
         wound_ratio = sim.wound_area_ratio()
         channel = sim.channel is not None
-        depth = sim.scenario.channel.depth if channel else None
         track = sim.track
         now = track[k].tolist()                 # per cell: t, centre x, centre y, front, rear
         back = max(0, k - int(round(SPEED_WINDOW / sim.dt)))
@@ -134,7 +149,7 @@ class Recorder:
                     row += [0.0, 0.0, 0.0, 0.0]
                 else:
                     row += [wall.pressure, wall.contact_length, wall.total_force,
-                            wall_stress_kpa(wall.total_force, wall.contact_length, depth)]
+                            wall_stress_kpa(wall.total_force, wall.contact_length)]
                 row += [front, rear, phase]
             if wound_ratio is not None:
                 row.append(wound_ratio)
@@ -226,7 +241,10 @@ def summarise(sim: Simulation, rec: Recorder, status: str, reason: str | None, w
         # (pi/4) d_max E*, a force per length in kPa um: the thesis's "pressure" (kPa)
         summary["hertz_load_max_kpa_um"] = max(loads) if loads else None
         summary["wall_stress_max_kpa"] = max(stresses) if stresses else None
+        forces = [r[rec.columns.index("wall_force")] for r in rec.rows]
         summary["channel_depth_um"] = s.channel.depth
+        summary["wall_force_max_nN"] = (wall_force_nn(max(forces), s.channel.depth)
+                                        if forces else None)
     return summary
 
 

@@ -316,8 +316,9 @@ class Channel:
     E_wall: float | None = _f(None, positive, "wall Young's modulus; None: rigid wall")
     nu_wall: float = _f(0.49, poisson, "wall Poisson ratio (only with E_wall; PDMS ~0.49)")
     stop_at_exit: bool = _f(True, None, "end the run once the cell's front reaches the channel exit")
-    depth: float = _f(1.0, positive, "depth of the 2D model's channel (um), for the wall contact "
-                      "stress only (runner.wall_stress_kpa); 1 um: the thesis's implicit value")
+    depth: float = _f(1.0, positive, "depth of the channel (um), only to turn the 2D model's "
+                      "wall force per unit depth into a force (summary wall_force_max_nN); "
+                      "1 um: the thesis's implicit value (the device height is not stated)")
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,7 @@ def reference_rows(sim):
             wall = sim.wall[i]
             row += [0.0, 0.0, 0.0, 0.0] if wall is None else [
                 wall.pressure, wall.contact_length, wall.total_force,
-                runner.wall_stress_kpa(wall.total_force, wall.contact_length, sim.scenario.channel.depth)]
+                runner.wall_stress_kpa(wall.total_force, wall.contact_length)]
             row += [cell.nodes[:, 0].max(), cell.nodes[:, 0].min(), phase]
         if wound_ratio is not None:
             row += [wound_ratio]
