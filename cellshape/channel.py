@@ -78,6 +78,9 @@ __all__ = [
     "clamp",
     "effective_modulus",
     "wall_forces",
+    "hold_edges",
+    "corner_segments",
+    "edges_clear",
 ]
 
 #: kPa per model stress unit: 1 kg/(um min^2) = 1 kg / (1e-6 m * 3600 s^2) = 277.78 Pa.
@@ -303,7 +306,7 @@ def clamp(channel: Channel, x) -> np.ndarray:
 
 
 def constrain_step(channel: Channel, x, dx, forces_mag, mu_f,
-                   tol: float = CONTACT_TOL) -> np.ndarray:
+                   tol: float = CONTACT_TOL, corner=None) -> np.ndarray:
     """Apply the microtube wall to one Euler-Maruyama step (Eq 7.13-7.14, MODEL.md s.1).
 
     For nodes in contact with a wall at the start of the step (:func:`in_contact`):
@@ -332,11 +335,17 @@ def constrain_step(channel: Channel, x, dx, forces_mag, mu_f,
         Friction coefficient (thesis Table 7.1: 0.03).
     tol : float
         Contact tolerance (um).
+    corner : (n,) bool array, optional
+        Segments j (nodes j, j+1) resting on a wall corner at the start of the step
+        (:func:`hold_edges`).  Their end nodes feel the friction of Eq 7.14 (the wall
+        touches the membrane between them); Eq 7.13 is not applied to them (they are off
+        the wall, the corner holds the edge, and :func:`hold_edges` keeps it so).
 
     Returns
     -------
     (n, 2) array
-        The constrained displacement; x + result never lies inside a wall.
+        The constrained displacement; x + result never lies inside a wall (its
+        edges may still cut a corner: :func:`hold_edges` takes care of those).
 
     One compiled pass over the nodes (:func:`_constrain_kernel`), with the arithmetic of
     the numpy statement :func:`_constrain_step_reference`.
@@ -347,7 +356,8 @@ def constrain_step(channel: Channel, x, dx, forces_mag, mu_f,
         raise ValueError(f"dx shape {dx.shape} differs from x shape {x.shape}")
     n = x.shape[0]
     _constrain_kernel(x, dx, _per_node(forces_mag, n, "forces_mag"), _per_node(mu_f, n, "mu_f"),
-                      float(channel.y_axis), float(tol), channel._edges, channel._half_pad)
+                      float(channel.y_axis), float(tol), channel._edges, channel._half_pad,
+                      _corner_mask(corner, n))
     return dx
 
 
@@ -363,7 +373,7 @@ def _per_node(a, n: int, name: str) -> np.ndarray:
 
 
 def _constrain_step_reference(channel: Channel, x, dx, forces_mag, mu_f,
-                              tol: float = CONTACT_TOL) -> np.ndarray:
+                              tol: float = CONTACT_TOL, corner=None) -> np.ndarray:
     """:func:`constrain_step` in numpy (Eq 7.13-7.14): the oracle of the kernel's tests."""
     x = _points(x)
     dx = np.array(dx, dtype=float)
@@ -377,7 +387,9 @@ def _constrain_step_reference(channel: Channel, x, dx, forces_mag, mu_f,
     dn = dx[:, 1] * sign
     dx[:, 1] -= np.where(contact & (dn > 0.0), dn, 0.0) * sign
     damp = np.minimum(1.0, np.asarray(mu_f, dtype=float) * np.abs(np.asarray(forces_mag, dtype=float)))
-    dx[:, 0] -= np.where(contact, damp, 0.0) * dx[:, 0]
+    seg = _corner_mask(corner, x.shape[0])
+    rubbing = contact | seg | np.concatenate((seg[-1:], seg[:-1]))   # segments j and j-1
+    dx[:, 0] -= np.where(rubbing, damp, 0.0) * dx[:, 0]
     x_new = x0 + dx[:, 0]
     hw = channel.half_width(x_new)
     y_new = y0 + dx[:, 1]
@@ -457,7 +469,7 @@ class WallLoad:
 
 def wall_forces(channel: Channel, nodes, xhat_rot, centre, E_c: float, nu_c: float,
                 E_wall: float = np.inf, nu_wall: float = 0.5,
-                tol: float = CONTACT_TOL) -> WallLoad:
+                tol: float = CONTACT_TOL, corner=None) -> WallLoad:
     """Repelling point forces of a cell on the channel walls (Eq 7.6-7.8, MODEL.md s.2).
 
     On every contact segment j the cell pushes the wall with the point force
@@ -470,7 +482,9 @@ def wall_forces(channel: Channel, nodes, xhat_rot, centre, E_c: float, nu_c: flo
     :func:`effective_modulus`.  Choices made here (the thesis leaves them open):
 
     * a segment is in contact when *either* of its end nodes is (so a single touching
-      node already transmits force), and its d is the mean of its two end nodes' d;
+      node already transmits force), or when it rests on a wall corner (``corner``, from
+      :func:`hold_edges`: corner-to-edge contact), and its d is the mean of its two end
+      nodes' d;
     * |l_m| is taken per wall: the contact segments are split by the side of the axis
       their midpoint lies on, and each wall's segments share that wall's length.  Each
       wall then carries the Hertz total (pi/4) <d> E* with <d> the length-weighted mean
@@ -494,6 +508,8 @@ def wall_forces(channel: Channel, nodes, xhat_rot, centre, E_c: float, nu_c: flo
         Wall modulus (default inf, rigid) and Poisson ratio.
     tol : float
         Contact tolerance (um).
+    corner : (N,) bool array, optional
+        Segments resting on a wall corner (:func:`hold_edges`); default none.
 
     One compiled pass over the nodes and segments (:func:`_wall_kernel`), with the
     arithmetic of the numpy statement :func:`_wall_forces_reference` (its sums in numpy's
@@ -506,12 +522,23 @@ def wall_forces(channel: Channel, nodes, xhat_rot, centre, E_c: float, nu_c: flo
     xc = np.asarray(centre, dtype=float).reshape(2)
     e_star = effective_modulus(E_c, nu_c, E_wall, nu_wall)
 
+    corner = _corner_mask(corner, x.shape[0])
     (segs, points, forces, contact, d, density, lumped, l_lower, l_upper, total,
      d_max) = _wall_kernel(np.ascontiguousarray(x), np.ascontiguousarray(xh), float(xc[0]),
                            float(xc[1]), e_star, float(channel.y_axis), float(tol),
-                           channel._edges, channel._half_pad)
+                           channel._edges, channel._half_pad, corner)
     return _wall_load(segs, points, forces, contact, d, density, lumped, l_lower, l_upper,
                       total, d_max, e_star)
+
+
+def _corner_mask(corner, n: int) -> np.ndarray:
+    """The corner-segment mask as a contiguous bool array of length n (False if None)."""
+    if corner is None:
+        return np.zeros(n, dtype=np.bool_)
+    corner = np.ascontiguousarray(corner, dtype=np.bool_)
+    if corner.shape != (n,):
+        raise ValueError(f"corner mask of shape {corner.shape}, expected ({n},)")
+    return corner
 
 
 def _wall_load(segs, points, forces, contact, d, density, lumped, l_lower: float,
@@ -536,7 +563,7 @@ def _wall_load(segs, points, forces, contact, d, density, lumped, l_lower: float
 
 def _wall_forces_reference(channel: Channel, nodes, xhat_rot, centre, E_c: float, nu_c: float,
                            E_wall: float = np.inf, nu_wall: float = 0.5,
-                           tol: float = CONTACT_TOL) -> WallLoad:
+                           tol: float = CONTACT_TOL, corner=None) -> WallLoad:
     """:func:`wall_forces` in numpy (Eq 7.6-7.8): the oracle of the kernel's tests."""
     x = _points(nodes)
     xh = _points(xhat_rot)
@@ -561,7 +588,8 @@ def _wall_forces_reference(channel: Channel, nodes, xhat_rot, centre, E_c: float
     inward = np.divide(inward, seg_len[:, None], out=np.zeros_like(inward),
                        where=seg_len[:, None] > 0.0)
 
-    seg_contact = contact | np.concatenate((contact[1:], contact[:1]))
+    seg_contact = (contact | np.concatenate((contact[1:], contact[:1]))
+                   | _corner_mask(corner, x.shape[0]))
     d_seg = 0.5 * (d + np.concatenate((d[1:], d[:1])))
     upper = mid[:, 1] >= channel.y_axis
     l_lower = float(np.sum(seg_len[seg_contact & ~upper]))
@@ -699,7 +727,7 @@ def _half_width_at(x, edges, half_pad):
 
 
 @kernel
-def _constrain_kernel(x, dx, forces_mag, mu_f, y_axis, tol, edges, half_pad):
+def _constrain_kernel(x, dx, forces_mag, mu_f, y_axis, tol, edges, half_pad, corner):
     """:func:`_constrain_step_reference` in one pass; ``dx`` (n, 2) is overwritten with
     the result.  forces_mag, mu_f : length 1 (one value for all nodes) or n."""
     n = x.shape[0]
@@ -715,7 +743,8 @@ def _constrain_kernel(x, dx, forces_mag, mu_f, y_axis, tol, edges, half_pad):
         dn = dx[j, 1] * sign
         dy = dx[j, 1] - (dn if (contact and dn > 0.0) else 0.0) * sign          # Eq 7.13
         damp = _minimum(1.0, mu_f[j * mu_step] * abs(forces_mag[j * f_step]))
-        ddx = dx[j, 0] - (damp if contact else 0.0) * dx[j, 0]                  # Eq 7.14
+        rubbing = contact or corner[j] or corner[j - 1 if j > 0 else n - 1]
+        ddx = dx[j, 0] - (damp if rubbing else 0.0) * dx[j, 0]                  # Eq 7.14
         x_new = x0 + ddx
         if x_new >= x_lo and x_new <= x_hi:                 # squeeze to the new width
             hw = _half_width_at(x_new, edges, half_pad)
@@ -726,7 +755,7 @@ def _constrain_kernel(x, dx, forces_mag, mu_f, y_axis, tol, edges, half_pad):
 
 
 @kernel
-def _wall_kernel(x, xhat_rot, xc0, xc1, e_star, y_axis, tol, edges, half_pad):
+def _wall_kernel(x, xhat_rot, xc0, xc1, e_star, y_axis, tol, edges, half_pad, corner):
     """:func:`_wall_forces_reference` in three passes over the N nodes/segments.
 
     Returns (segments, points, forces, node_contact, compression, node_force,
@@ -760,7 +789,7 @@ def _wall_kernel(x, xhat_rot, xc0, xc1, e_star, y_axis, tol, edges, half_pad):
         tx = x[k, 0] - x[j, 0]
         ty = x[k, 1] - x[j, 1]
         seg_len[j] = np.sqrt(tx * tx + ty * ty)
-        seg_contact[j] = contact[j] or contact[k]
+        seg_contact[j] = contact[j] or contact[k] or corner[j]
         upper[j] = 0.5 * (x[j, 1] + x[k, 1]) >= y_axis
         if seg_contact[j]:
             m += 1
@@ -813,3 +842,165 @@ def _wall_kernel(x, xhat_rot, xc0, xc1, e_star, y_axis, tol, edges, half_pad):
         density[j] = 0.5 * (q[j] + q[h])
     return (segs, points, forces, contact, d, density, lumped, l_lower, l_upper, total,
             d_max)
+
+
+# --------------------------------------------------------------------------- edges on the walls
+def hold_edges(channel: Channel, x, max_sweeps: int = 64,
+               tol: float = CONTACT_TOL) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Keep a polygon's *edges*, not only its nodes, out of the wall solids (MODEL.md s.1).
+
+    The free region at abscissa x is the interval |y - y_axis| <= w(x)/2, w piecewise
+    constant between the section boundaries x_k (inf outside the channel).  With both
+    end nodes of an edge (a, b) in it (:func:`clamp`), the edge lies in it unless it
+    crosses a boundary x_k strictly between x_a and x_b farther than h_k =
+    min(w_left, w_right)/2 from the axis: it cuts the wall corner there.  A cut by delta
+    at parameter s along the edge is removed exactly by moving the two end nodes towards
+    the axis (along the wall normal -n_ob = -+e_y) by the lever rule
+
+        d_a = delta (1 - s) / ((1 - s)^2 + s^2),   d_b = delta s / ((1 - s)^2 + s^2),
+
+    the least-norm node moves (in y) that put the edge on the corner ("corner-to-edge
+    contact").  Each moved node is clamped into its own section's interval again (a
+    node across the axis from the cut could otherwise be pushed out of it), and the
+    sweep over the edges is repeated until no edge cuts a corner.
+
+    Parameters
+    ----------
+    x : (N, 2) array
+        Polygon nodes (um), each in the free region.
+    max_sweeps : int
+        Sweeps over the edges before giving up.
+
+    Returns
+    -------
+    (x_new (N, 2), corner (N,) bool, held)
+        The moved nodes; the segments j (nodes j, j+1) that rest on a corner (within
+        ``tol`` of it, or moved onto it), which count as wall contact for Eq 7.8/7.14;
+        and whether every edge is clear of the walls (False only if ``max_sweeps`` did
+        not suffice: the caller then must not accept x_new).
+    """
+    x = np.array(_points(x), dtype=float, order="C")
+    corner = np.zeros(x.shape[0], dtype=np.bool_)
+    held = _hold_edges_kernel(x, corner, float(channel.y_axis), float(tol), channel._edges,
+                              channel._half_pad, int(max_sweeps))
+    return x, corner, bool(held)
+
+
+def corner_segments(channel: Channel, x, tol: float = CONTACT_TOL) -> np.ndarray:
+    """Segments j (nodes j, j+1) of polygon x (N, 2) that cross a section boundary within
+    ``tol`` (um) of its wall corner or beyond it: bool (N,)."""
+    x = np.ascontiguousarray(_points(x), dtype=float)
+    corner = np.zeros(x.shape[0], dtype=np.bool_)
+    _corner_scan(x, corner, float(channel.y_axis), float(tol), channel._edges,
+                 channel._half_pad)
+    return corner
+
+
+def edges_clear(channel: Channel, x, tol: float = 1e-9) -> bool:
+    """True if every node and every edge of polygon x (N, 2) lies in the free region
+    (up to ``tol`` um): no part of the polygon inside a wall solid."""
+    x = np.ascontiguousarray(_points(x), dtype=float)
+    return bool(_edges_clear_kernel(x, float(channel.y_axis), float(tol), channel._edges,
+                                    channel._half_pad))
+
+
+@kernel
+def _cut(x, j, k, y_axis, edges, half_pad):
+    """Deepest corner cut of edge j -> k: (delta > 0 or 0, s, sign of the wall side)."""
+    xa = x[j, 0]
+    xb = x[k, 0]
+    lo = xa if xa < xb else xb
+    hi = xb if xa < xb else xa
+    best = 0.0
+    best_s = 0.0
+    best_sign = 0.0
+    if hi <= lo:
+        return best, best_s, best_sign
+    ne = edges.shape[0]
+    for m in range(ne):
+        e = edges[m]
+        if e <= lo or e >= hi:
+            continue
+        h = _minimum(half_pad[m], half_pad[m + 1])
+        s = (e - xa) / (xb - xa)
+        r = (x[j, 1] + s * (x[k, 1] - x[j, 1])) - y_axis
+        cut = abs(r) - h
+        if cut > best:
+            best = cut
+            best_s = s
+            best_sign = 1.0 if r > 0.0 else -1.0
+    return best, best_s, best_sign
+
+
+@kernel
+def _clamp_node(x, j, y_axis, edges, half_pad):
+    hw = _half_width_at(x[j, 0], edges, half_pad)
+    x[j, 1] = _minimum(_maximum(x[j, 1], y_axis - hw), y_axis + hw)
+
+
+@kernel
+def _hold_edges_kernel(x, corner, y_axis, tol, edges, half_pad, max_sweeps):
+    """:func:`hold_edges` in place on x (N, 2); corner (N,) is set; returns held."""
+    n = x.shape[0]
+    for sweep in range(max_sweeps):
+        moved = False
+        for j in range(n):
+            k = j + 1 if j + 1 < n else 0
+            delta, s, sign = _cut(x, j, k, y_axis, edges, half_pad)
+            if delta > 0.0:
+                q = (1.0 - s) * (1.0 - s) + s * s
+                x[j, 1] -= sign * delta * (1.0 - s) / q
+                x[k, 1] -= sign * delta * s / q
+                _clamp_node(x, j, y_axis, edges, half_pad)
+                _clamp_node(x, k, y_axis, edges, half_pad)
+                corner[j] = True
+                moved = True
+        if not moved:
+            break
+    _corner_scan(x, corner, y_axis, tol, edges, half_pad)
+    for j in range(n):
+        k = j + 1 if j + 1 < n else 0
+        delta, s, sign = _cut(x, j, k, y_axis, edges, half_pad)
+        if delta > 1e-9:
+            return False
+    return True
+
+
+@kernel
+def _corner_scan(x, corner, y_axis, tol, edges, half_pad):
+    """Mark the segments within tol of a corner (or cutting it)."""
+    n = x.shape[0]
+    for j in range(n):
+        k = j + 1 if j + 1 < n else 0
+        delta, s, sign = _cut(x, j, k, y_axis, edges, half_pad)
+        if delta > 0.0:
+            corner[j] = True
+            continue
+        xa = x[j, 0]
+        xb = x[k, 0]
+        lo = xa if xa < xb else xb
+        hi = xb if xa < xb else xa
+        if hi <= lo:
+            continue
+        for m in range(edges.shape[0]):
+            e = edges[m]
+            if e <= lo or e >= hi:
+                continue
+            h = _minimum(half_pad[m], half_pad[m + 1])
+            s = (e - xa) / (xb - xa)
+            r = (x[j, 1] + s * (x[k, 1] - x[j, 1])) - y_axis
+            if abs(r) >= h - tol:
+                corner[j] = True
+
+
+@kernel
+def _edges_clear_kernel(x, y_axis, tol, edges, half_pad):
+    n = x.shape[0]
+    for j in range(n):
+        if abs(x[j, 1] - y_axis) > _half_width_at(x[j, 0], edges, half_pad) + tol:
+            return False
+        k = j + 1 if j + 1 < n else 0
+        delta, s, sign = _cut(x, j, k, y_axis, edges, half_pad)
+        if delta > tol:
+            return False
+    return True

@@ -254,3 +254,96 @@ def penetration_depth(centre_i, equilibrium_i, centre_k, equilibrium_k) -> float
         return float("inf")
     reach = ray_extent(equilibrium_i, line) + ray_extent(equilibrium_k, -line)
     return max(0.0, reach - distance)
+
+
+#: Half the gap (um) left between two cells' nodes on a shared interface: far below
+#: CONTACT_TOL, so both sides count as touching (Eq 7.5-7.7, 7.13).
+INTERFACE_GAP = 1.0e-5
+
+#: Overlap area (um^2) above which two proposed cell polygons are taken to overlap.
+OVERLAP_AREA_TOL = 1.0e-9
+
+
+def compliance(E_c: float, nu_c: float) -> float:
+    """(1 - nu^2) / E_c (um min^2/kg), a cell's share of 1/E* (Eq 7.6)."""
+    return (1.0 - nu_c * nu_c) / E_c
+
+
+def interface(nodes_i: np.ndarray, nodes_k: np.ndarray, c_i: float = 1.0, c_k: float = 1.0):
+    """The flat shared interface of two overlapping proposed polygons.
+
+    The line L perpendicular to the line of centres u = (x_ck - x_ci)/|...| (centres:
+    node means), at p along u between i's deepest reach into k's side, a = max u.x over
+    i's nodes, and k's, b = min u.x over k's nodes, weighted by the compliances c
+    ((1-nu^2)/E_c): p = (a c_k + b c_i)/(c_i + c_k), so the softer cell gives more
+    (equal cells: the middle of the overlap).  The formula is antisymmetric in (i, k)
+    to the last bit (u and p change sign exactly), so swapping the cells gives the same L.
+
+    Returns (u (2,), p (um)) or None when a <= b (the polygons are separated by a line
+    perpendicular to u: they do not overlap).
+    """
+    u = nodes_k.sum(axis=0) / len(nodes_k) - nodes_i.sum(axis=0) / len(nodes_i)
+    norm = float(np.hypot(u[0], u[1]))
+    if norm == 0.0:
+        return None
+    u = u / norm
+    a = float((nodes_i @ u).max())
+    b = float((nodes_k @ u).min())
+    if a <= b:
+        return None
+    return u, (a * c_k + b * c_i) / (c_i + c_k)
+
+
+def resolve_pair(nodes_i: np.ndarray, nodes_k: np.ndarray, c_i: float = 1.0,
+                 c_k: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Corrections (dx_i, dx_k) (um) that put two overlapping proposed polygons on a shared
+    flat interface (Eq 7.13 resolved for both cells together).
+
+    Nodes of i inside k's polygon and beyond L (:func:`interface`) are projected along u
+    onto L, a hair (:data:`INTERFACE_GAP`) on i's side; k's nodes inside i's polygon and
+    beyond L likewise onto k's side.  Both cells are treated alike and from the same
+    input polygons (Jacobi), so the result does not depend on which cell is i.
+    """
+    di = np.zeros_like(nodes_i)
+    dk = np.zeros_like(nodes_k)
+    if not _bbox_overlap(nodes_i, nodes_k, 0.0):
+        return di, dk
+    line = interface(nodes_i, nodes_k, c_i, c_k)
+    if line is None:
+        return di, dk
+    u, p = line
+    si = nodes_i @ u
+    sk = nodes_k @ u
+    hit_i = (si > p - INTERFACE_GAP) & inside(nodes_i, nodes_k)
+    hit_k = (sk < p + INTERFACE_GAP) & inside(nodes_k, nodes_i)
+    di[hit_i] = ((p - INTERFACE_GAP) - si[hit_i])[:, None] * u
+    dk[hit_k] = ((p + INTERFACE_GAP) - sk[hit_k])[:, None] * u
+    return di, dk
+
+
+def resolve_contacts(polygons: list[np.ndarray], compliances, pairs, sweeps: int = 4) -> list[np.ndarray]:
+    """Proposed polygons (one per cell) with every overlapping pair put on a shared
+    interface (:func:`resolve_pair`), `sweeps` Jacobi sweeps over `pairs` ((i, k), i < k):
+    each sweep computes all pairs' corrections from the same polygons, then adds them.
+    The caller checks the result (`overlap`) and backs off what still overlaps."""
+    polys = [np.array(p, dtype=float) for p in polygons]
+    for _ in range(sweeps):
+        moves = [None] * len(polys)
+        for i, k in pairs:
+            di, dk = resolve_pair(polys[i], polys[k], compliances[i], compliances[k])
+            if di.any():
+                moves[i] = di if moves[i] is None else moves[i] + di
+            if dk.any():
+                moves[k] = dk if moves[k] is None else moves[k] + dk
+        if all(m is None for m in moves):
+            break
+        polys = [p if m is None else p + m for p, m in zip(polys, moves)]
+    return polys
+
+
+def overlap(nodes_i: np.ndarray, nodes_k: np.ndarray, tol: float = OVERLAP_AREA_TOL) -> bool:
+    """Whether two cell polygons share more than `tol` um^2 of area (shapely)."""
+    if not _bbox_overlap(nodes_i, nodes_k, 0.0):
+        return False
+    return float(shapely.area(shapely.intersection(shapely.polygons(nodes_i),
+                                                   shapely.polygons(nodes_k)))) > tol

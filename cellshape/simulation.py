@@ -154,6 +154,7 @@ class CellExtra:
     w: float = 0.0                         # blend weight of Eq 7.15
     area_initial: float = 0.0
     wall_node_force: np.ndarray | None = None
+    corner: np.ndarray | None = None       # segments resting on a wall corner (hold_edges)
 
 
 class _Frame(NamedTuple):
@@ -218,6 +219,7 @@ class Simulation:
         self.wound_area_initial = float(geometry.area(self.wound)) if self.wound is not None else None
         self.wall: list[channelmod.WallLoad | None] = [None] * len(self.cells)
         self.contact_force = np.zeros(len(self.cells))
+        self.backoffs = 0     # cell-steps that needed a smaller displacement (_move_cells)
         self.penetration = np.zeros(len(self.cells))
         # per-step trajectory (for speeds and transit phases): t, centre x, y, front, rear
         self.track = np.full((self.n_steps + 1, len(self.cells), 5), np.nan)
@@ -255,13 +257,10 @@ class Simulation:
                     dx = contact.remove_normal_motion(cell.nodes, dx, cells[k].nodes)
             if self.channel is not None:
                 dx = channelmod.constrain_step(self.channel, cell.nodes, dx,
-                                               self.extra[i].wall_node_force, s.channel.mu_f)
+                                               self.extra[i].wall_node_force, s.channel.mu_f,
+                                               corner=self.extra[i].corner)
             displacements.append(dx)
-        if touching:
-            self._move_with_contact(displacements)
-        else:
-            for cell, dx in zip(cells, displacements):
-                cell.nodes = cell.nodes + dx
+        self._move_cells(displacements, touching)
         t2 = tic()
 
         frames = self._frames()
@@ -353,27 +352,81 @@ class Simulation:
         np.fill_diagonal(meet, False)
         return [np.flatnonzero(row).tolist() for row in meet]
 
-    def _move_with_contact(self, displacements: list[np.ndarray]) -> None:
-        """Move the cells one after the other, each against the others (see `contact`).
+    #: Fractions of a cell's displacement tried in turn until its new polygon is valid
+    #: (`_move_cells`); 0 keeps the previous, valid, polygon (the cell sits the step out).
+    BACKOFF = (1.0, 0.5, 0.25, 0.125, 0.0)
 
-        Only the other cells whose boxes meet the box of the moving cell's start and end
-        positions are passed as obstacles (`contact.move_against` ignores the rest).
+    def _move_cells(self, displacements: list[np.ndarray], touching: bool) -> None:
+        """Move every cell by its (wall-constrained) displacement so that the new state is
+        valid by construction: every polygon simple and counter-clockwise, its edges clear
+        of the walls (`channel.hold_edges`) and no two cells overlapping.
+
+        1. Each cell's proposal x + f dx (f = 1 first) is clamped to the channel and its
+           edges are held off the wall corners (`channel.hold_edges`).
+        2. Cells whose boxes meet are put on shared flat interfaces together
+           (`contact.resolve_contacts`: symmetric, independent of the cells' order).
+        3. A cell whose result is not valid (or both cells of a pair still overlapping)
+           tries again with the next fraction of `BACKOFF` (1/2, 1/4, 1/8), and last with
+           f = 0: it keeps its previous polygon, which was valid.
+        The self-intersection check at output times (`check_polygons`) stays as a safety net.
         """
-        n = len(self.cells)
-        order = range(n) if self.step_index % 2 == 0 else reversed(range(n))
-        box = self._boxes()
-        for i in order:
-            cell = self.cells[i]
-            start = cell.nodes
-            end = start + displacements[i]
-            lo = np.minimum(box[i, 0], end.min(axis=0))
-            hi = np.maximum(box[i, 1], end.max(axis=0))
-            meet = np.all(lo <= box[:, 1], axis=1) & np.all(box[:, 0] <= hi, axis=1)
-            meet[i] = False
-            others = [self.cells[k].nodes for k in np.flatnonzero(meet)]
-            cell.nodes = contact.move_against(start, end, others) if others else end
-            box[i, 0] = cell.nodes.min(axis=0)
-            box[i, 1] = cell.nodes.max(axis=0)
+        cells, ch = self.cells, self.channel
+        n = len(cells)
+        starts = [c.nodes for c in cells]
+        level = [0] * n
+        last = len(self.BACKOFF) - 1
+        compliances = [contact.compliance(c.E_c, c.nu_c) for c in cells] if touching else None
+        while True:
+            proposed, corners, ok = [], [], []
+            for i in range(n):
+                f = self.BACKOFF[level[i]]
+                if f == 0.0:
+                    proposed.append(starts[i])
+                    corners.append(self.extra[i].corner)
+                    ok.append(True)
+                    continue
+                x = starts[i] + displacements[i] if f == 1.0 else starts[i] + f * displacements[i]
+                held = True
+                corner = None
+                if ch is not None:
+                    if f != 1.0:
+                        x = channelmod.clamp(ch, x)    # constrain_step clamped the full step
+                    x, corner, held = channelmod.hold_edges(ch, x)
+                proposed.append(x)
+                corners.append(corner)
+                ok.append(held)
+            pairs = []
+            if touching:
+                box = np.array([[p.min(axis=0), p.max(axis=0)] for p in proposed])
+                near = self._near_pairs(0.0, box)
+                pairs = [(i, k) for i in range(n) for k in near[i] if i < k]
+                if pairs:
+                    proposed = contact.resolve_contacts(proposed, compliances, pairs)
+            bad = [not (ok[i] and self._valid_polygon(proposed[i], moved=bool(pairs)))
+                   for i in range(n)]
+            for i, k in pairs:
+                if not (bad[i] or bad[k]) and contact.overlap(proposed[i], proposed[k]):
+                    bad[i] = bad[k] = True
+            if not any(bad):
+                break
+            if all(level[i] == last for i in range(n) if bad[i]):
+                proposed = [starts[i] if bad[i] else proposed[i] for i in range(n)]
+                log.warning("step %d: a cell's previous polygon is not valid", self.step_index + 1)
+                break
+            for i in range(n):
+                if bad[i]:
+                    level[i] = min(level[i] + 1, last)
+        self.backoffs += sum(1 for lv in level if lv > 0)
+        for i, cell in enumerate(cells):
+            cell.nodes = proposed[i]
+            self.extra[i].corner = corners[i]
+
+    def _valid_polygon(self, x: np.ndarray, moved: bool) -> bool:
+        """A proposed cell polygon (N, 2) is simple, counter-clockwise and (if `moved` by
+        the contact resolution after `hold_edges`) clear of the walls."""
+        if not geometry.extent(x)[4] > 0.0 or not geometry.is_simple(x):
+            return False
+        return not moved or self.channel is None or channelmod.edges_clear(self.channel, x)
 
     # ---------------------------------------------------------------- forces
     def _frames(self) -> list["_Frame"]:
@@ -424,7 +477,7 @@ class Simulation:
                 wall = channelmod.wall_forces(self.channel, cell.nodes, frames[i].equilibrium,
                                               frames[i].centre, cell.E_c, cell.nu_c,
                                               E_wall=np.inf if c.E_wall is None else c.E_wall,
-                                              nu_wall=c.nu_wall)
+                                              nu_wall=c.nu_wall, corner=self.extra[i].corner)
                 self.wall[i] = wall
                 self.extra[i].wall_node_force = wall.node_force
                 if force is not None:
