@@ -1,18 +1,24 @@
 """Cell-cell contact: non-intersection, contact segments and Hertz repulsion (Eq 7.5-7.7, 7.13).
 
-Decisions (MODEL.md section 1-2):
-- Eq 7.13: a node on another cell's boundary at the start of a step loses the part of its
-  displacement that points into that cell (`remove_normal_motion`).
-- Cells then move one after the other, each against the others' current polygons
-  (`move_against`): a node that would end inside another cell stops where its own path
-  met that cell's boundary.  Stopping on the path, rather than jumping to the nearest
-  boundary point, keeps neighbouring nodes in order when a step (beta dt ~ 1 um) is longer
-  than the node spacing (~0.8 um).  Where the moving polygon would sweep over the other
-  cell's nodes, the nearest moving segment keeps its start.  Each move keeps the pair
-  free of overlap, so the whole step does.  The order alternates from step to step so
-  that no cell is always first.
+Decisions (MODEL.md sections 1-2; issue 13):
+- Eq 7.13 for two cells, resolved for both together (`resolve_contacts`): every cell's
+  move is proposed first; a pair whose proposed polygons intersect is put on a shared
+  flat interface, the line L perpendicular to the line of centres at the weighted middle
+  of the overlap along it (`interface`: the softer cell, larger (1-nu^2)/E_c, gives
+  more), each cell's nodes beyond L projected onto L on its own side (`resolve_pair`).
+  Each cell then lies in its own half-plane, so the pair cannot overlap, and the face is
+  straight.  Where both cells push equally, L stays where it was and the interface nodes
+  lose exactly their motion into the other cell, which is Eq 7.13 with n_ob = -u; where
+  one pushes harder the interface moves.  Both cells are treated alike from the same
+  input (Jacobi), so the result does not depend on the cells' order in the file.  The
+  caller (`Simulation._move_cells`) checks the result and backs off what still overlaps.
+  This replaces the earlier rule (Eq 7.13 normal removal against the other cell's
+  current polygon, then the cells moved one after the other, each stopping where its
+  nodes' paths met the other's boundary), which was order-dependent and left an
+  interface of interlocking notches (turning angles -153..180 deg, issue 13).
 - A boundary segment of cell i is *in contact* with cell k when one of its end nodes lies
-  within `CONTACT_TOL` of cell k's polygon (nodes put back on k's boundary lie on it).
+  within `CONTACT_TOL` of cell k's polygon (the interface leaves the two cells'
+  nodes 2 `INTERFACE_GAP` apart, far below it).
 - The repelling force of cell i on those segments is Q n_j dGamma_j outward, with
   Q = (pi/4) d E* / |l_m| (Eq 7.7), |l_m| the total length of i's contact segments, d the
   penetration depth of the two equilibrium shapes placed at the current centres and
@@ -76,26 +82,6 @@ def inside(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     return shapely.contains_xy(shapely.polygons(polygon), points[:, 0], points[:, 1])
 
 
-def first_crossing(start: np.ndarray, end: np.ndarray, polygon: np.ndarray) -> np.ndarray:
-    """Smallest s in [0, 1] where start + s (end - start) meets the polygon's boundary.
-
-    Paths that do not meet it get s = nan.  Vectorised over paths (n) x segments (M).
-    """
-    a = polygon
-    e = _next(polygon) - a                # (M, 2)
-    d = end - start                                     # (n, 2)
-    det = d[:, None, 0] * (-e[None, :, 1]) - d[:, None, 1] * (-e[None, :, 0])
-    w = a[None, :, :] - start[:, None, :]               # (n, M, 2)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = (w[..., 0] * (-e[None, :, 1]) - w[..., 1] * (-e[None, :, 0])) / det
-        r = (d[:, None, 0] * w[..., 1] - d[:, None, 1] * w[..., 0]) / det
-    scale = np.linalg.norm(d, axis=1)[:, None] * np.linalg.norm(e, axis=1)[None, :]
-    tol = 1e-9     # a path starting on the boundary (where the last step stopped it) crosses at 0
-    ok = (np.abs(det) > 1e-12 * scale) & (s >= -tol) & (s <= 1) & (r >= -tol) & (r <= 1 + tol)
-    s = np.clip(np.where(ok, s, np.inf).min(axis=1), 0.0, None)
-    return np.where(np.isfinite(s), s, np.nan)
-
-
 def _bbox_overlap(a: np.ndarray, b: np.ndarray, pad: float) -> bool:
     """Whether the bounding boxes of point sets a and b, grown by pad (um), overlap."""
     a_lo, a_hi = a.min(0), a.max(0)
@@ -110,104 +96,6 @@ def _in_box(points: np.ndarray, polygon: np.ndarray, pad: float) -> np.ndarray:
     lo, hi = polygon.min(0) - pad, polygon.max(0) + pad
     return np.flatnonzero((points[:, 0] >= lo[0]) & (points[:, 0] <= hi[0])
                           & (points[:, 1] >= lo[1]) & (points[:, 1] <= hi[1]))
-
-
-def remove_normal_motion(nodes_i: np.ndarray, dx: np.ndarray, nodes_k: np.ndarray,
-                         tol: float = CONTACT_TOL) -> np.ndarray:
-    """Eq 7.13 for cell i against cell k: for i's nodes on k's boundary, drop the part
-    of the displacement that points into k (n_ob: k's outward normal there)."""
-    if not _bbox_overlap(nodes_i, nodes_k, tol):
-        return dx
-    near = _in_box(nodes_i, nodes_k, tol)   # the others are farther than tol from k
-    if not len(near):
-        return dx
-    _, dist, seg = nearest_on_polygon(nodes_i[near], nodes_k, with_segment=True)
-    hit = dist <= tol
-    if not hit.any():
-        return dx
-    touching = near[hit]
-    n_out = outward_normals(nodes_k)[seg[hit]]
-    dn = np.einsum("ij,ij->i", dx[touching], n_out)
-    dx = dx.copy()
-    dx[touching] -= np.minimum(dn, 0.0)[:, None] * n_out
-    return dx
-
-
-def _stop_on_path(start: np.ndarray, end: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    """Nodes whose end lies inside `poly` stop where their path met its boundary (a hair
-    before it), or go to the nearest boundary point if they started inside."""
-    bad = np.flatnonzero(inside(end, poly))
-    if not len(bad):
-        return end
-    end = end.copy()
-    a, b = start[bad], end[bad]
-    s = first_crossing(a, b, poly)
-    from_outside = np.isfinite(s) & ~inside(a, poly)
-    fixed, _ = nearest_on_polygon(b, poly)
-    s_back = np.where(from_outside, s * (1 - 1e-9), 0.0)
-    fixed[from_outside] = (a + s_back[:, None] * (b - a))[from_outside]
-    # Rounding at a vertex can leave a stop point inside: such a node keeps its start.
-    still = inside(fixed, poly) & from_outside
-    fixed[still] = a[still]
-    end[bad] = fixed
-    return end
-
-
-def move_against(start: np.ndarray, end: np.ndarray, obstacles: list[np.ndarray],
-                 max_iterations: int = 8) -> np.ndarray:
-    """End positions (n, 2) of a cell's nodes moving start -> end past fixed obstacle cells.
-
-    1. A node that would end inside an obstacle stops where its own path met the obstacle's
-       boundary (`_stop_on_path`).
-    2. If the moved polygon swept over an obstacle's node, the two nodes of the segment
-       nearest to it keep their start positions; repeated until nothing is swept (after
-       `max_iterations`, the whole cell keeps its start).
-    3. If the stops of step 1 fold the polygon (a sharp cusp pressed sideways), the stopped
-       nodes keep their start positions instead; if the result still folds, the whole
-       cell keeps its start (it sits this step out).
-    If the start had no node inside an obstacle and no obstacle node inside the cell, the
-    result has neither.
-    """
-    near = [p for p in obstacles if _bbox_overlap(np.vstack([start, end]), p, 0.0)]
-    if not near:
-        return end
-    free = end
-    for poly in near:
-        end = _stop_on_path(start, end, poly)
-    if not is_simple_polygon(end) and is_simple_polygon(start):
-        end = np.where(np.any(end != free, axis=1)[:, None], start, end)
-    for _ in range(max_iterations):
-        swept = [p[inside(p, end)] for p in near]
-        swept = np.concatenate(swept) if swept else np.zeros((0, 2))
-        if not len(swept):
-            break
-        _, _, seg = nearest_on_polygon(swept, end, with_segment=True)
-        keep = np.zeros(len(end), dtype=bool)
-        keep[seg] = True
-        keep[(seg + 1) % len(end)] = True
-        end = np.where(keep[:, None], start, end)
-    else:
-        return start.copy()
-    if not is_simple_polygon(end) and is_simple_polygon(start):
-        return start.copy()       # contact would fold the cell: it sits this step out
-    if any(inside(end, p).any() for p in near):
-        return start.copy()       # a rounding corner case the stops above did not catch
-    return end
-
-
-def is_simple_polygon(x: np.ndarray) -> bool:
-    return bool(shapely.polygons(x).is_valid)
-
-
-def overlapping_pairs(nodes: list[np.ndarray]) -> list[tuple[int, int]]:
-    """Pairs (i, k), i < k, where a node of one cell lies inside the other."""
-    pairs = []
-    for i in range(len(nodes)):
-        for k in range(i + 1, len(nodes)):
-            if _bbox_overlap(nodes[i], nodes[k], 0.0) and (
-                    inside(nodes[i], nodes[k]).any() or inside(nodes[k], nodes[i]).any()):
-                pairs.append((i, k))
-    return pairs
 
 
 def contact_nodes(nodes_i: np.ndarray, nodes_k: np.ndarray, tol: float = CONTACT_TOL) -> np.ndarray:
@@ -299,38 +187,51 @@ def resolve_pair(nodes_i: np.ndarray, nodes_k: np.ndarray, c_i: float = 1.0,
     """Corrections (dx_i, dx_k) (um) that put two overlapping proposed polygons on a shared
     flat interface (Eq 7.13 resolved for both cells together).
 
-    Nodes of i inside k's polygon and beyond L (:func:`interface`) are projected along u
-    onto L, a hair (:data:`INTERFACE_GAP`) on i's side; k's nodes inside i's polygon and
-    beyond L likewise onto k's side.  Both cells are treated alike and from the same
-    input polygons (Jacobi), so the result does not depend on which cell is i.
+    If the polygons intersect, every node of i beyond the interface line L
+    (:func:`interface`) is projected along u onto L, a hair (:data:`INTERFACE_GAP`) on
+    i's side, and every node of k beyond L onto k's side: each cell then lies in its own
+    half-plane, so the pair cannot overlap, and the contact face is straight (no
+    interlocking notches).  Both cells are treated alike and from the same input
+    polygons (Jacobi), so the result does not depend on which cell is i.
     """
     di = np.zeros_like(nodes_i)
     dk = np.zeros_like(nodes_k)
     if not _bbox_overlap(nodes_i, nodes_k, 0.0):
         return di, dk
     line = interface(nodes_i, nodes_k, c_i, c_k)
-    if line is None:
+    if line is None or not shapely.intersects(shapely.polygons(nodes_i), shapely.polygons(nodes_k)):
         return di, dk
     u, p = line
     si = nodes_i @ u
     sk = nodes_k @ u
-    hit_i = (si > p - INTERFACE_GAP) & inside(nodes_i, nodes_k)
-    hit_k = (sk < p + INTERFACE_GAP) & inside(nodes_k, nodes_i)
+    hit_i = si > p - INTERFACE_GAP
+    hit_k = sk < p + INTERFACE_GAP
     di[hit_i] = ((p - INTERFACE_GAP) - si[hit_i])[:, None] * u
     dk[hit_k] = ((p + INTERFACE_GAP) - sk[hit_k])[:, None] * u
     return di, dk
 
 
-def resolve_contacts(polygons: list[np.ndarray], compliances, pairs, sweeps: int = 4) -> list[np.ndarray]:
+def resolve_contacts(polygons: list[np.ndarray], compliances, pairs, sweeps: int = 4,
+                     fixed=None) -> list[np.ndarray]:
     """Proposed polygons (one per cell) with every overlapping pair put on a shared
     interface (:func:`resolve_pair`), `sweeps` Jacobi sweeps over `pairs` ((i, k), i < k):
     each sweep computes all pairs' corrections from the same polygons, then adds them.
+    Cells marked `fixed` (they keep their previous polygon this step) are obstacles:
+    compliance 0, so the interface lies on them and only the other cell gives way.
     The caller checks the result (`overlap`) and backs off what still overlaps."""
     polys = [np.array(p, dtype=float) for p in polygons]
+    fixed = [False] * len(polys) if fixed is None else list(fixed)
+    comp = [0.0 if fx else c for c, fx in zip(compliances, fixed)]
     for _ in range(sweeps):
         moves = [None] * len(polys)
         for i, k in pairs:
-            di, dk = resolve_pair(polys[i], polys[k], compliances[i], compliances[k])
+            if fixed[i] and fixed[k]:
+                continue
+            di, dk = resolve_pair(polys[i], polys[k], comp[i], comp[k])
+            if fixed[i]:
+                di[:] = 0.0
+            if fixed[k]:
+                dk[:] = 0.0
             if di.any():
                 moves[i] = di if moves[i] is None else moves[i] + di
             if dk.any():

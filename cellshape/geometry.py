@@ -619,3 +619,23 @@ def _extent(x, out):
     out[4] = 0.5 * a
     out[5] = sx / n
     out[6] = sy / n
+
+
+def reversed_edges(before, after) -> np.ndarray:
+    """Edges j (nodes j, j+1) of a polygon whose direction reversed in a move before ->
+    after (both (N, 2), um): (x_{j+1} - x_j) . (x'_{j+1} - x'_j) < 0, i.e. one end node
+    overtook the other (a fold, flat or not).  Returns bool (N,)."""
+    before = np.ascontiguousarray(before, dtype=float)
+    after = np.ascontiguousarray(after, dtype=float)
+    out = np.empty(before.shape[0], dtype=np.bool_)
+    _reversed_edges(before, after, out)
+    return out
+
+
+@kernel
+def _reversed_edges(a, b, out):
+    n = a.shape[0]
+    for j in range(n):
+        k = j + 1 if j + 1 < n else 0
+        out[j] = ((a[k, 0] - a[j, 0]) * (b[k, 0] - b[j, 0])
+                  + (a[k, 1] - a[j, 1]) * (b[k, 1] - b[j, 1])) < 0.0

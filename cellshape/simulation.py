@@ -4,8 +4,12 @@ One step of length dt (thesis section 7.2, MODEL.md sections 1-5), data flowing 
 
 1. sense: sample grad c and the substrate velocity v at every cell node;
 2. move: the node step of Eq 7.12 for every cell (`cells.node_step`);
-3. contact: microtube walls (`channel.constrain_step`, Eq 7.13-7.14, with last step's
-   repelling node forces for the friction) and other cells (`contact.move_against`);
+3. contact (`_move_cells`, issue 13): microtube walls on the nodes (`channel.constrain_step`,
+   Eq 7.13-7.14, with last step's repelling node forces for the friction) and on the edges
+   (`channel.hold_edges`: no edge cuts a wall corner), other cells together on shared flat
+   interfaces (`contact.resolve_contacts`, Eq 7.13 for both cells at once, independent of
+   their order), and a back-off of the displacement of nodes (or cells) whose result would
+   fold, cut a wall or overlap: every accepted state is valid by construction;
 4. load: traction P n dGamma on free segments (Eq 7.4), Hertz repulsion on segments
    touching another cell (Eq 7.5-7.7) or a wall (Eq 7.8), as point forces on the mesh;
 5. solve the substrate (Eq 7.2-7.3); carry each cell's equilibrium template and the
@@ -246,15 +250,11 @@ class Simulation:
         mot = s.motility
         displacements = []
         touching = s.contact.enabled and len(cells) > 1
-        near = self._near_pairs(contact.CONTACT_TOL) if touching else None
         for i, cell in enumerate(cells):
             rows = slice(offsets[i], offsets[i + 1])
             active = cellmod.active_rate(cell, self.mechanism, None if grad_c is None else grad_c[rows])
             dx = cellmod.node_step(cell, dt, active, None if v_nodes is None else v_nodes[rows],
                                    mot.sigma_rw, self.rng, mot.noise)
-            if touching:
-                for k in near[i]:   # the other cells whose boxes reach this one (Eq 7.13)
-                    dx = contact.remove_normal_motion(cell.nodes, dx, cells[k].nodes)
             if self.channel is not None:
                 dx = channelmod.constrain_step(self.channel, cell.nodes, dx,
                                                self.extra[i].wall_node_force, s.channel.mu_f,
@@ -266,6 +266,9 @@ class Simulation:
         frames = self._frames()
         self._check_nodes(frames)
         points, forces = self._forces(frames)
+        if len(cells) > 1:      # the load's sums in an order that does not depend on the
+            order = np.lexsort((forces[:, 1], forces[:, 0], points[:, 1], points[:, 0]))
+            points, forces = points[order], forces[order]     # cells' order in the file
         gaussian = s.substrate.point_forces == "gaussian"
         loc_points, loc_centres, loc_wound = self._locate_step(frames, None if gaussian else points)
         t3 = tic()
@@ -358,38 +361,44 @@ class Simulation:
 
     def _move_cells(self, displacements: list[np.ndarray], touching: bool) -> None:
         """Move every cell by its (wall-constrained) displacement so that the new state is
-        valid by construction: every polygon simple and counter-clockwise, its edges clear
-        of the walls (`channel.hold_edges`) and no two cells overlapping.
+        valid by construction: every polygon simple and counter-clockwise with no edge
+        reversed (no node has crossed its neighbour: no fold, not even a flat one), its
+        edges clear of the walls (`channel.hold_edges`) and no two cells overlapping.
 
-        1. Each cell's proposal x + f dx (f = 1 first) is clamped to the channel and its
-           edges are held off the wall corners (`channel.hold_edges`).
+        1. Each node's proposal x_j + f_j dx_j (f_j = 1 first) is clamped to the channel
+           and the cell's edges are held off the wall corners (`channel.hold_edges`).
         2. Cells whose boxes meet are put on shared flat interfaces together
            (`contact.resolve_contacts`: symmetric, independent of the cells' order).
-        3. A cell whose result is not valid (or both cells of a pair still overlapping)
-           tries again with the next fraction of `BACKOFF` (1/2, 1/4, 1/8), and last with
-           f = 0: it keeps its previous polygon, which was valid.
+        3. The two nodes of a reversed edge try again with the next fraction f_j of
+           `BACKOFF` (1/2, 1/4, 1/8, then 0: the node stays); a cell that is not simple,
+           not clear of the walls or still overlaps another does so with all its nodes.
+           With f = 0 for all nodes the cell keeps its previous polygon, which was valid.
         The self-intersection check at output times (`check_polygons`) stays as a safety net.
         """
         cells, ch = self.cells, self.channel
         n = len(cells)
         starts = [c.nodes for c in cells]
-        level = [0] * n
+        levels = [None] * n                   # per-node index into BACKOFF, once needed
         last = len(self.BACKOFF) - 1
+        fractions = np.array(self.BACKOFF)
         compliances = [contact.compliance(c.E_c, c.nu_c) for c in cells] if touching else None
         while True:
             proposed, corners, ok = [], [], []
             for i in range(n):
-                f = self.BACKOFF[level[i]]
-                if f == 0.0:
+                lv = levels[i]
+                if lv is not None and lv.min() == last:
                     proposed.append(starts[i])
                     corners.append(self.extra[i].corner)
                     ok.append(True)
                     continue
-                x = starts[i] + displacements[i] if f == 1.0 else starts[i] + f * displacements[i]
+                if lv is None:
+                    x = starts[i] + displacements[i]
+                else:
+                    x = starts[i] + fractions[lv][:, None] * displacements[i]
                 held = True
                 corner = None
                 if ch is not None:
-                    if f != 1.0:
+                    if lv is not None:
                         x = channelmod.clamp(ch, x)    # constrain_step clamped the full step
                     x, corner, held = channelmod.hold_edges(ch, x)
                 proposed.append(x)
@@ -401,22 +410,40 @@ class Simulation:
                 near = self._near_pairs(0.0, box)
                 pairs = [(i, k) for i in range(n) for k in near[i] if i < k]
                 if pairs:
-                    proposed = contact.resolve_contacts(proposed, compliances, pairs)
-            bad = [not (ok[i] and self._valid_polygon(proposed[i], moved=bool(pairs)))
-                   for i in range(n)]
+                    fixed = [lv is not None and lv.min() == last for lv in levels]
+                    proposed = contact.resolve_contacts(proposed, compliances, pairs, fixed=fixed)
+            bad_cell = [False] * n
+            bad_nodes = [None] * n
+            for i in range(n):
+                if not ok[i] or not self._valid_polygon(proposed[i], moved=bool(pairs)):
+                    bad_cell[i] = True
+                    continue
+                flipped = geometry.reversed_edges(starts[i], proposed[i])
+                if flipped.any():
+                    bad_nodes[i] = flipped | np.roll(flipped, 1)   # nodes j and j+1
             for i, k in pairs:
-                if not (bad[i] or bad[k]) and contact.overlap(proposed[i], proposed[k]):
-                    bad[i] = bad[k] = True
-            if not any(bad):
+                if not (bad_cell[i] or bad_cell[k]) and contact.overlap(proposed[i], proposed[k]):
+                    bad_cell[i] = bad_cell[k] = True
+            if not any(bad_cell) and all(b is None for b in bad_nodes):
                 break
-            if all(level[i] == last for i in range(n) if bad[i]):
-                proposed = [starts[i] if bad[i] else proposed[i] for i in range(n)]
+            stuck = True
+            for i in range(n):
+                if not bad_cell[i] and bad_nodes[i] is None:
+                    continue
+                lv = levels[i] if levels[i] is not None else np.zeros(len(starts[i]), int)
+                grow = np.ones(len(lv), bool) if bad_cell[i] else bad_nodes[i]
+                if bad_cell[i] and lv.min() == last:
+                    continue                   # already its previous polygon
+                new = np.where(grow, np.minimum(lv + 1, last), lv)
+                if not np.array_equal(new, lv):
+                    stuck = False
+                levels[i] = new
+            if stuck:
+                proposed = [starts[i] if (bad_cell[i] or bad_nodes[i] is not None) else proposed[i]
+                            for i in range(n)]
                 log.warning("step %d: a cell's previous polygon is not valid", self.step_index + 1)
                 break
-            for i in range(n):
-                if bad[i]:
-                    level[i] = min(level[i] + 1, last)
-        self.backoffs += sum(1 for lv in level if lv > 0)
+        self.backoffs += sum(1 for lv in levels if lv is not None)
         for i, cell in enumerate(cells):
             cell.nodes = proposed[i]
             self.extra[i].corner = corners[i]

@@ -14,16 +14,6 @@ def brute_contact_nodes(a, b, tol=contact.CONTACT_TOL):
     return (dist <= tol) | contact.inside(a, b)
 
 
-def brute_remove_normal_motion(a, dx, b, tol=contact.CONTACT_TOL):
-    _, dist, seg = contact.nearest_on_polygon(a, b, with_segment=True)
-    touching = dist <= tol
-    n_out = contact.outward_normals(b)[seg[touching]]
-    dn = np.einsum("ij,ij->i", dx[touching], n_out)
-    out = dx.copy()
-    out[touching] -= np.minimum(dn, 0.0)[:, None] * n_out
-    return out
-
-
 def test_box_preselection_equals_all_nodes():
     rng = np.random.default_rng(2)
     checked = touched = 0
@@ -35,8 +25,6 @@ def test_box_preselection_equals_all_nodes():
         a[k], _ = contact.nearest_on_polygon(a[k], b)
         dx = rng.normal(0.0, 0.5, a.shape)
         np.testing.assert_array_equal(contact.contact_nodes(a, b), brute_contact_nodes(a, b))
-        np.testing.assert_array_equal(contact.remove_normal_motion(a, dx, b),
-                                      brute_remove_normal_motion(a, dx, b))
         checked += 1
         touched += brute_contact_nodes(a, b).any()
     assert checked == 200 and touched > 50
