@@ -621,21 +621,34 @@ def _extent(x, out):
     out[6] = sy / n
 
 
-def reversed_edges(before, after) -> np.ndarray:
-    """Edges j (nodes j, j+1) of a polygon whose direction reversed in a move before ->
-    after (both (N, 2), um): (x_{j+1} - x_j) . (x'_{j+1} - x'_j) < 0, i.e. one end node
-    overtook the other (a fold, flat or not).  Returns bool (N,)."""
-    before = np.ascontiguousarray(before, dtype=float)
-    after = np.ascontiguousarray(after, dtype=float)
-    out = np.empty(before.shape[0], dtype=np.bool_)
-    _reversed_edges(before, after, out)
+
+def turning_angles(x) -> np.ndarray:
+    """Turning angle (rad) at each node of a polygon x (N, 2): the signed angle from edge
+    (j-1, j) to edge (j, j+1), in (-pi, pi]; positive turns left (convex for a
+    counter-clockwise polygon), near +-pi where the boundary doubles back."""
+    x = np.ascontiguousarray(x, dtype=float)
+    out = np.empty(x.shape[0])
+    _turning(x, out)
     return out
 
 
+def sharpened(before, after, max_turn_deg: float) -> np.ndarray:
+    """Nodes where a move before -> after (both (N, 2), um) makes the turning angle
+    sharper than ``max_turn_deg`` (deg) in magnitude, and sharper than it was: bool (N,)."""
+    limit = math.radians(max_turn_deg)
+    a = np.abs(turning_angles(before))
+    b = np.abs(turning_angles(after))
+    return (b > limit) & (b > a)
+
+
 @kernel
-def _reversed_edges(a, b, out):
-    n = a.shape[0]
+def _turning(x, out):
+    n = x.shape[0]
     for j in range(n):
+        h = j - 1 if j > 0 else n - 1
         k = j + 1 if j + 1 < n else 0
-        out[j] = ((a[k, 0] - a[j, 0]) * (b[k, 0] - b[j, 0])
-                  + (a[k, 1] - a[j, 1]) * (b[k, 1] - b[j, 1])) < 0.0
+        ax = x[j, 0] - x[h, 0]
+        ay = x[j, 1] - x[h, 1]
+        bx = x[k, 0] - x[j, 0]
+        by = x[k, 1] - x[j, 1]
+        out[j] = math.atan2(ax * by - ay * bx, ax * bx + ay * by)

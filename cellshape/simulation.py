@@ -359,17 +359,23 @@ class Simulation:
     #: (`_move_cells`); 0 keeps the previous, valid, polygon (the cell sits the step out).
     BACKOFF = (1.0, 0.5, 0.25, 0.125, 0.0)
 
+    #: Largest turning angle (deg) a step may create at a node (`geometry.sharpened`): a
+    #: node whose neighbours' edges would double back (a fold too flat for `is_simple`,
+    #: a spike) backs off with them.
+    MAX_TURN = 150.0
+
     def _move_cells(self, displacements: list[np.ndarray], touching: bool) -> None:
         """Move every cell by its (wall-constrained) displacement so that the new state is
-        valid by construction: every polygon simple and counter-clockwise with no edge
-        reversed (no node has crossed its neighbour: no fold, not even a flat one), its
+        valid by construction: every polygon simple and counter-clockwise with no node
+        turning sharper than `MAX_TURN` unless it already did (no fold, not even a flat
+        one that `is_simple` lets pass: two edges doubling back on each other), its
         edges clear of the walls (`channel.hold_edges`) and no two cells overlapping.
 
         1. Each node's proposal x_j + f_j dx_j (f_j = 1 first) is clamped to the channel
            and the cell's edges are held off the wall corners (`channel.hold_edges`).
         2. Cells whose boxes meet are put on shared flat interfaces together
            (`contact.resolve_contacts`: symmetric, independent of the cells' order).
-        3. The two nodes of a reversed edge try again with the next fraction f_j of
+        3. The three nodes of a sharpened angle try again with the next fraction f_j of
            `BACKOFF` (1/2, 1/4, 1/8, then 0: the node stays); a cell that is not simple,
            not clear of the walls or still overlaps another does so with all its nodes.
            With f = 0 for all nodes the cell keeps its previous polygon, which was valid.
@@ -418,9 +424,9 @@ class Simulation:
                 if not ok[i] or not self._valid_polygon(proposed[i], moved=bool(pairs)):
                     bad_cell[i] = True
                     continue
-                flipped = geometry.reversed_edges(starts[i], proposed[i])
-                if flipped.any():
-                    bad_nodes[i] = flipped | np.roll(flipped, 1)   # nodes j and j+1
+                sharp = geometry.sharpened(starts[i], proposed[i], self.MAX_TURN)
+                if sharp.any():                    # nodes j-1, j, j+1 shape the angle at j
+                    bad_nodes[i] = sharp | np.roll(sharp, 1) | np.roll(sharp, -1)
             for i, k in pairs:
                 if not (bad_cell[i] or bad_cell[k]) and contact.overlap(proposed[i], proposed[k]):
                     bad_cell[i] = bad_cell[k] = True
@@ -438,11 +444,16 @@ class Simulation:
                 if not np.array_equal(new, lv):
                     stuck = False
                 levels[i] = new
-            if stuck:
-                proposed = [starts[i] if (bad_cell[i] or bad_nodes[i] is not None) else proposed[i]
-                            for i in range(n)]
-                log.warning("step %d: a cell's previous polygon is not valid", self.step_index + 1)
-                break
+            if stuck:       # what is left is moved by hold_edges/contact: keep the bad cells'
+                done = True                 # previous polygons, the others adapt to them
+                for i in range(n):
+                    if (bad_cell[i] or bad_nodes[i] is not None) and levels[i].min() < last:
+                        levels[i] = np.full(len(starts[i]), last)
+                        done = False
+                if done:
+                    log.warning("step %d: a cell's previous polygon is not valid",
+                                self.step_index + 1)
+                    break
         self.backoffs += sum(1 for lv in levels if lv is not None)
         for i, cell in enumerate(cells):
             cell.nodes = proposed[i]
