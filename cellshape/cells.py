@@ -157,6 +157,10 @@ class Cell:
     mu_m : float
         Mobility reduction coefficient mu_m of Eq 7.12's beta (Table 7.1: 1;
         dimensionless; U(0.6, 1) in the Monte Carlo of Table 7.5).
+    k_A : float
+        Area (cytoplasm) stiffness, 1/(um^2 min); 0 (the default) is the thesis model.
+        A model extension the thesis names in its outlook: Eq 7.12 gains the gradient
+        flow of (k_A/2)(A - A_0)^2, -k_A (A - A_0) dA/dx_j dt (see :func:`node_step`).
 
     Attributes
     ----------
@@ -172,6 +176,7 @@ class Cell:
     nu_c: float = 0.32
     phenotype: str = "cell"
     mu_m: float = 1.0
+    k_A: float = 0.0
     area_0: float = field(init=False)
     csi_0: float = field(init=False)
 
@@ -216,7 +221,7 @@ class Cell:
         angle : float
             Orientation phi (rad), counter-clockwise.
         **params
-            Other :class:`Cell` fields: ``E_c``, ``nu_c``, ``phenotype``, ``mu_m``.
+            Other :class:`Cell` fields: ``E_c``, ``nu_c``, ``phenotype``, ``mu_m``, ``k_A``.
         """
         xhat = _as_template(xhat, None)
         c = np.asarray(centre, dtype=float)
@@ -568,8 +573,24 @@ def node_step(
     """Displacement dx_j of one Euler-Maruyama step of Eq 7.12 (um), shape (N, 2).
 
         dx_j = a_j dt + E_c (x_c + B(phi) xhat_j - x_j) dt + v(x_j) dt + sigma_rw dW
+               - k_A (A - A_0) dA/dx_j dt,     dA/dx_j = (1/2) J^T (x_{j+1} - x_{j-1})
 
-    with x_c, phi (Eq 7.11) from the current nodes.  The displacement is returned, not
+    with x_c, phi (Eq 7.11) from the current nodes.  The last term is the optional area
+    elasticity (``cell.k_A``, 1/(um^2 min); 0 = the thesis model, then nothing is added):
+    the gradient flow of the energy (k_A/2)(A - A_0)^2 with the mobility of the springs,
+    A the shoelace area (um^2) and J the 90-degree rotation, so dA/dx_j =
+    (y_{j+1} - y_{j-1})/2 and dA/dy_j = (x_{j-1} - x_{j+1})/2 for a counter-clockwise
+    polygon.  It moves the nodes along the boundary's outward normal (a pressure) and has
+    zero sum over the nodes (the centre does not move).  Explicitly it would relax
+    A - A_0 at the rate k_A |grad A|^2 ~ k_A l^2/N (l the perimeter) and be stable only
+    for (E_c + k_A |grad A|^2) dt < 2, far below the k_A that keeps a pressed cell's
+    area; so it is taken linearly implicit along grad A, at the positions x* = x + dx
+    after the other terms:
+
+        dx_j += -k_A dt (A* - A_0) / (1 + k_A dt |grad A*|^2) dA*/dx_j,
+
+    the backward-Euler step of the area mode (A - A_0 shrinks by 1/(1 + k_A dt |grad A|^2)
+    to first order), stable for every k_A and dt; the spring check E_c dt < 2 is unchanged.  The displacement is returned, not
     applied: resolve contacts (Eq 7.13-7.14) on it, then :func:`apply` it.
 
     Parameters
@@ -620,7 +641,35 @@ def node_step(
     dx = np.empty_like(x)
     _euler_step(x, cell.xhat, float(cell.E_c), math.nan if phi is None else float(phi),
                 drift, z, float(sigma_rw), float(dt), dx)
+    if cell.k_A != 0.0:
+        _area_step(x, float(cell.k_A), float(cell.area_0), float(dt), dx)
     return dx
+
+
+@kernel
+def _area_step(x, k_A, area_0, dt, dx):
+    """The linearly implicit area term of :func:`node_step`, added to dx in place:
+    dx_j += -k_A dt (A* - A_0) / (1 + k_A dt |grad A*|^2) dA*/dx_j at x* = x + dx."""
+    n = x.shape[0]
+    a = 0.0
+    g2 = 0.0
+    for j in range(n):
+        h = j - 1 if j > 0 else n - 1
+        k = j + 1 if j + 1 < n else 0
+        a += (x[j, 0] + dx[j, 0]) * (x[k, 1] + dx[k, 1]) - (x[k, 0] + dx[k, 0]) * (x[j, 1] + dx[j, 1])
+        gx = 0.5 * ((x[k, 1] + dx[k, 1]) - (x[h, 1] + dx[h, 1]))
+        gy = 0.5 * ((x[h, 0] + dx[h, 0]) - (x[k, 0] + dx[k, 0]))
+        g2 += gx * gx + gy * gy
+    c = -k_A * dt * (0.5 * a - area_0) / (1.0 + k_A * dt * g2)
+    g = np.empty((n, 2))
+    for j in range(n):
+        h = j - 1 if j > 0 else n - 1
+        k = j + 1 if j + 1 < n else 0
+        g[j, 0] = 0.5 * ((x[k, 1] + dx[k, 1]) - (x[h, 1] + dx[h, 1]))
+        g[j, 1] = 0.5 * ((x[h, 0] + dx[h, 0]) - (x[k, 0] + dx[k, 0]))
+    for j in range(n):
+        dx[j, 0] += c * g[j, 0]
+        dx[j, 1] += c * g[j, 1]
 
 
 @kernel

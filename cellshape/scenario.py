@@ -269,6 +269,9 @@ SHAPES = {"circle": Circle, "ellipse": Ellipse, "hypocycloid": Hypocycloid}
 class CellDefaults:
     E_c: float = _f(5.0, positive, "cell elasticity, the spring constant of Eq 7.12 (1/min); Table 7.1")
     nu_c: float = _f(0.32, poisson, "cell Poisson ratio; Table 7.1")
+    area_stiffness: float = _f(0.0, non_negative, "area (cytoplasm) stiffness k_A of the term "
+                               "-k_A (A - A_0) dA/dx_j added to Eq 7.12 (1/(um^2 min); linearly implicit, "
+                               "stable for any value); 0: the thesis model")
     n_nodes: int = _f(40, between(3, 2000, "an integer"), "boundary nodes N; Table 7.1")
     traction: float = _f(20.0, non_negative, "traction P per membrane length (kg/min^2), Eq 7.4; "
                          "not in the thesis: chosen for a visible permanent area loss (Fig 7.9)")
@@ -282,6 +285,7 @@ class Cell:
     angle: float = _f(0.0, None, "initial orientation (rad)")
     E_c: float | None = _f(None, positive, "overrides cell_defaults.E_c")
     nu_c: float | None = _f(None, poisson, "overrides cell_defaults.nu_c")
+    area_stiffness: float | None = _f(None, non_negative, "overrides cell_defaults.area_stiffness")
     n_nodes: int | None = _f(None, between(3, 2000, "an integer"), "overrides cell_defaults.n_nodes")
     traction: float | None = _f(None, non_negative, "overrides cell_defaults.traction")
     phenotype: str | None = _f(None, None, "overrides cell_defaults.phenotype")

@@ -213,7 +213,8 @@ class Simulation:
             xhat = _template(s, i)
             cell = cellmod.Cell.from_template(spec.centre, xhat, spec.angle,
                                               E_c=s.cell_param(i, "E_c"), nu_c=s.cell_param(i, "nu_c"),
-                                              phenotype=s.cell_param(i, "phenotype"), mu_m=mot.mu_m)
+                                              phenotype=s.cell_param(i, "phenotype"), mu_m=mot.mu_m,
+                                              k_A=s.cell_param(i, "area_stiffness"))
             self.cells.append(cell)
             self.extra.append(CellExtra(traction=s.cell_param(i, "traction"),
                                         phenotype=cell.phenotype, base=cell.xhat.copy(),
