@@ -635,20 +635,33 @@ def turning_angles(x) -> np.ndarray:
 def sharpened(before, after, max_turn_deg: float) -> np.ndarray:
     """Nodes where a move before -> after (both (N, 2), um) makes the turning angle
     sharper than ``max_turn_deg`` (deg) in magnitude, and sharper than it was: bool (N,)."""
-    limit = math.radians(max_turn_deg)
-    a = np.abs(turning_angles(before))
-    b = np.abs(turning_angles(after))
-    return (b > limit) & (b > a)
+    before = np.ascontiguousarray(before, dtype=float)
+    after = np.ascontiguousarray(after, dtype=float)
+    out = np.empty(before.shape[0], dtype=np.bool_)
+    _sharpened(before, after, math.radians(max_turn_deg), out)
+    return out
+
+
+@kernel
+def _turn_at(x, j):
+    n = x.shape[0]
+    h = j - 1 if j > 0 else n - 1
+    k = j + 1 if j + 1 < n else 0
+    ax = x[j, 0] - x[h, 0]
+    ay = x[j, 1] - x[h, 1]
+    bx = x[k, 0] - x[j, 0]
+    by = x[k, 1] - x[j, 1]
+    return math.atan2(ax * by - ay * bx, ax * bx + ay * by)
+
+
+@kernel
+def _sharpened(a, b, limit, out):
+    for j in range(a.shape[0]):
+        tb = abs(_turn_at(b, j))
+        out[j] = tb > limit and tb > abs(_turn_at(a, j))
 
 
 @kernel
 def _turning(x, out):
-    n = x.shape[0]
-    for j in range(n):
-        h = j - 1 if j > 0 else n - 1
-        k = j + 1 if j + 1 < n else 0
-        ax = x[j, 0] - x[h, 0]
-        ay = x[j, 1] - x[h, 1]
-        bx = x[k, 0] - x[j, 0]
-        by = x[k, 1] - x[j, 1]
-        out[j] = math.atan2(ax * by - ay * bx, ax * bx + ay * by)
+    for j in range(x.shape[0]):
+        out[j] = _turn_at(x, j)
