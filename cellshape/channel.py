@@ -18,6 +18,16 @@ Wall rule (MODEL.md section 1, a decision of the project):
   the reservoir to the LC width.  Nearest-point projection onto the step faces is
   deliberately not used: with it a 9 um cell driven by beta_0 = 10 against springs
   E_c = 5 can never enter a 3.3 um gap.
+* the walls hold the polygon's *edges*, not only its nodes (issue 13,
+  :func:`hold_edges`): an edge whose end nodes are in the channel may still cross a
+  section boundary farther from the axis than the narrower width allows, cutting the
+  wall's corner (before this rule up to 6.3 um^2 of the cell lay inside the solid in
+  ~35-45% of the frames of ``microtube_snb10.yaml``, seeds 1-4).  Such an edge is put on
+  the corner by moving its two end nodes towards the axis with the lever rule (the
+  least-norm moves); the edge then rests on the corner ("corner-to-edge contact") and
+  counts as a wall contact segment for the force of Eq 7.8 (:func:`wall_forces`,
+  ``corner``) and, at its end nodes, for the friction of Eq 7.14 (:func:`constrain_step`,
+  ``corner``).
 
 Forces on the wall (Eq 7.8) follow the Hertz scaling of Eq 7.6-7.7; see
 :func:`wall_forces`.
