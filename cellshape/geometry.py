@@ -632,13 +632,16 @@ def turning_angles(x) -> np.ndarray:
     return out
 
 
-def sharpened(before, after, max_turn_deg: float) -> np.ndarray:
+def sharpened(before, after, max_turn_deg: float, template=None) -> np.ndarray:
     """Nodes where a move before -> after (both (N, 2), um) makes the turning angle
-    sharper than ``max_turn_deg`` (deg) in magnitude, and sharper than it was: bool (N,)."""
+    sharper in magnitude than it was and than ``max_turn_deg`` (deg), or, with a
+    ``template`` (N, 2) (the cell's equilibrium shape, whose cusps may be sharper: a
+    hypocycloid), than the template's own angle at that node if that is larger: bool (N,)."""
     before = np.ascontiguousarray(before, dtype=float)
     after = np.ascontiguousarray(after, dtype=float)
+    tmpl = before if template is None else np.ascontiguousarray(template, dtype=float)
     out = np.empty(before.shape[0], dtype=np.bool_)
-    _sharpened(before, after, math.radians(max_turn_deg), out)
+    _sharpened(before, after, tmpl, math.radians(max_turn_deg), template is not None, out)
     return out
 
 
@@ -655,13 +658,17 @@ def _turn_at(x, j):
 
 
 @kernel
-def _sharpened(a, b, limit, out):
+def _sharpened(a, b, tmpl, limit, use_template, out):
     for j in range(a.shape[0]):
         tb = abs(_turn_at(b, j))
-        out[j] = tb > limit and tb > abs(_turn_at(a, j))
+        lim = limit
+        if use_template:
+            lim = max(lim, abs(_turn_at(tmpl, j)))
+        out[j] = tb > lim and tb > abs(_turn_at(a, j))
 
 
 @kernel
 def _turning(x, out):
     for j in range(x.shape[0]):
         out[j] = _turn_at(x, j)
+

@@ -360,25 +360,33 @@ class Simulation:
     #: (`_move_cells`); 0 keeps the previous, valid, polygon (the cell sits the step out).
     BACKOFF = (1.0, 0.5, 0.25, 0.125, 0.0)
 
-    #: Largest turning angle (deg) a step may create at a node (`geometry.sharpened`): a
-    #: node whose neighbours' edges would double back (a fold too flat for `is_simple`,
-    #: a spike) backs off with them.
+    #: Largest turning angle (deg) a step may create at a node (`geometry.sharpened`), or
+    #: the template's own angle there if sharper (the cusps of a hypocycloid): a node whose
+    #: edges would double back (a fold too flat for `is_simple`, a spike) backs off.
     MAX_TURN = 150.0
 
     def _move_cells(self, displacements: list[np.ndarray], touching: bool) -> None:
         """Move every cell by its (wall-constrained) displacement so that the new state is
         valid by construction: every polygon simple and counter-clockwise with no node
-        turning sharper than `MAX_TURN` unless it already did (no fold, not even a flat
+        turning sharper than `MAX_TURN` (or its template's angle there) unless it
+        already did (no fold, not even a flat
         one that `is_simple` lets pass: two edges doubling back on each other), its
         edges clear of the walls (`channel.hold_edges`) and no two cells overlapping.
 
-        1. Each node's proposal x_j + f_j dx_j (f_j = 1 first) is clamped to the channel
-           and the cell's edges are held off the wall corners (`channel.hold_edges`).
+        1. Each node's proposal x_j + f_j dx_j (f_j = 1 first; dx the node step of Eq
+           7.12 after `channel.constrain_step`, Eq 7.13-7.14 and the squeeze) is clamped
+           to the channel and the cell's edges are held off the wall corners
+           (`channel.hold_edges`).  (Re-applying constrain_step to the shorter step, so
+           that a backed-off node is squeezed only if it still enters the narrower
+           section, was measured worse: 6 of 30 E_c = 1 Monte Carlo samples jammed at the
+           SNB entrance instead of 3; backing off only the nodes of crossing segments
+           jammed 26-28 of 30.)
         2. Cells whose boxes meet are put on shared flat interfaces together
            (`contact.resolve_contacts`: symmetric, independent of the cells' order).
         3. The three nodes of a sharpened angle try again with the next fraction f_j of
            `BACKOFF` (1/2, 1/4, 1/8, then 0: the node stays); a cell that is not simple,
-           not clear of the walls or still overlaps another does so with all its nodes.
+           inverted, not clear of the walls or still overlapping another does so with all
+           its nodes.
            With f = 0 for all nodes the cell keeps its previous polygon, which was valid.
         The self-intersection check at output times (`check_polygons`) stays as a safety net.
         """
@@ -398,16 +406,14 @@ class Simulation:
                     corners.append(self.extra[i].corner)
                     ok.append(True)
                     continue
-                if lv is None:
-                    x = starts[i] + displacements[i]
-                else:
-                    x = starts[i] + fractions[lv][:, None] * displacements[i]
+                dx = displacements[i] if lv is None else fractions[lv][:, None] * displacements[i]
                 held = True
                 corner = None
-                if ch is not None:
-                    if lv is not None:
-                        x = channelmod.clamp(ch, x)    # constrain_step clamped the full step
+                if ch is not None:     # constrain_step clamped the full step
+                    x = starts[i] + dx if lv is None else channelmod.clamp(ch, starts[i] + dx)
                     x, corner, held = channelmod.hold_edges(ch, x)
+                else:
+                    x = starts[i] + dx
                 proposed.append(x)
                 corners.append(corner)
                 ok.append(held)
@@ -425,7 +431,7 @@ class Simulation:
                 if not ok[i] or not self._valid_polygon(proposed[i], moved=bool(pairs)):
                     bad_cell[i] = True
                     continue
-                sharp = geometry.sharpened(starts[i], proposed[i], self.MAX_TURN)
+                sharp = geometry.sharpened(starts[i], proposed[i], self.MAX_TURN, cells[i].xhat)
                 if sharp.any():                    # nodes j-1, j, j+1 shape the angle at j
                     bad_nodes[i] = sharp | np.roll(sharp, 1) | np.roll(sharp, -1)
             for i, k in pairs:
