@@ -392,6 +392,10 @@ class Simulation:
         """
         cells, ch = self.cells, self.channel
         n = len(cells)
+        if not all(np.isfinite(dx).all() for dx in displacements):
+            for cell, dx in zip(cells, displacements):   # no back-off hides it: the check
+                cell.nodes = cell.nodes + dx                 # of the step (_check_nodes) stops
+            return                                           # the run before the fields
         starts = [c.nodes for c in cells]
         levels = [None] * n                   # per-node index into BACKOFF, once needed
         last = len(self.BACKOFF) - 1

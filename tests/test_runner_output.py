@@ -85,8 +85,9 @@ def drive(s, seed):
 
 
 def test_snb10_rows_are_the_cell_measures_and_the_phase_of_the_trajectory_so_far():
-    # seed 5 falls back by 0.52 um in the SNB (phase 3 at the default tolerance 0.5)
-    rec = drive(scenario.load(SNB10), 5)
+    # seed 1 falls back by 0.56 um in the SNB (phase 3 at the default tolerance 0.5; with
+    # the membrane rules of issue 13: seed 5, which fell back 0.52 um before, now 0.37)
+    rec = drive(scenario.load(SNB10), 1)
     sim = rec.sim
     assert sim.transit_done() and rec.checked == sim.step_index + 1   # every step an output
     phases = [r[rec.columns.index("phase")] for r in rec.rows]
