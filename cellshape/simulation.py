@@ -472,7 +472,11 @@ class Simulation:
 
     def _valid_polygon(self, x: np.ndarray, moved: bool) -> bool:
         """A proposed cell polygon (N, 2) is simple, counter-clockwise and (if `moved` by
-        the contact resolution after `hold_edges`) clear of the walls."""
+        the contact resolution after `hold_edges`) clear of the walls.
+
+        Called for every cell every step, so the compiled `geometry.is_simple` (3.8 us for
+        40 nodes) rather than shapely (`LinearRing.is_simple` 10.6 us, `Polygon.is_valid`
+        19.9 us; measured with timeit on the 2-core machine, 2026-12-15)."""
         if not geometry.extent(x)[4] > 0.0 or not geometry.is_simple(x):
             return False
         return not moved or self.channel is None or channelmod.edges_clear(self.channel, x)
