@@ -23,8 +23,12 @@ Wall rule (MODEL.md section 1, a decision of the project):
   section boundary farther from the axis than the narrower width allows, cutting the
   wall's corner (before this rule up to 6.3 um^2 of the cell lay inside the solid in
   ~35-45% of the frames of ``microtube_snb10.yaml``, seeds 1-4).  Such an edge is put on
-  the corner by moving its two end nodes towards the axis with the lever rule (the
-  least-norm moves); the edge then rests on the corner ("corner-to-edge contact") and
+  the corner by moving its end node on the *wider* side of the boundary towards the axis
+  (the node inside the narrower section is held there by that section's walls and stays;
+  the least-norm lever rule that moved both pushed it across the 3.3 um SNB onto the
+  cell's far side, the polygon folded, and the cell sat out steps: SNB10 transit 17.7
+  min instead of 14.2, 6 of 100 E_c = 1 samples jammed); the edge then rests on the
+  corner ("corner-to-edge contact") and
   counts as a wall contact segment for the force of Eq 7.8 (:func:`wall_forces`,
   ``corner``) and, at its end nodes, for the friction of Eq 7.14 (:func:`constrain_step`,
   ``corner``).
@@ -864,15 +868,19 @@ def hold_edges(channel: Channel, x, max_sweeps: int = 64,
     end nodes of an edge (a, b) in it (:func:`clamp`), the edge lies in it unless it
     crosses a boundary x_k strictly between x_a and x_b farther than h_k =
     min(w_left, w_right)/2 from the axis: it cuts the wall corner there.  A cut by delta
-    at parameter s along the edge is removed exactly by moving the two end nodes towards
-    the axis (along the wall normal -n_ob = -+e_y) by the lever rule
+    at parameter s along the edge (s = 0 at a) is removed exactly by moving the end node
+    on the wider side of x_k towards the axis (along the wall normal -n_ob = -+e_y),
 
-        d_a = delta (1 - s) / ((1 - s)^2 + s^2),   d_b = delta s / ((1 - s)^2 + s^2),
+        d_b = delta / s   (a in the narrower section),   d_a = delta / (1 - s)   (b in it),
 
-    the least-norm node moves (in y) that put the edge on the corner ("corner-to-edge
-    contact").  Each moved node is clamped into its own section's interval again (a
-    node across the axis from the cut could otherwise be pushed out of it), and the
-    sweep over the edges is repeated until no edge cuts a corner.
+    which pivots the edge about the narrower-section node onto the corner
+    ("corner-to-edge contact").  The node in the narrower section stays: that section's
+    walls hold it, and moving it towards the axis (the least-norm lever rule d_a = delta
+    (1 - s)/q, d_b = delta s/q, q = (1 - s)^2 + s^2, measured and rejected) pushes it
+    across a gap a few um wide into the cell's own far side, so the polygon folds and
+    the whole cell must sit the step out.  Each moved node is clamped into its own
+    section's interval again, and the sweep over the edges is repeated until no edge
+    cuts a corner.
 
     Parameters
     ----------
@@ -924,8 +932,9 @@ def _cut(x, j, k, y_axis, edges, half_pad):
     best = 0.0
     best_s = 0.0
     best_sign = 0.0
+    best_left = 0.0
     if hi <= lo:
-        return best, best_s, best_sign
+        return best, best_s, best_sign, best_left
     ne = edges.shape[0]
     for m in range(ne):
         e = edges[m]
@@ -939,7 +948,8 @@ def _cut(x, j, k, y_axis, edges, half_pad):
             best = cut
             best_s = s
             best_sign = 1.0 if r > 0.0 else -1.0
-    return best, best_s, best_sign
+            best_left = 1.0 if half_pad[m] < half_pad[m + 1] else 0.0
+    return best, best_s, best_sign, best_left
 
 
 @kernel
@@ -956,11 +966,15 @@ def _hold_edges_kernel(x, corner, y_axis, tol, edges, half_pad, max_sweeps):
         moved = False
         for j in range(n):
             k = j + 1 if j + 1 < n else 0
-            delta, s, sign = _cut(x, j, k, y_axis, edges, half_pad)
+            delta, s, sign, left = _cut(x, j, k, y_axis, edges, half_pad)
             if delta > 0.0:
-                q = (1.0 - s) * (1.0 - s) + s * s
-                x[j, 1] -= sign * delta * (1.0 - s) / q
-                x[k, 1] -= sign * delta * s / q
+                # the node in the narrower section is held there by its walls: the node
+                # on the wide side, which has room, takes the corner contact
+                j_narrow = (x[j, 0] < x[k, 0]) == (left > 0.5)
+                if j_narrow:
+                    x[k, 1] -= sign * delta / s
+                else:
+                    x[j, 1] -= sign * delta / (1.0 - s)
                 _clamp_node(x, j, y_axis, edges, half_pad)
                 _clamp_node(x, k, y_axis, edges, half_pad)
                 corner[j] = True
@@ -970,7 +984,7 @@ def _hold_edges_kernel(x, corner, y_axis, tol, edges, half_pad, max_sweeps):
     _corner_scan(x, corner, y_axis, tol, edges, half_pad)
     for j in range(n):
         k = j + 1 if j + 1 < n else 0
-        delta, s, sign = _cut(x, j, k, y_axis, edges, half_pad)
+        delta, s, sign, left = _cut(x, j, k, y_axis, edges, half_pad)
         if delta > 1e-9:
             return False
     return True
@@ -982,7 +996,7 @@ def _corner_scan(x, corner, y_axis, tol, edges, half_pad):
     n = x.shape[0]
     for j in range(n):
         k = j + 1 if j + 1 < n else 0
-        delta, s, sign = _cut(x, j, k, y_axis, edges, half_pad)
+        delta, s, sign, _ = _cut(x, j, k, y_axis, edges, half_pad)
         if delta > 0.0:
             corner[j] = True
             continue
@@ -1010,7 +1024,7 @@ def _edges_clear_kernel(x, y_axis, tol, edges, half_pad):
         if abs(x[j, 1] - y_axis) > _half_width_at(x[j, 0], edges, half_pad) + tol:
             return False
         k = j + 1 if j + 1 < n else 0
-        delta, s, sign = _cut(x, j, k, y_axis, edges, half_pad)
+        delta, s, sign, _ = _cut(x, j, k, y_axis, edges, half_pad)
         if delta > tol:
             return False
     return True

@@ -39,6 +39,25 @@ def test_hold_edges_puts_a_cutting_edge_on_the_corner():
     assert cm.edges_clear(CH, y) and not cm.edges_clear(CH, x)
 
 
+def test_hold_edges_keeps_the_node_inside_the_narrower_section():
+    """Rear of a cell entering the SNB (the geometry of the stalled steps of the default
+    run, seed 1): node 1 lies on the SNB's lower wall, node 0 behind the step face in
+    the LC far below the corner.  The wide-side node pivots the edge onto the corner;
+    the SNB node stays on its wall rather than being pushed across the 3.3 um gap into
+    the cell's upper side (nodes 2, 3), which folded the polygon."""
+    s0 = CH.snb_start
+    x = np.array([[s0 - 0.9, 30 - 6.5], [s0 + 0.5, 30 - 1.65], [s0 + 1.5, 30 - 1.65],
+                  [s0 + 1.5, 30 + 1.65], [s0 + 0.3, 30 + 1.65], [s0 - 1.0, 30 + 7.0]])
+    assert geometry.is_simple(x) and area_in_walls(CH, x) > 0.1
+    y, corner, held = cm.hold_edges(CH, x)
+    assert held and corner[0]
+    assert area_in_walls(CH, y) < 1e-12
+    np.testing.assert_array_equal(y[1:5], x[1:5])       # the SNB nodes stay on their walls
+    s = (s0 - y[0, 0]) / (y[1, 0] - y[0, 0])
+    assert y[0, 1] + s * (y[1, 1] - y[0, 1]) == pytest.approx(30 - 1.65, abs=1e-12)
+    assert geometry.is_simple(y)
+
+
 def test_hold_edges_random_polygons_never_in_the_walls():
     rng = np.random.default_rng(5)
     solids = wall_solids(CH)
