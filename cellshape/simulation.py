@@ -380,7 +380,8 @@ class Simulation:
            that a backed-off node is squeezed only if it still enters the narrower
            section, was measured worse: 6 of 30 E_c = 1 Monte Carlo samples jammed at the
            SNB entrance instead of 3; backing off only the nodes of crossing segments
-           jammed 26-28 of 30.)
+           jammed 26-28 of 30; both measured with the least-norm lever rule of
+           `hold_edges` that caused the jams, since replaced: 0 of 100 jam now.)
         2. Cells whose boxes meet are put on shared flat interfaces together
            (`contact.resolve_contacts`: symmetric, independent of the cells' order).
         3. The three nodes of a sharpened angle try again with the next fraction f_j of
