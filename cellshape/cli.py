@@ -1,4 +1,4 @@
-"""The `cellshape` command: check | run | validate (montecarlo and bench grow later)."""
+"""The `cellshape` command: check | run | plot | animate | montecarlo | validate | bench."""
 from __future__ import annotations
 
 import argparse
@@ -33,11 +33,47 @@ def _limits(args):
     return DEFAULT_LIMITS
 
 
+def _notify(message: str) -> None:
+    print(f"cellshape: {message}", file=sys.stderr, flush=True)
+
+
+def _is_montecarlo_file(path: str) -> bool:
+    """True for a YAML mapping with the Monte Carlo keys ``base`` and ``parameters``/``variants``."""
+    import yaml
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = yaml.safe_load(fh.read(1_000_000))
+    except (OSError, yaml.YAMLError, UnicodeDecodeError):
+        return False                  # the scenario loader reports it with the key
+    return isinstance(data, dict) and "base" in data and (
+        "parameters" in data or "variants" in data or "samples" in data)
+
+
 def _cmd_check(args) -> int:
     from .scenario import load
 
-    scenario = load(args.scenario, args.overrides)
-    sys.stdout.write(scenario.dump())
+    if _is_montecarlo_file(args.scenario):
+        from pathlib import Path
+
+        from . import montecarlo
+
+        if args.overrides:
+            raise ScenarioError(args.scenario, "--set", "no --set for a Monte Carlo file "
+                                "(its `set:` key overrides the base scenario)")
+        mc = montecarlo.load(args.scenario)       # checks every variant and distribution
+        print(f"# {args.scenario}: a valid Monte Carlo file ({mc.samples} samples per variant; "
+              f"variants: {', '.join(mc.variants)}); run it with `cellshape montecarlo`.")
+        print(f"# Its base scenario {mc.base}, resolved (before the file's `set` and draws):")
+        scenario = load(Path(mc.base))
+    else:
+        scenario = load(args.scenario, args.overrides)
+    if args.explain:
+        from .scenario import explain
+
+        sys.stdout.write(explain(scenario))
+    else:
+        sys.stdout.write(scenario.dump())
     return 0
 
 
@@ -48,18 +84,34 @@ def _cmd_run(args) -> int:
 
     if args.seed is not None and args.seed < 0:
         raise ScenarioError("--seed", "", "an integer >= 0", args.seed)
+    if _is_montecarlo_file(args.scenario):
+        raise ScenarioError(args.scenario, "base", "a scenario file; this is a Monte Carlo "
+                            f"file: use `cellshape montecarlo {args.scenario}`")
+    for name in ("gif_every", "vtk_every"):
+        if getattr(args, name) < 1:
+            raise ScenarioError("--" + name.replace("_", "-"), "", "an integer >= 1",
+                                getattr(args, name))
+    if args.fps <= 0:
+        raise ScenarioError("--fps", "", "a number > 0", args.fps)
     limits = _limits(args)
     scenario = load(args.scenario, args.overrides, limits=limits)
     source = args.scenario + (" (with --set)" if args.overrides else "")
-    check_limits(scenario, limits, source, keep_fields=not args.no_gif or args.vtk)
+    # the animation is drawn from the snapshots on disk: no field is kept in memory
+    check_limits(scenario, limits, source, keep_fields=False)
     out = args.out or f"results/{safe_name(scenario.name)}"
+    command = " ".join(["cellshape run", args.scenario] +
+                       [f"--set {o}" for o in args.overrides])
     from .warmup import warm_up
 
-    warm_up()   # the compiled kernels, under a lock (see cellshape.warmup)
+    warm_up(_notify)   # the compiled kernels, under a lock (see cellshape.warmup)
     stop = StopRequest()
     with stop.installed():
         summary, _ = run(scenario, out, seed=args.seed, gif=not args.no_gif, vtk=args.vtk,
-                         progress=None if not args.quiet else False, stop=stop)
+                         progress=None if not args.quiet else False, stop=stop,
+                         gif_every=args.gif_every, fps=args.fps,
+                         gif_substrate=args.gif_substrate, vtk_every=args.vtk_every,
+                         provenance=[f"written by: {command}",
+                                     "--set overrides applied: " + ("; ".join(args.overrides) or "none")])
     status = summary["status"]
     print(f"{status}: {summary['steps']} steps, t = {summary['t_end']:.4g} min, "
           f"{summary['wall_time_s']:.1f} s wall; results in {out}/")
@@ -87,6 +139,38 @@ def _cmd_status(args) -> int:
             line += f"; {summary['reason']}"
     print(line)
     return {"completed": 0, "running": 0}.get(status, 1)
+
+
+def _cmd_plot(args) -> int:
+    from .figures import write_figures
+
+    for path in write_figures(args.dir):
+        print(path)
+    return 0
+
+
+def _cmd_animate(args) -> int:
+    from pathlib import Path
+
+    from .animation import write_animation
+
+    if args.every < 1:
+        raise ScenarioError("--every", "", "an integer >= 1", args.every)
+    path = Path(args.dir) / args.file
+    path, n, _ = write_animation(args.dir, path, every=args.every, fps=args.fps,
+                                 substrate=args.substrate,
+                                 progress=False if args.quiet else None)
+    print(f"{path}: {n} frames at {args.fps:g} fps")
+    return 0
+
+
+def wilson_interval(p: float, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a proportion p observed in n samples (scipy's binomtest):
+    unlike p +- sqrt(p(1-p)/n) it is not empty at p = 0 or 1 and stays in [0, 1]."""
+    from scipy.stats import binomtest
+
+    ci = binomtest(int(round(p * n)), n).proportion_ci(confidence, method="wilson")
+    return float(ci.low), float(ci.high)
 
 
 def _cmd_montecarlo(args) -> int:
@@ -128,8 +212,9 @@ def _cmd_montecarlo(args) -> int:
         line = f"{name}: {entry['records']}/{entry['samples_planned']} samples"
         if entry.get("p_phase3") is not None:
             tol = "drawn" if entry["tolerance"] is None else f"{entry['tolerance']:g} um"
-            line += (f", P(phase 3) = {entry['p_phase3']:.3f} +- {entry['mc_error']:.3f} "
-                     f"(tolerance {tol})")
+            lo, hi = wilson_interval(entry["p_phase3"], entry["n"])
+            line += (f", P(phase 3) = {entry['p_phase3']:.3f} (95% Wilson interval "
+                     f"{lo:.3f}-{hi:.3f}, n = {entry['n']}; tolerance {tol})")
         line += f", {entry['failures']} failed"
         print(line)
     print(f"results in {out}/")
@@ -186,10 +271,23 @@ def build_parser() -> argparse.ArgumentParser:
                     "(Peng, Vermolen & Weihs 2021).")
     parser.add_argument("--version", action="version", version=f"cellshape {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    # -v also after the subcommand; SUPPRESS: an absent -v there keeps the top-level value
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                        help="log progress details")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_parser = sub.add_parser
 
-    p = sub.add_parser("check", help="check a scenario file and print it with every default")
+    def add_parser(*a, **kw):
+        return _add_parser(*a, parents=[common], **kw)
+
+    sub.add_parser = add_parser
+
+    p = sub.add_parser("check", help="check a scenario (or Monte Carlo) file and print the "
+                                     "scenario with every default")
     _add_scenario_args(p)
+    p.add_argument("--explain", action="store_true",
+                   help="comment every key with its meaning and unit")
     p.set_defaults(func=_cmd_check)
 
     p = sub.add_parser("run", help="run a scenario and write its result files")
@@ -197,7 +295,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output directory (default results/<scenario name>)")
     p.add_argument("--seed", type=int, help="seed of the run (default: the scenario's seed)")
     p.add_argument("--no-gif", action="store_true", help="do not write animation.gif")
+    p.add_argument("--gif-every", type=int, default=1, metavar="K",
+                   help="draw every K-th output time into the animation (default 1)")
+    p.add_argument("--fps", type=float, default=10.0, help="animation frames per second (default 10)")
+    p.add_argument("--gif-substrate", action="store_true",
+                   help="add a panel of the substrate displacement |u| (um) to the animation")
     p.add_argument("--vtk", action="store_true", help="write fields.pvd + fields/*.vtu for ParaView")
+    p.add_argument("--vtk-every", type=int, default=1, metavar="K",
+                   help="write every K-th output time to VTK (default 1)")
     p.add_argument("--max-memory", type=float, metavar="GB",
                    help="refuse a run whose estimated memory exceeds GB (default "
                         f"{DEFAULT_LIMITS.max_memory_gb:g}; README, Limits)")
@@ -212,6 +317,22 @@ def build_parser() -> argparse.ArgumentParser:
                                       "completed or running)")
         p.add_argument("dir", help="a directory written by `cellshape run`")
         p.set_defaults(func=_cmd_status)
+
+    p = sub.add_parser("plot", help="draw every figure of a run from its directory's files")
+    p.add_argument("dir", help="a run's output directory (finished, failed or interrupted)")
+    p.set_defaults(func=_cmd_plot)
+
+    p = sub.add_parser("animate", help="draw the animation of a run from its directory's files")
+    p.add_argument("dir", help="a run's output directory (finished, failed or interrupted)")
+    p.add_argument("--every", type=int, default=1, metavar="K",
+                   help="draw every K-th output time (and the last; default 1)")
+    p.add_argument("--fps", type=float, default=10.0, help="frames per second (default 10)")
+    p.add_argument("--substrate", action="store_true",
+                   help="add a panel of the substrate displacement |u| (um)")
+    p.add_argument("--file", default="animation.gif",
+                   help="file name in DIR; .gif, .webp or .png (animated PNG) (default animation.gif)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress line")
+    p.set_defaults(func=_cmd_animate)
 
     p = sub.add_parser("montecarlo", help="run (or resume) a Monte Carlo study on Dask")
     p.add_argument("mc", help="Monte Carlo YAML file (base scenario, distributions, variants)")
@@ -269,6 +390,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger().setLevel(logging.INFO if args.verbose else logging.WARNING)
+    logging.getLogger("skfem").setLevel(logging.WARNING)   # ~24 INFO lines of mesh set-up
     import warnings
 
     from .scenario import ScenarioWarning
@@ -285,7 +407,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.func in (_cmd_validate, _cmd_bench):   # `run`: after its scenario is checked
             from .warmup import warm_up
 
-            warm_up()   # the compiled kernels, under a lock (see cellshape.warmup)
+            warm_up(_notify)   # the compiled kernels, under a lock (see cellshape.warmup)
         return args.func(args)
     except CellshapeError as err:
         print(f"cellshape: error: {err}", file=sys.stderr)

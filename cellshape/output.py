@@ -12,7 +12,8 @@ Files written into the output directory:
 - ``timeseries.csv``: one row per cell per output time.
 - ``cells.npz``: ``t`` (n_out,), and ``cell<i>`` (n_out, N_i, 2) node coordinates (um).
 - ``summary.json``: status, scenario name, seed, versions, steps, wall time, final values.
-- PNG plots and ``animation.gif`` (`plots`), ``fields/*.vtu`` + ``fields.pvd`` (`write_vtk`).
+- ``snapshots/`` (`snapshots`), PNG figures (`figures`), ``animation.gif`` (`animation`),
+  ``fields/*.vtu`` + ``fields.pvd`` (`vtk`).
 
 The directory is a transactional store (`RunWriter`): locked, marked ``running`` before the
 first step, every file written in ``.cellshape-tmp/`` and renamed into place when complete,
@@ -77,7 +78,7 @@ SUMMARY = "summary.json"
 #: transit.png, animation.gif or fields/ of an earlier run), nothing else.
 RUN_FILES = ("scenario.yaml", "timeseries.csv", "cells.npz", "fields.pvd", "animation.gif")
 RUN_PATTERNS = ("*.png", "*.gif")
-RUN_DIRS = ("fields",)
+RUN_DIRS = ("fields", "snapshots")
 
 _NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
 _CLOEXEC = getattr(os, "O_CLOEXEC", 0)

@@ -1,7 +1,9 @@
 """Drive a `Simulation` to its end and write the result files (`cellshape run`).
 
-Outputs (see `output`): scenario.yaml, timeseries.csv, cells.npz, summary.json, PNG plots,
-animation.gif, and with `vtk=True` a ParaView series fields.pvd + fields/*.vtu of c, v, u.
+Outputs (see `output`): scenario.yaml, timeseries.csv, cells.npz, summary.json, the field
+snapshots of `snapshots` (float32 c and u of every output time, streamed to disk), then the
+figures (`figures`) and animation.gif (`animation`) drawn from those files, and with
+`vtk=True` a ParaView series fields.pvd + fields/*.vtu written as the run goes (`vtk`).
 
 A run that fails (any exception: recorded as ``failed`` with its class and message) or is
 interrupted (Ctrl-C, SIGTERM) still leaves every file consistent: the CSV holds every row
@@ -17,6 +19,7 @@ import logging
 import math
 import signal
 import time as wallclock
+import typing
 from pathlib import Path
 
 import numpy as np
@@ -24,8 +27,10 @@ import numpy as np
 from . import __version__
 from .geometry import area_perimeter
 from .errors import OutputError
-from .output import RunWriter, package_versions
+from .output import RunWriter, output_error, package_versions
 from .progress import Progress
+from .snapshots import SnapshotWriter
+from .vtk import VtkWriter
 from .scenario import Scenario
 from .simulation import KPA, Simulation, SimulationError
 
@@ -104,8 +109,10 @@ class Recorder:
     the whole trajectory at every output (O(n) an output, O(n^2) a run).
     """
 
-    def __init__(self, sim: Simulation, writer: RunWriter | None, keep_fields: bool):
+    def __init__(self, sim: Simulation, writer: RunWriter | None, keep_fields: bool,
+                 snapshots: SnapshotWriter | None = None, vtk=None):
         self.sim, self.writer, self.keep_fields = sim, writer, keep_fields
+        self.snapshots, self.vtk = snapshots, vtk
         self.columns = columns_for(sim.scenario)
         self.rows: list[list] = []
         self.times: list[float] = []
@@ -163,6 +170,10 @@ class Recorder:
         self.sources_on.append(sim.rates > 0)
         if sim.wound is not None:
             self.wound.append(sim.wound.copy())
+        if self.snapshots is not None:
+            self.snapshots.record(t, self._snapshot())
+        if self.vtk is not None:
+            self.vtk.record(t, [row[7] for row in rows])
         if self.keep_fields:
             snap = {}
             if sim.signal is not None:
@@ -171,6 +182,19 @@ class Recorder:
                 snap["v"] = sim.substrate.v.copy()
                 snap["u"] = sim.substrate.u.copy()
             self.fields.append(snap)
+
+
+    def _snapshot(self) -> dict[str, np.ndarray]:
+        """This output time's arrays for `snapshots.SnapshotWriter` (c, u, sources, wound)."""
+        sim = self.sim
+        snap = {"sources_on": sim.rates > 0}
+        if sim.signal is not None:
+            snap["c"] = sim.signal.c
+        if sim.substrate is not None:
+            snap["u"] = sim.substrate.u
+        if sim.wound is not None:
+            snap["wound"] = sim.wound
+        return snap
 
 
 def after_step(sim: Simulation, rec: Recorder) -> bool:
@@ -328,25 +352,31 @@ def _advance(sim: Simulation, rec: Recorder, bar: Progress, stop) -> tuple[str, 
     return "completed", None, None
 
 
-def write_figures(rec: Recorder, out: Path, *, plots: bool, gif: bool, vtk: bool) -> None:
-    """The PNG plots, animation.gif and the VTK series of a run, drawn into `out`.
+def write_figures(run_dir: Path, out: Path, *, plots: bool = True, gif: bool = True,
+                  gif_every: int = 1, fps: float = 10.0, gif_substrate: bool = False,
+                  progress: bool | None = None) -> None:
+    """The PNG figures and animation.gif of the run in `run_dir`, drawn from its files
+    (`figures`, `animation`) into `out`.
 
     `run` passes the run directory's staging folder: each file is renamed into place
     once every figure is complete.  The one place the figures of a run are made.
     """
-    from . import plots as plotting
-
     if plots:
-        plotting.timeseries_plots(rec, out)
+        from .figures import write_figures as figures
+
+        figures(run_dir, out)
     if gif:
-        plotting.animation(rec, out / "animation.gif")
-    if vtk:
-        plotting.write_vtk(rec, out)
+        from .animation import write_animation
+
+        write_animation(run_dir, Path(out) / "animation.gif", every=gif_every, fps=fps,
+                        substrate=gif_substrate, progress=progress)
 
 
 def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | None = None,
         gif: bool = True, plots: bool = True, vtk: bool = False, progress: bool | None = None,
-        fast: bool = True, stop=None) -> tuple[dict, Recorder]:
+        fast: bool = True, stop=None, gif_every: int = 1, fps: float = 10.0,
+        gif_substrate: bool = False, vtk_every: int = 1,
+        provenance: typing.Sequence[str] = ()) -> tuple[dict, Recorder]:
     """Run `scenario` to its end, writing the result files into `out_dir` (if given).
 
     Returns (summary, recorder).  Never raises for a failure of the run or an interrupt:
@@ -362,18 +392,41 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
     status.  `stop` (e.g. a `StopRequest` installed as the signal handler, or a
     `threading.Event`) is checked after every step: the run then ends there, between two
     complete output times.
+
+    The field snapshots (`snapshots`) and, with `vtk`, the VTK series (`vtk`, every
+    `vtk_every`-th output time) are streamed as the run goes and put in place with the
+    time series; the figures and the animation are then drawn from the directory's files
+    (`write_figures`).  `gif_every`, `fps`, `gif_substrate`: the animation's frames (every
+    K-th output time), rate and substrate panel (|u|).  `provenance`: lines written as
+    comments at the top of scenario.yaml (the CLI records its command and its ``--set``
+    overrides).
     """
     start = wallclock.perf_counter()
     sim = Simulation(scenario, seed=seed, fast=fast)
     resolved = scenario.replace(seed=sim.seed)
-    writer = None
+    writer = snaps = fields = None
     with signals_deferred():
         if out_dir is not None:
-            writer = RunWriter(out_dir, columns_for(scenario), resolved.dump(), seed=sim.seed,
-                               scenario_name=scenario.name, steps_planned=sim.n_steps)
-        rec = Recorder(sim, writer, keep_fields=(gif or vtk) and out_dir is not None)
+            header = "".join(f"# {line}\n" for line in provenance)
+            writer = RunWriter(out_dir, columns_for(scenario), header + resolved.dump(),
+                               seed=sim.seed, scenario_name=scenario.name,
+                               steps_planned=sim.n_steps)
+            snaps = SnapshotWriter(writer.staging)
+            fields = VtkWriter(writer.staging, sim, vtk_every) if vtk else None
+        rec = Recorder(sim, writer, keep_fields=False, snapshots=snaps, vtk=fields)
         bar = Progress(sim.n_steps, progress)
     summary, error, data_done = None, None, False
+
+    def finish_data() -> None:
+        """CSV and NPZ complete, snapshots and VTK written: all of it put in place."""
+        writer.finish_data()
+        try:
+            snaps.close()
+            if fields is not None:
+                fields.close()
+        except OSError as err:
+            raise output_error(err) from None
+        writer.publish()               # the data the figures are drawn from
     try:
         status, reason, error = _advance(sim, rec, bar, stop)
         with signals_deferred():
@@ -383,13 +436,15 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
             return summary, rec
         if error is None:
             with signals_deferred():
-                writer.finish_data()
+                finish_data()
                 data_done = True
-        if error is None and rec.times and (plots or gif or vtk):
+        if error is None and rec.times and (plots or gif):
             if hasattr(stop, "at_once"):
                 stop.at_once = True        # from here a signal stops at once
             try:
-                write_figures(rec, writer.staging, plots=plots, gif=gif, vtk=vtk)
+                write_figures(writer.dir, writer.staging, plots=plots, gif=gif,
+                              gif_every=gif_every, fps=fps, gif_substrate=gif_substrate,
+                              progress=progress)
                 with signals_deferred():
                     writer.publish()
             except KeyboardInterrupt:
@@ -414,7 +469,7 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
     with signals_deferred():               # the commit: summary.json last, whatever came
         if error is None and not data_done:
             try:
-                writer.finish_data()
+                finish_data()
             except OutputError as err:
                 error = err
         if error is not None:

@@ -155,12 +155,16 @@ def between(low, high, noun="a number"):
     return _check(f"{noun} in [{low}, {high}]", lambda v: low <= v <= high)
 
 
-def _f(default, check=None, doc=""):
-    """A scenario field with its default, its range check and its meaning (with units)."""
+def _f(default, check=None, doc="", unit=None):
+    """A scenario field with its default, its range check, its meaning and its unit.
+
+    `unit` is the unit of every physical (numeric) key: "um", "1/min", "-" for a
+    dimensionless number, ...; None for switches, names and choices.
+    """
+    meta = {"check": check, "doc": doc, "unit": unit}
     if isinstance(default, (list, dict)):
-        return field(default_factory=lambda: type(default)(default),
-                     metadata={"check": check, "doc": doc})
-    return field(default=default, metadata={"check": check, "doc": doc})
+        return field(default_factory=lambda: type(default)(default), metadata=meta)
+    return field(default=default, metadata=meta)
 
 
 def _sub(cls, doc=""):
@@ -172,71 +176,71 @@ def _sub(cls, doc=""):
 
 @dataclass(frozen=True)
 class Time:
-    dt: float = _f(0.1, positive, "time step (min); Table 7.2")
-    t_end: float = _f(30.0, positive, "simulated time (min)")
-    output_every: int = _f(1, at_least(1), "record every this many steps")
+    dt: float = _f(0.1, positive, "time step (min); Table 7.2", unit="min")
+    t_end: float = _f(30.0, positive, "simulated time (min)", unit="min")
+    output_every: int = _f(1, at_least(1), "record every this many steps", unit="steps")
 
 
 @dataclass(frozen=True)
 class Domain:
-    width: float = _f(120.0, positive, "x-length x_0 of the rectangle [0, width] (um)")
-    height: float = _f(120.0, positive, "y-length y_0 of the rectangle [0, height] (um)")
+    width: float = _f(120.0, positive, "x-length x_0 of the rectangle [0, width] (um)", unit="um")
+    height: float = _f(120.0, positive, "y-length y_0 of the rectangle [0, height] (um)", unit="um")
 
 
 @dataclass(frozen=True)
 class Mesh:
-    h: float = _f(2.0, positive, "element size (um); the fine size where a refinement band exists")
-    h_coarse: float | None = _f(None, positive, "element size far from the band (um); None: uniform mesh")
-    ratio: float = _f(1.25, between(1.0, 2.0), "growth of element size per element away from the band")
-    x_band: tuple[float, float] | None = _f(None, None, "x-range of fine elements (um); None: from the channel")
-    y_band: tuple[float, float] | None = _f(None, None, "y-range of fine elements (um); None: from the channel")
+    h: float = _f(2.0, positive, "element size (um); the fine size where a refinement band exists", unit="um")
+    h_coarse: float | None = _f(None, positive, "element size far from the band (um); None: uniform mesh", unit="um")
+    ratio: float = _f(1.25, between(1.0, 2.0), "growth of element size per element away from the band", unit="-")
+    x_band: tuple[float, float] | None = _f(None, None, "x-range of fine elements (um); None: from the channel", unit="um")
+    y_band: tuple[float, float] | None = _f(None, None, "y-range of fine elements (um); None: from the channel", unit="um")
 
 
 @dataclass(frozen=True)
 class Source:
-    x: float = _f(60.0, None, "position (um)")
-    y: float = _f(60.0, None, "position (um)")
-    k: float = _f(2.5, non_negative, "secretion rate k (kg/(um^3 min)); Table 7.1")
+    x: float = _f(60.0, None, "position (um)", unit="um")
+    y: float = _f(60.0, None, "position (um)", unit="um")
+    k: float = _f(2.5, non_negative, "secretion rate k_s of the point source (Eq 7.1); Table 7.1", unit="(signal unit) um^2/min")
     engulf: bool = _f(True, None, "switch the source off for good once a cell touches it")
 
 
 @dataclass(frozen=True)
 class Signal:
     enabled: bool = _f(True, None, "solve the concentration equation (Eq 7.1)")
-    D: float = _f(200.0, positive, "diffusion rate (um^2/min); Table 7.2")
-    kappa_s: float = _f(100.0, non_negative, "Robin coefficient (1/um); Table 7.1")
-    gamma: float = _f(1e-6, positive, "regulariser of |grad c| in the chemotaxis term (Eq 7.9)")
+    D: float = _f(200.0, positive, "diffusion rate (um^2/min); Table 7.2", unit="um^2/min")
+    kappa_s: float = _f(100.0, non_negative, "Robin coefficient (1/um); Table 7.1", unit="1/um")
+    gamma: float = _f(1e-6, positive, "regulariser of |grad c| in the chemotaxis term (Eq 7.9)", unit="(signal unit)/um")
     engulf_distance: float = _f(1.0, non_negative,
-                                "a source within this distance of a cell's boundary (um) is touched")
+                                "a source within this distance of a cell's boundary (um) is touched", unit="um")
     sources: list[Source] = _f([], None, "point sources of the signal")
 
 
 @dataclass(frozen=True)
 class Substrate:
     enabled: bool = _f(True, None, "solve the morphoelastic substrate (Eq 7.2-7.3)")
-    E_s: float = _f(100.0, positive, "substrate Young's modulus (kg/(um min^2)); Table 7.1")
-    nu_s: float = _f(0.49, poisson, "substrate Poisson ratio; Table 7.1")
-    mu_1: float = _f(33.783, non_negative, "shear viscosity (kg/(um min)); Table 7.1")
-    mu_2: float = _f(22.523, non_negative, "bulk viscosity (kg/(um min)); Table 7.1")
-    rho: float = _f(0.0, non_negative, "density (kg/um^3); negligible at cell scale")
-    alpha: float = _f(0.1, non_negative, "permanent-deformation rate (1/min); Table 7.1")
+    E_s: float = _f(100.0, positive, "substrate Young's modulus (kg/(um min^2)); Table 7.1", unit="kg/(um min^2)")
+    nu_s: float = _f(0.49, poisson, "substrate Poisson ratio; Table 7.1", unit="-")
+    mu_1: float = _f(33.783, non_negative, "shear viscosity (kg/(um min)); Table 7.1", unit="kg/(um min)")
+    mu_2: float = _f(22.523, non_negative, "bulk viscosity (kg/(um min)); Table 7.1", unit="kg/(um min)")
+    rho: float = _f(0.0, non_negative, "density (kg/um^3); negligible at cell scale", unit="kg/um^3")
+    alpha: float = _f(0.1, non_negative, "permanent-deformation rate (1/min); Table 7.1", unit="1/min")
     point_forces: Literal["dirac", "gaussian"] = _f("dirac", None, "how point forces enter the load")
     scheme: Literal["implicit", "lagged"] = _f(
-        "implicit", None, "eps x L products with the new L (MODEL.md 3) or last step's L "
+        "implicit", None, "eps x L products with the new L (docs/model.md section 4) or last step's L "
                           "(constant operator: one triangular solve per step)")
-    rtol: float = _f(1e-10, between(1e-14, 1e-2), "relative residual of the substrate solve (implicit scheme)")
-    gaussian_width: float = _f(1.0, positive, "width of the smoothed delta (um), point_forces: gaussian")
+    rtol: float = _f(1e-10, between(1e-14, 1e-2), "relative residual of the substrate solve (implicit scheme)", unit="-")
+    gaussian_width: float = _f(1.0, positive, "width of the smoothed delta (um), point_forces: gaussian", unit="um")
 
 
 @dataclass(frozen=True)
 class Motility:
     mechanism: Literal["chemotaxis", "velocity"] = _f(
         "chemotaxis", None, "active term of Eq 7.12: chemotaxis or a fixed velocity")
-    beta_0: float = _f(10.0, non_negative, "maximal chemotactic mobility (1/min); Table 7.1")
-    mu_m: float = _f(1.0, non_negative, "mobility reduction coefficient; Table 7.1")
-    V: float = _f(10.0, non_negative, "speed of the fixed-velocity mechanism (um/min)")
-    direction: tuple[float, float] = _f((1.0, 0.0), None, "direction of the fixed velocity")
-    sigma_rw: float = _f(1.0, non_negative, "weight of the random walk; Table 7.1")
+    beta_0: float = _f(10.0, non_negative, "maximal chemotactic mobility, a speed (Table 7.1 lists it in 1/min)", unit="um/min")
+    mu_m: float = _f(1.0, non_negative, "mobility reduction coefficient; Table 7.1", unit="-")
+    V: float = _f(10.0, non_negative, "speed of the fixed-velocity mechanism (um/min)", unit="um/min")
+    direction: tuple[float, float] = _f((1.0, 0.0), None, "direction of the fixed velocity", unit="-")
+    sigma_rw: float = _f(1.0, non_negative, "weight of the random walk; Table 7.1", unit="um/min^(1/2)")
     noise: Literal["per_cell", "per_node"] = _f(
         "per_cell", None, "one Wiener increment per cell (default) or per node")
 
@@ -244,21 +248,21 @@ class Motility:
 @dataclass(frozen=True)
 class Circle:
     kind: Literal["circle"] = "circle"
-    R: float = _f(5.0, positive, "radius (um)")
+    R: float = _f(5.0, positive, "radius (um)", unit="um")
 
 
 @dataclass(frozen=True)
 class Ellipse:
     kind: Literal["ellipse"] = "ellipse"
-    a: float = _f(6.25, positive, "semi-axis along the cell's x (um); Table 7.3")
-    b: float = _f(4.0, positive, "semi-axis along the cell's y (um); Table 7.3")
+    a: float = _f(6.25, positive, "semi-axis along the cell's x (um); Table 7.3", unit="um")
+    b: float = _f(4.0, positive, "semi-axis along the cell's y (um); Table 7.3", unit="um")
 
 
 @dataclass(frozen=True)
 class Hypocycloid:
     kind: Literal["hypocycloid"] = "hypocycloid"
-    a: float = _f(20 / math.sqrt(6), positive, "base-circle radius (um); Table 7.3")
-    b: float = _f(5 / math.sqrt(6), positive, "rolling-circle radius (um); Table 7.3")
+    a: float = _f(20 / math.sqrt(6), positive, "base-circle radius (um); Table 7.3", unit="um")
+    b: float = _f(5 / math.sqrt(6), positive, "rolling-circle radius (um); Table 7.3", unit="um")
 
 
 Shape = Union[Circle, Ellipse, Hypocycloid]
@@ -267,27 +271,28 @@ SHAPES = {"circle": Circle, "ellipse": Ellipse, "hypocycloid": Hypocycloid}
 
 @dataclass(frozen=True)
 class CellDefaults:
-    E_c: float = _f(5.0, positive, "cell elasticity, the spring constant of Eq 7.12 (1/min); Table 7.1")
-    nu_c: float = _f(0.32, poisson, "cell Poisson ratio; Table 7.1")
+    E_c: float = _f(5.0, positive, "cell elasticity, the spring constant of Eq 7.12 (1/min); Table 7.1", unit="1/min")
+    nu_c: float = _f(0.32, poisson, "cell Poisson ratio; Table 7.1", unit="-")
     area_stiffness: float = _f(0.0, non_negative, "area (cytoplasm) stiffness k_A of the term "
                                "-k_A (A - A_0) dA/dx_j added to Eq 7.12 (1/(um^2 min); linearly implicit, "
-                               "stable for any value); 0: the thesis model")
-    n_nodes: int = _f(40, between(3, 2000, "an integer"), "boundary nodes N; Table 7.1")
+                               "stable for any value); 0: the thesis model", unit="1/(um^2 min)")
+    n_nodes: int = _f(40, between(3, 2000, "an integer"), "boundary nodes N; Table 7.1", unit="nodes")
     traction: float = _f(20.0, non_negative, "traction P per membrane length (kg/min^2), Eq 7.4; "
-                         "not in the thesis: chosen for a visible permanent area loss (Fig 7.9)")
+                         "not in the thesis: chosen for a visible permanent area loss (Fig 7.9)", unit="kg/min^2")
     phenotype: str = _f("fibroblast", None, "label written to the outputs")
 
 
 @dataclass(frozen=True)
 class Cell:
-    centre: tuple[float, float] = _f((60.0, 60.0), None, "initial centre (um)")
+    centre: tuple[float, float] = _f((60.0, 60.0), None, "initial centre (um)", unit="um")
     shape: Shape = _f(Circle(), None, "equilibrium template")
-    angle: float = _f(0.0, None, "initial orientation (rad)")
-    E_c: float | None = _f(None, positive, "overrides cell_defaults.E_c")
-    nu_c: float | None = _f(None, poisson, "overrides cell_defaults.nu_c")
-    area_stiffness: float | None = _f(None, non_negative, "overrides cell_defaults.area_stiffness")
-    n_nodes: int | None = _f(None, between(3, 2000, "an integer"), "overrides cell_defaults.n_nodes")
-    traction: float | None = _f(None, non_negative, "overrides cell_defaults.traction")
+    angle: float = _f(0.0, None, "initial orientation (rad)", unit="rad")
+    E_c: float | None = _f(None, positive, "overrides cell_defaults.E_c", unit="1/min")
+    nu_c: float | None = _f(None, poisson, "overrides cell_defaults.nu_c", unit="-")
+    area_stiffness: float | None = _f(None, non_negative, "overrides cell_defaults.area_stiffness",
+                                      unit="1/(um^2 min)")
+    n_nodes: int | None = _f(None, between(3, 2000, "an integer"), "overrides cell_defaults.n_nodes", unit="nodes")
+    traction: float | None = _f(None, non_negative, "overrides cell_defaults.traction", unit="kg/min^2")
     phenotype: str | None = _f(None, None, "overrides cell_defaults.phenotype")
     differentiates: bool = _f(True, None, "may differentiate when differentiation is enabled")
 
@@ -295,10 +300,10 @@ class Cell:
 @dataclass(frozen=True)
 class Differentiation:
     enabled: bool = _f(False, None, "fibroblast -> myofibroblast differentiation (Eq 7.15)")
-    threshold: float = _f(1e-3, non_negative, "c at the cell centre that starts differentiation")
-    lambda_w: float = _f(10.0, positive, "rate of the blend w = 1 - exp(-lambda_w (t - t_w)) (1/min)")
+    threshold: float = _f(1e-3, non_negative, "c at the cell centre that starts differentiation", unit="signal unit")
+    lambda_w: float = _f(10.0, positive, "rate of the blend w = 1 - exp(-lambda_w (t - t_w)) (1/min)", unit="1/min")
     target: Shape = _f(Hypocycloid(), None, "myofibroblast template")
-    traction: float = _f(60.0, non_negative, "myofibroblast traction P (kg/min^2); 3x the fibroblast default")
+    traction: float = _f(60.0, non_negative, "myofibroblast traction P (kg/min^2); 3x the fibroblast default", unit="kg/min^2")
     phenotype: str = _f("myofibroblast", None, "label of the differentiated cell")
 
 
@@ -309,16 +314,16 @@ class Contact:
 
 @dataclass(frozen=True)
 class Channel:
-    x_start: float = _f(155.0, None, "x of the channel entrance (um); before it: the open reservoir")
-    y_axis: float = _f(200.0, None, "y of the channel axis (um)")
-    lc_width: float = _f(15.0, positive, "large-channel width (um); Mak et al. 2013")
-    snb_width: float = _f(3.3, positive, "subnuclear-barrier width (um); Mak et al. 2013")
-    snb_length: float = _f(10.0, positive, "subnuclear-barrier length (um); SNB10")
-    lc_length_before: float = _f(40.0, positive, "LC length before the SNB (um); not in the thesis")
-    lc_length_after: float = _f(40.0, positive, "LC length after the SNB (um); not in the thesis")
-    mu_f: float = _f(0.03, non_negative, "wall friction coefficient (Eq 7.14); Table 7.1")
-    E_wall: float | None = _f(None, positive, "wall Young's modulus; None: rigid wall")
-    nu_wall: float = _f(0.49, poisson, "wall Poisson ratio (only with E_wall; PDMS ~0.49)")
+    x_start: float = _f(155.0, None, "x of the channel entrance (um); before it: the open reservoir", unit="um")
+    y_axis: float = _f(200.0, None, "y of the channel axis (um)", unit="um")
+    lc_width: float = _f(15.0, positive, "large-channel width (um); Mak et al. 2013", unit="um")
+    snb_width: float = _f(3.3, positive, "subnuclear-barrier width (um); Mak et al. 2013", unit="um")
+    snb_length: float = _f(10.0, positive, "subnuclear-barrier length (um); SNB10", unit="um")
+    lc_length_before: float = _f(40.0, positive, "LC length before the SNB (um); not in the thesis", unit="um")
+    lc_length_after: float = _f(40.0, positive, "LC length after the SNB (um); not in the thesis", unit="um")
+    mu_f: float = _f(0.03, non_negative, "wall friction coefficient (Eq 7.14); Table 7.1", unit="-")
+    E_wall: float | None = _f(None, positive, "wall Young's modulus; None: rigid wall", unit="kg/(um min^2)")
+    nu_wall: float = _f(0.49, poisson, "wall Poisson ratio (only with E_wall; PDMS ~0.49)", unit="-")
     stop_at_exit: bool = _f(True, None, "end the run once the cell's front reaches the channel exit")
     depth: float = _f(1.0, positive, "depth of the channel (um), only to turn the 2D model's "
                       "wall force per unit depth into a force (summary wall_force_max_nN); "
@@ -327,27 +332,27 @@ class Channel:
 
 @dataclass(frozen=True)
 class Wound:
-    x: float = _f(60.0, None, "centre (um)")
-    y: float = _f(60.0, None, "centre (um)")
-    width: float = _f(40.0, positive, "x-length x_w (um); Table 7.2")
-    height: float = _f(40.0, positive, "y-length y_w (um); Table 7.2")
+    x: float = _f(60.0, None, "centre (um)", unit="um")
+    y: float = _f(60.0, None, "centre (um)", unit="um")
+    width: float = _f(40.0, positive, "x-length x_w (um); Table 7.2", unit="um")
+    height: float = _f(40.0, positive, "y-length y_w (um); Table 7.2", unit="um")
 
 
 @dataclass(frozen=True)
 class Phases:
-    tolerance: float = _f(0.5, non_negative, "phase-3 fall-back tolerance of the centre (um); MODEL.md 6")
+    tolerance: float = _f(0.5, non_negative, "phase-3 fall-back tolerance of the centre (um); docs/model.md section 6", unit="um")
     observe_every: float | None = _f(
         0.07, positive, "observation interval of the transit (min): centre, front and rear read "
         "at fixed times, interpolated between steps (phases.py); null: every step (dt-dependent). "
         "0.07 (4.2 s frames): P(phase 3) and the durations are the same at dt 0.07, 0.035, "
-        "0.0175 (validation/mak2013/convergence.py)")
+        "0.0175 (validation/mak2013/convergence.py)", unit="min")
 
 
 @dataclass(frozen=True)
 class Scenario:
     name: str = _f("scenario", None, "name written to the outputs")
     description: str = _f("", None, "free text")
-    seed: int = _f(0, at_least(0), "seed of the run's random generator")
+    seed: int = _f(0, at_least(0), "seed of the run's random generator", unit="-")
     time: Time = _sub(Time)
     domain: Domain = _sub(Domain)
     mesh: Mesh = _sub(Mesh)
@@ -376,6 +381,38 @@ class Scenario:
     def dump(self) -> str:
         """The scenario as YAML, every value explicit: `load` of it gives the same object."""
         return yaml.dump(self.to_dict(), Dumper=_Dumper, sort_keys=False)
+
+
+def explain(scenario: Scenario) -> str:
+    """`Scenario.dump` with each key's meaning and unit as a YAML comment (``cellshape check
+    --explain``); `load` of the text gives the same scenario."""
+    lines: list[str] = []
+
+    def scalar(value) -> str:
+        return yaml.dump(value, Dumper=_Dumper, default_flow_style=True,
+                         width=10_000).strip().removesuffix("...").strip()
+
+    def comment(f) -> str:
+        doc, unit = f.metadata.get("doc", ""), f.metadata.get("unit")
+        text = " ".join(x for x in (doc, f"[{unit}]" if unit else "") if x)
+        return f"  # {text}" if text else ""
+
+    def walk(obj, indent: str, first: str | None = None) -> None:
+        for n, f in enumerate(dataclasses.fields(obj)):
+            pre = first if (first is not None and n == 0) else indent
+            value = getattr(obj, f.name)
+            if dataclasses.is_dataclass(value):
+                lines.append(f"{pre}{f.name}:" + comment(f))
+                walk(value, indent + "  ")
+            elif isinstance(value, list) and value and dataclasses.is_dataclass(value[0]):
+                lines.append(f"{pre}{f.name}:" + comment(f))
+                for item in value:
+                    walk(item, indent + "    ", first=indent + "  - ")
+            else:
+                lines.append(f"{pre}{f.name}: {scalar(_plain(value))}" + comment(f))
+
+    walk(scenario, "")
+    return "\n".join(lines) + "\n"
 
 
 def _plain(obj):

@@ -31,7 +31,7 @@ _WARM_UP_SCENARIO = {
 }
 
 
-def warm_up() -> None:
+def warm_up(notify=None) -> None:
     """Load (or, on a new installation, compile) the kernels of a step, once a process.
 
     numba's on-disk cache is not safe when several processes write it at the same time
@@ -39,7 +39,8 @@ def warm_up() -> None:
     run` jobs start together.  So the first use in a process runs a tiny simulation
     under an exclusive lock file: the first process compiles and writes the cache, the
     others then only read it.  Called by the CLI, the Monte Carlo client (before it starts
-    its workers) and each worker; `cellshape.warm_up` for scripts.
+    its workers) and each worker; `cellshape.warm_up` for scripts.  `notify(message)`, if
+    given, is called once before compiling when the kernels are not in the cache yet.
     """
     global _warm
     if _warm:
@@ -56,9 +57,12 @@ def warm_up() -> None:
         if fcntl is not None:
             fcntl.flock(lock, fcntl.LOCK_EX)
         try:
+            from ._jit import will_compile
             from .runner import run
             from .scenario import from_data
 
+            if notify is not None and will_compile():
+                notify("compiling kernels (first run only, ~10-40 s) ...")
             run(from_data(_WARM_UP_SCENARIO, "<jit warm-up>"), None, seed=0, gif=False,
                 plots=False, progress=False)
             implicit = {**_WARM_UP_SCENARIO, "substrate": {"scheme": "implicit"},

@@ -56,12 +56,12 @@ def test_run_writes_every_result_file_and_vtk(tmp_path, capsys):
     assert summary["status"] == "completed" and summary["seed"] == 11 and summary["steps"] == 10
     assert summary["versions"]["cellshape"] == __version__
     for name in ("timeseries.csv", "cells.npz", "csi_area.png", "wound_area.png", "animation.gif",
-                 "fields.pvd", "scenario.yaml"):
+                 "shapes.png", "fields.pvd", "scenario.yaml"):
         assert (out / name).is_file(), name
-    assert len(list((out / "fields").glob("*.vtu"))) == 11
+    assert len(list((out / "fields").glob("step_*.vtu"))) == 11
     import meshio
     m = meshio.read(out / "fields" / "step_00010.vtu")
-    assert set(m.point_data) == {"c", "v", "u"} and np.abs(m.point_data["c"]).max() > 0
+    assert set(m.point_data) == {"c", "v", "u", "eps"} and np.abs(m.point_data["c"]).max() > 0
     arrays = np.load(out / "cells.npz")
     assert arrays["cell1"].shape == (11, 40, 2)
 

@@ -205,7 +205,7 @@ def test_symlinks_planted_in_the_directory_are_replaced_not_followed(tmp_path):
         assert target.read_text() == "precious\n", name
         assert not (out / name).is_symlink() and (out / name).is_file()
     assert sorted(p.name for p in elsewhere.iterdir()) == ["keep.txt"]
-    assert not (out / "fields").is_symlink() and len(list((out / "fields").glob("*.vtu"))) == 6
+    assert not (out / "fields").is_symlink() and len(list((out / "fields").glob("step_*.vtu"))) == 6
     _consistent(out, "completed")
 
 
@@ -242,7 +242,7 @@ def test_a_rerun_replaces_the_old_files_without_stale_ones(tmp_path):
                  "-q"]) == 0
     names = sorted(p.name for p in out.iterdir())
     assert names == [".cellshape.lock", "cells.npz", "csi_area.png", "notes.txt", "scenario.yaml",
-                     "summary.json", "timeseries.csv", "wound_area.png"]
+                     "shapes.png", "snapshots", "summary.json", "timeseries.csv", "wound_area.png"]
     assert _consistent(out, "completed")["steps"] == 3
 
 

@@ -109,12 +109,13 @@ def test_permanent_area_loss_grows_with_alpha_paired_seeds():
 def test_migration_gif_has_a_frame_per_output_and_shows_the_cells(migration):
     import imageio.v2 as imageio
 
-    from cellshape import plots
+    from cellshape import animation
 
     _, rec, out = migration
     frames = imageio.mimread(out / "animation.gif", memtest=False)
     assert len(frames) == len(rec.times)
-    _, pixels = plots.animation(rec, out / "again.gif", max_frames=3)
+    _, n, pixels = animation.write_animation(out, out / "again.gif", max_frames=3)
+    assert n == 3
     frame = np.asarray(imageio.mimread(out / "again.gif", memtest=False)[0])[..., :3].astype(int)
     for row, col in pixels[0]:
         r, g, b = frame[row, col]

@@ -1,0 +1,589 @@
+"""The animation of a run, drawn from its saved files one frame at a time.
+
+`write_animation` reads a run directory (`rundata.load`: cells.npz, timeseries.csv and the
+float32 field snapshots of ``snapshots/``, memory-mapped) and writes each frame straight to
+the file, so memory does not grow with the run length.  A frame shows, in um:
+
+- the concentration c (colour bar in the signal's unit, square-root scale: c peaks sharply
+  at a source) under everything, sampled onto the frame's pixel grid by a sparse
+  barycentric interpolation built once (P1 on the mesh);
+- the channel walls (grey, the solid outside the channel);
+- each cell filled by phenotype (fibroblast green, myofibroblast purple), its initial
+  outline dashed black; sources as stars, red while secreting, grey once engulfed;
+  the deformed wound subdomain (blue line); a legend outside the axes;
+- optionally (``substrate=True``) a second panel with the substrate displacement |u| (um).
+
+Formats by file extension: ``.gif`` (one global palette: the 180 levels of the colour
+scale and the figure's fixed colours; the field's pixels get their level's palette index
+directly, so the background is exact and shows no bands), ``.webp`` and ``.png``
+(animated PNG, lossless).  Matplotlib's object API is used (`Figure` + `FigureCanvasAgg`):
+no global backend is selected.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time as wallclock
+from pathlib import Path
+
+import numpy as np
+
+#: Pixels per um of the frame: at least this, so the 3.3 um barrier is >= 16 px wide.
+MIN_PX_PER_UM = 5.0
+#: Longest side of the axes in pixels (before the colour bar and the legend).
+MAX_AXES_PX = 560
+CMAP = "Blues"
+#: Levels of the colour scale of c (and of |u|): exactly the palette's entries of the GIF,
+#: so the background needs no dithering and shows no bands.
+LEVELS, U_LEVELS = 180, 48
+
+
+def _lut(cmap: str, levels: int) -> np.ndarray:
+    """(levels,) uint32 RGBA words (native byte order) of `levels` samples of `cmap`."""
+    from matplotlib import colormaps
+
+    rgba = (colormaps[cmap](np.linspace(0, 1, levels)) * 255).round().astype(np.uint8)
+    rgba[:, 3] = 255
+    return np.ascontiguousarray(rgba).view(np.uint32).ravel()
+SIGNAL_UNIT = "signal unit"
+
+
+def _view(run, pad: float = 8.0) -> tuple[float, float, float, float]:
+    """(x0, x1, y0, y1) um: around everything that moves, clipped to the domain."""
+    s = run.scenario
+    pts = [np.concatenate([np.asarray(n).reshape(-1, 2) for n in run.nodes])]
+    if "wound" in run.snaps:
+        w = run.snaps["wound"]
+        pts += [np.asarray(w[0]), np.asarray(w[-1])]
+    if len(run.sources):
+        pts.append(run.sources)
+    ch = run.channel
+    if ch is not None:
+        pts.append(np.array([[ch.x_start, ch.y_axis], [ch.x_end, ch.y_axis]]))
+    pts = np.concatenate(pts)
+    x0, y0 = pts.min(0) - pad
+    x1, y1 = pts.max(0) + pad
+    if (y1 - y0) < 0.3 * (x1 - x0):          # keep long thin views (a channel) readable
+        yc, half = 0.5 * (y0 + y1), 0.15 * (x1 - x0)
+        y0, y1 = yc - half, yc + half
+    return (max(0.0, x0), min(s.domain.width, x1), max(0.0, y0), min(s.domain.height, y1))
+
+
+def interpolation_matrix(mesh, xs: np.ndarray, ys: np.ndarray):
+    """Sparse (len(ys) * len(xs), n_vertices) P1 interpolation onto the grid of xs x ys (um).
+
+    Row r = j * len(xs) + i holds the barycentric weights of the point (xs[i], ys[j]) in its
+    triangle; points outside the mesh get an empty row (value 0).
+    """
+    import scipy.sparse as sp
+    from matplotlib.tri import Triangulation
+
+    tri = Triangulation(mesh.p[0], mesh.p[1], mesh.t.T)
+    X, Y = np.meshgrid(xs, ys)
+    X, Y = X.ravel(), Y.ravel()
+    k = tri.get_trifinder()(X, Y)
+    inside = k >= 0
+    rows = np.flatnonzero(inside)
+    t = mesh.t[:, k[inside]]                       # (3, n)
+    px, py = mesh.p[0][t], mesh.p[1][t]
+    det = (px[1] - px[0]) * (py[2] - py[0]) - (px[2] - px[0]) * (py[1] - py[0])
+    l1 = ((X[rows] - px[0]) * (py[2] - py[0]) - (px[2] - px[0]) * (Y[rows] - py[0])) / det
+    l2 = ((px[1] - px[0]) * (Y[rows] - py[0]) - (X[rows] - px[0]) * (py[1] - py[0])) / det
+    w = np.stack([1 - l1 - l2, l1, l2])
+    return sp.csr_matrix((w.ravel(), (np.tile(rows, 3), t.ravel())),
+                         shape=(X.size, mesh.n_vertices))
+
+
+class FrameRenderer:
+    """Draws frame k of a run into an RGB array; the static parts are built once."""
+
+    def __init__(self, run, substrate: bool = False, dpi: int = 100):
+        from matplotlib.collections import PolyCollection
+        from matplotlib.figure import Figure
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.lines import Line2D
+        from matplotlib.patches import Patch
+
+        self.run = run
+        s = run.scenario
+        x0, x1, y0, y1 = self.view = _view(run)
+        w_um, h_um = x1 - x0, y1 - y0
+        ppu = max(MIN_PX_PER_UM, min(MAX_AXES_PX / max(w_um, h_um), 10.0))
+        ax_w, ax_h = w_um * ppu / dpi, h_um * ppu / dpi           # inches
+        self.substrate = substrate and "u" in run.snaps
+        panels = 2 if self.substrate else 1
+        legend_h = 0.55
+        fig_w, fig_h = ax_w + 2.1, panels * (ax_h + 0.75) + legend_h + 0.35
+        fig = Figure(figsize=(fig_w, fig_h), dpi=dpi)
+        self.canvas = FigureCanvasAgg(fig)
+        self.fig = fig
+        left, bottom = 0.75 / fig_w, (legend_h + 0.55) / fig_h
+        axes = []
+        for p in range(panels):
+            b = bottom + (panels - 1 - p) * (ax_h + 0.75) / fig_h
+            ax = fig.add_axes([left, b, ax_w / fig_w, ax_h / fig_h])
+            ax.set_xlim(x0, x1)
+            ax.set_ylim(y0, y1)
+            ax.set_aspect("equal")
+            ax.set_xlabel("x (um)")
+            ax.set_ylabel("y (um)")
+            axes.append(ax)
+        self.ax = axes[0]
+        # fields: sampled at each screen pixel of the axes (sparse P1 interpolation, built
+        # once) and coloured through a 256-level table, written straight into the frame
+        from matplotlib import colormaps
+        from matplotlib.cm import ScalarMappable
+        from matplotlib.colors import Normalize, PowerNorm
+
+        self.fields = []           # (name, axes, vmax, lut)
+        if "c" in run.snaps:
+            cmax = float(np.max(run.snaps["c"])) or 1.0
+            sm = ScalarMappable(PowerNorm(0.5, 0.0, cmax), CMAP)
+            fig.colorbar(sm, ax=self.ax, fraction=0.04, pad=0.02, label=f"c ({SIGNAL_UNIT})")
+            self.fields.append(("c", self.ax, cmax, CMAP))
+        if self.substrate:
+            u = run.snaps["u"]
+            umax = max(float(np.max(np.linalg.norm(np.asarray(u[k]), axis=1)))
+                       for k in range(0, len(u), max(1, len(u) // 50))) or 1.0
+            sm = ScalarMappable(Normalize(0.0, umax), "Oranges")
+            fig.colorbar(sm, ax=axes[1], fraction=0.04, pad=0.02, label="|u| (um)")
+            axes[1].set_title("substrate displacement |u| (um)", fontsize=9)
+            self.fields.append(("u", axes[1], umax, "Oranges"))
+        self.fields = [(name, ax, vmax, _lut(cm, LEVELS if name == "c" else U_LEVELS))
+                        for name, ax, vmax, cm in self.fields]
+        ch = run.channel
+        for ax in axes:
+            if ch is not None:
+                xs = np.unique(np.r_[np.linspace(ch.x_start, ch.x_end, 400), ch.edges,
+                                     ch.edges - 1e-9, ch.edges + 1e-9])
+                xs = xs[(xs >= ch.x_start) & (xs <= ch.x_end)]
+                hw = ch.half_width(xs)
+                for sign, edge in ((1, y1), (-1, y0)):
+                    wall = ch.y_axis + sign * hw
+                    ax.fill_between(xs, wall, edge, color="0.55", lw=0, zorder=1)
+                    ax.plot(xs, wall, color="k", lw=1.2, zorder=2)
+        first = run.frame_nodes(0)
+        for nodes in first:
+            self.ax.plot(*np.vstack([nodes, nodes[:1]]).T, color="k", lw=0.8, ls="--", zorder=3)
+        self.cells = PolyCollection(first, edgecolors="k", linewidths=0.8, zorder=4)
+        self.ax.add_collection(self.cells)
+        self.outlines = None
+        if self.substrate:                 # the cells' outlines over |u|
+            self.outlines = PolyCollection(first, facecolors="none", edgecolors="k",
+                                           linewidths=0.8, zorder=4)
+            axes[1].add_collection(self.outlines)
+        self.wound = None
+        if "wound" in run.snaps:
+            w = np.asarray(run.snaps["wound"][0])
+            self.wound, = self.ax.plot(*np.vstack([w, w[:1]]).T, color="#1f77b4", lw=1.0, zorder=3)
+        self.src = None
+        if len(run.sources):
+            self.src = self.ax.scatter(run.sources[:, 0], run.sources[:, 1], marker="*", s=90,
+                                       c="red", edgecolors="k", linewidths=0.5, zorder=6)
+        self.title = self.ax.set_title("", fontsize=10)
+        labels = sorted(set(run.phenotypes.ravel()))
+        handles = [Patch(facecolor=run.phenotype_colour(p), edgecolor="k", label=p) for p in labels]
+        handles.append(Line2D([], [], color="k", ls="--", lw=0.8, label="initial outline"))
+        if len(run.sources):
+            handles += [Line2D([], [], marker="*", ls="", color="red", markeredgecolor="k",
+                               ms=10, label="source (secreting)"),
+                        Line2D([], [], marker="*", ls="", color="0.6", markeredgecolor="k",
+                               ms=10, label="source (engulfed, off)")]
+        if self.wound is not None:
+            handles.append(Line2D([], [], color="#1f77b4", label="wound subdomain"))
+        if ch is not None:
+            handles.append(Patch(facecolor="0.55", edgecolor="k", label="channel wall"))
+        fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4),
+                   fontsize=8, frameon=False, bbox_to_anchor=(0.5, 0.0))
+        self.name = s.name
+        fig.suptitle(s.name, fontsize=10, x=left + 0.5 * ax_w / fig_w, y=1 - 0.08 / fig_h,
+                     va="top")
+        # blitting: the static parts (axes, ticks, colour bars, legend) are drawn once;
+        # a frame redraws only the axes' contents, in z-order
+        dynamic = self._dynamic(axes)
+        self.animated = sorted((a for ax in axes for a in ax.get_children() if a in dynamic),
+                               key=lambda a: a.get_zorder())
+        for a in self.animated:
+            a.set_animated(True)
+        self.canvas.draw()
+        self.background = self.canvas.copy_from_bbox(fig.bbox)
+        height = int(round(fig.bbox.height))
+        # the part of the frame that changes: the axes and the time above them (the GIF
+        # stores the rest once, in the first frame)
+        boxes = [ax.get_window_extent() for ax in axes] + [
+            self.title.get_window_extent(self.canvas.get_renderer())]
+        x0p = max(0, int(min(b.x0 for b in boxes)) - 3)
+        x1p = min(int(round(fig.bbox.width)), int(math.ceil(max(b.x1 for b in boxes))) + 3)
+        top = max(0, height - int(math.ceil(max(b.y1 for b in boxes))) - 14)
+        bottom = min(height, height - int(min(b.y0 for b in boxes)) + 3)
+        self.changing = (top, bottom, x0p, x1p)
+        self.samplers = []          # (name, rows, cols, M, block grid shape, vmax, lut)
+        for name, ax, vmax, lut in self.fields:
+            b = ax.get_window_extent()
+            c0, c1 = int(math.ceil(b.x0)), int(math.floor(b.x1))
+            r0, r1 = height - int(math.floor(b.y1)), height - int(math.ceil(b.y0))
+            inv = ax.transData.inverted()
+            # sampled at the centres of 2 x 2 pixel blocks (<= 0.2 um at >= 5 px/um; c and u
+            # vary over microns), each block then filled with its colour
+            xs = inv.transform(np.c_[np.arange(c0, c1, 2) + 1.0, np.zeros(len(range(c0, c1, 2)))])[:, 0]
+            ys = inv.transform(np.c_[np.zeros(len(range(r0, r1, 2))),
+                                     height - (np.arange(r0, r1, 2) + 1.0)])[:, 1]
+            M = interpolation_matrix(run.mesh, xs, ys).astype(np.float32)
+            self.samplers.append((name, slice(r0, r1), slice(c0, c1), M, (len(ys), len(xs)),
+                                  vmax, lut))
+
+    def _dynamic(self, axes) -> set:
+        """The artists drawn in every frame: everything inside the axes but their frame."""
+        keep = set()
+        for ax in axes:
+            keep.update(ax.images, ax.lines, ax.collections, ax.spines.values())
+        keep.add(self.title)
+        return keep
+
+    def render(self, k: int) -> np.ndarray:
+        """Frame k (output time index) as an (H, W, 4) uint8 RGBA array: a view of the
+        canvas, valid until the next call (copy it to keep it)."""
+        run = self.run
+        nodes = run.frame_nodes(k)
+        self.cells.set_verts(nodes)
+        if self.outlines is not None:
+            self.outlines.set_verts(nodes)
+        self.cells.set_facecolor([run.phenotype_colour(p) for p in run.phenotypes[k]])
+        if self.wound is not None:
+            w = np.asarray(run.snaps["wound"][k])
+            self.wound.set_data(*np.vstack([w, w[:1]]).T)
+        if self.src is not None and "sources_on" in run.snaps:
+            on = np.asarray(run.snaps["sources_on"][k])
+            self.src.set_facecolor(np.where(on[:, None], [[1.0, 0, 0, 1]], [[0.6, 0.6, 0.6, 1]]))
+        self.title.set_text(f"t = {run.times[k]:.2f} min")
+        self.canvas.restore_region(self.background)
+        words = np.asarray(self.canvas.buffer_rgba()).view(np.uint32)[..., 0]
+        backgrounds = []
+        for name, rows, cols, M, shape, vmax, lut in self.samplers:
+            if name == "c":
+                values = np.asarray(run.snaps["c"][k], dtype=float)
+            else:
+                values = np.linalg.norm(np.asarray(run.snaps["u"][k], dtype=float), axis=1)
+            level = M @ (values / vmax).astype(np.float32)
+            np.clip(level, 0.0, 1.0, out=level)
+            if name == "c":               # square-root scale: c peaks sharply at a source
+                np.sqrt(level, out=level)
+            level *= len(lut) - 1
+            index = level.astype(np.uint8).reshape(shape)
+            h, w = rows.stop - rows.start, cols.stop - cols.start
+            index = index.repeat(2, axis=0).repeat(2, axis=1)[:h, :w]
+            words[rows, cols] = lut[index]
+            offset = 0 if name == "c" else LEVELS
+            backgrounds.append((rows, cols, index + np.uint8(offset), words[rows, cols].copy()))
+        renderer = self.canvas.get_renderer()
+        for a in self.animated:
+            a.draw(renderer)
+        # where the field still shows, its palette index is known exactly (no quantising)
+        self.exact = [(rows, cols, index, words[rows, cols] == bg)
+                      for rows, cols, index, bg in backgrounds]
+        return np.asarray(self.canvas.buffer_rgba())
+
+    def pixel(self, xy: np.ndarray, shape) -> np.ndarray:
+        """(row, column) in a frame of `shape` of the points xy (um) of the main axes."""
+        d = self.ax.transData.transform(np.asarray(xy).reshape(-1, 2))
+        return np.c_[shape[0] - d[:, 1], d[:, 0]].round().astype(int)
+
+    def palette(self) -> np.ndarray:
+        return palette(self.run, self.substrate)
+
+
+def palette(run, substrate: bool) -> np.ndarray:
+    """(<= 256, 3) uint8: the colour scale's levels and the figure's fixed colours."""
+    from matplotlib.colors import to_rgb
+
+    cmap = _lut(CMAP, LEVELS).view(np.uint8).reshape(-1, 4)[:, :3] / 255.0
+    fixed = [to_rgb(c) for c in ("white", "black", "red", "0.6", "0.55", "#1f77b4")]
+    fixed += [to_rgb(c) for c in (run.phenotype_colour(p)
+                                  for p in sorted(set(run.phenotypes.ravel())))]
+    greys = [(g, g, g) for g in np.linspace(0.1, 0.95, 12)]
+    rest = fixed + greys
+    if substrate and "u" in run.snaps:        # the |u| levels right after c's (index LEVELS)
+        rest = list(_lut("Oranges", U_LEVELS).view(np.uint8).reshape(-1, 4)[:, :3] / 255.0) + rest
+    colours = np.vstack([cmap, rest])
+    return (np.clip(colours[:256], 0, 1) * 255).round().astype(np.uint8)
+
+
+class GifStream:
+    """An animated GIF written frame by frame (Pillow's encoder), one global palette.
+
+    Quantising and LZW-encoding a frame (Pillow, which releases the GIL) run in a worker
+    thread while the next frame is drawn; at most two frames wait, so memory stays bounded.
+    """
+
+    def __init__(self, path: Path, fps: float, palette: np.ndarray, whole: bool = True,
+                 full_first: bool | None = None):
+        """`whole`: write the GIF header and trailer (False: a fragment, frames only);
+        `full_first`: store the first frame whole (default: when `whole`)."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        from PIL import Image
+
+        self.path, self.fps = path, fps
+        self._pal = Image.new("P", (1, 1))
+        flat = palette.reshape(-1).tolist()
+        self._pal.putpalette(flat + [0] * (768 - len(flat)))
+        self._fh = open(self.path, "wb")
+        self._pool = ThreadPoolExecutor(max_workers=1)
+        self._pending = []
+        self._header = not whole
+        self.whole = whole
+        self.full_first = whole if full_first is None else full_first
+        self.frames = 0
+
+    @staticmethod
+    def header(size: tuple[int, int], palette: np.ndarray) -> list[bytes]:
+        """The GIF header (global palette, loop forever) of frames of `size` (w, h)."""
+        from PIL import GifImagePlugin, Image
+
+        im = Image.new("P", size)
+        flat = palette.reshape(-1).tolist()
+        im.putpalette(flat + [0] * (768 - len(flat)))
+        return GifImagePlugin.getheader(im, info={"loop": 0, "duration": 1})[0]
+
+    def _encode(self, im, offset=(0, 0)) -> list[bytes]:
+        from PIL import GifImagePlugin, Image
+
+        blocks = []
+        if not self._header:
+            blocks += self.header(im.size, np.asarray(self._pal.getpalette()[:768], np.uint8))
+            self._header = True
+        return blocks + GifImagePlugin.getdata(im, offset, duration=round(1000 / self.fps))
+
+    def add(self, rgba: np.ndarray, exact=(), changing=None) -> None:
+        """Queue a frame; `exact`: (rows, cols, palette index, mask) of regions whose
+        palette index is known (`FrameRenderer.exact`), used as is where mask holds;
+        `changing`: (top, bottom, left, right) pixels outside which the frame equals the
+        previous one (only that rectangle is stored, but for the first frame)."""
+        from PIL import Image
+
+        offset = (0, 0)
+        if changing is not None and (self.frames or not self.full_first):
+            top, bottom, left, right = changing
+            rgba = rgba[top:bottom, left:right]
+            exact = [(slice(r.start - top, r.stop - top), slice(c.start - left, c.stop - left),
+                      index, mask) for r, c, index, mask in exact]
+            offset = (left, top)
+        im = Image.fromarray(rgba, "RGBA").convert("RGB").quantize(
+            palette=self._pal, dither=Image.Dither.NONE)           # a copy: rgba is reused
+        if exact:
+            # Pillow's palette look-up works on a 6-bit colour cache: neighbouring levels
+            # of the light end of the colour scale would merge into bands
+            a = np.array(im)
+            for rows, cols, index, mask in exact:
+                region = a[rows, cols]
+                region[mask] = index[mask]
+            im = Image.fromarray(a, "P")
+            im.putpalette(self._pal.getpalette())
+        self._pending.append(self._pool.submit(self._encode, im, offset))
+        while len(self._pending) > 2:
+            self._write(self._pending.pop(0))
+        self.frames += 1
+
+    def _write(self, future) -> None:
+        for block in future.result():
+            self._fh.write(block)
+
+    def close(self) -> None:
+        try:
+            for future in self._pending:
+                self._write(future)
+            self._pending.clear()
+            if self.whole:
+                self._fh.write(b";")
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+        finally:
+            self._pool.shutdown()
+            self._fh.close()
+
+
+class _PillowAll:
+    """WebP / APNG through Pillow (frames kept as palette-free images until the end)."""
+
+    def __init__(self, path: Path, fps: float, fmt: str):
+        self.path, self.fps, self.fmt, self.images, self.frames = path, fps, fmt, [], 0
+
+    def add(self, rgba: np.ndarray, exact=(), changing=None) -> None:
+        from PIL import Image
+
+        self.images.append(Image.fromarray(rgba, "RGBA").convert("RGB"))
+        self.frames += 1
+
+    def close(self) -> None:
+        if self.images:
+            extra = {"lossless": False, "quality": 90} if self.fmt == "WEBP" else {}
+            self.images[0].save(self.path, format=self.fmt, save_all=True,
+                                append_images=self.images[1:], duration=round(1000 / self.fps),
+                                loop=0, **extra)
+
+
+def frame_indices(n_out: int, every: int = 1, max_frames: int | None = None) -> np.ndarray:
+    """Output-time indices drawn: every `every`-th (and the last), thinned to `max_frames`."""
+    idx = np.arange(0, n_out, max(1, int(every)))
+    if n_out and idx[-1] != n_out - 1:
+        idx = np.r_[idx, n_out - 1]
+    if max_frames is not None and len(idx) > max_frames:
+        idx = idx[np.linspace(0, len(idx) - 1, max_frames).round().astype(int)]
+    return idx
+
+
+_WORKER: dict = {}
+
+
+def _start_worker(run, substrate: bool) -> None:
+    import signal
+
+    # the parent handles Ctrl-C and SIGTERM (and terminates the pool): a worker does not
+    # inherit the run's handlers, it ends silently when terminated
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _WORKER["renderer"] = FrameRenderer(run, substrate=substrate)
+
+
+def _render_fragment(task) -> tuple[int, tuple[int, int], list]:
+    """Worker: frames `indices` into the GIF fragment `path` (no header, no trailer)."""
+    j, indices, path, fps, pal = task
+    renderer = _WORKER["renderer"]
+    out = GifStream(Path(path), fps, pal, whole=False, full_first=j == 0)
+    pixels, size = [], None
+    try:
+        for k in indices:
+            frame = renderer.render(int(k))
+            size = (frame.shape[1], frame.shape[0])
+            out.add(frame, renderer.exact, renderer.changing)
+            pixels.append(renderer.pixel(_centres(renderer.run, int(k)), frame.shape))
+    finally:
+        out.close()
+    return j, size, pixels
+
+
+def _centres(run, k: int) -> np.ndarray:
+    return np.array([n.mean(axis=0) for n in run.frame_nodes(k)]).reshape(-1, 2)
+
+
+def _workers(n_frames: int, workers: int | None) -> int:
+    """Processes drawing a GIF: one per core (at most 4), one for short animations or
+    where processes cannot be forked (the forked child inherits the loaded run)."""
+    import multiprocessing
+
+    if workers is None:
+        workers = min(4, os.cpu_count() or 1)
+    if n_frames < 40 or "fork" not in multiprocessing.get_all_start_methods():
+        return 1
+    return max(1, min(int(workers), n_frames // 20))
+
+
+def write_animation(run_dir, path=None, *, every: int = 1, fps: float = 10.0,
+                    substrate: bool = False, max_frames: int | None = None,
+                    progress: bool | None = None, stream=None,
+                    workers: int | None = None):
+    """Draw the animation of the run in `run_dir` into `path` (default DIR/animation.gif).
+
+    The file is written under a temporary name and renamed when complete.  `every` draws
+    every K-th output time (and the last); `fps` frames per second.  Returns
+    (path, frames, pixels): pixels[j] holds the (row, column) of each cell's node mean in
+    frame j, so a caller can check what is drawn there.  A GIF of many frames is drawn by
+    `workers` forked processes (default: one per core, at most 4), each a contiguous run of
+    frames into a fragment file; the fragments are joined behind one header (the frames
+    of a GIF with a global palette are independent).
+    """
+    from . import rundata
+
+    run = run_dir if isinstance(run_dir, rundata.RunData) else rundata.load(run_dir)
+    path = Path(path) if path is not None else run.dir / "animation.gif"
+    ext = path.suffix.lower()
+    formats = {".gif": "GIF", ".webp": "WEBP", ".png": "PNG", ".apng": "PNG"}
+    if ext not in formats:
+        from .errors import ScenarioError
+
+        raise ScenarioError("animation", str(path), "a file name ending in .gif, .webp, .png "
+                            "or .apng", ext or "no extension")
+    if fps <= 0:
+        from .errors import ScenarioError
+
+        raise ScenarioError("--fps", "", "a number > 0", fps)
+    indices = frame_indices(run.n_out, every, max_frames)
+    tmp = path.with_name(f"{path.stem}.tmp{path.suffix}")
+    stream = sys.stderr if stream is None else stream       # at call time (may be replaced)
+    show = stream.isatty() if progress is None else progress
+    n_proc = _workers(len(indices), workers) if ext == ".gif" else 1
+    try:
+        if n_proc > 1:
+            pixels = _write_gif_parallel(run, indices, tmp, fps, substrate, n_proc, show,
+                                         stream, path.name)
+        else:
+            pixels = _write_serial(run, indices, tmp, fps, substrate, formats[ext], show,
+                                   stream, path.name)
+    except BaseException:                 # an interrupt: no half-written file stays
+        tmp.unlink(missing_ok=True)
+        raise
+    os.replace(tmp, path)
+    return path, len(indices), pixels
+
+
+def _write_serial(run, indices, tmp: Path, fps, substrate, fmt, show, stream, name) -> list:
+    """`write_animation` in this process; returns the pixels."""
+    renderer = FrameRenderer(run, substrate=substrate)
+    out = GifStream(tmp, fps, renderer.palette()) if fmt == "GIF" else _PillowAll(tmp, fps, fmt)
+    start, last = wallclock.perf_counter(), 0.0
+    pixels = []
+    try:
+        for j, k in enumerate(indices):
+            frame = renderer.render(int(k))
+            out.add(frame, renderer.exact, renderer.changing)
+            pixels.append(renderer.pixel(_centres(run, int(k)), frame.shape))
+            now = wallclock.perf_counter()
+            if show and (now - last > 0.2 or j == len(indices) - 1):
+                last = now
+                stream.write(f"\rwriting {name}: frame {j + 1}/{len(indices)}  "
+                             f"{now - start:5.1f}s")
+                stream.flush()
+    finally:
+        out.close()
+        if show:
+            stream.write("\n")
+    return pixels
+
+
+def _write_gif_parallel(run, indices, tmp: Path, fps, substrate, n_proc, show, stream, name):
+    """`write_animation`'s GIF by `n_proc` forked processes; returns the pixels."""
+    import multiprocessing
+
+    pal = palette(run, substrate)
+    chunks = [c for c in np.array_split(np.asarray(indices), 4 * n_proc) if len(c)]
+    parts = [tmp.with_name(f"{tmp.name}.part{j}") for j in range(len(chunks))]
+    tasks = [(j, c.tolist(), str(parts[j]), fps, pal) for j, c in enumerate(chunks)]
+    start = wallclock.perf_counter()
+    results, done = {}, 0
+    ctx = multiprocessing.get_context("fork")
+    try:
+        with ctx.Pool(n_proc, initializer=_start_worker, initargs=(run, substrate)) as pool:
+            for j, size, pixels in pool.imap_unordered(_render_fragment, tasks):
+                results[j] = (size, pixels)
+                done += len(chunks[j])
+                if show:
+                    stream.write(f"\rwriting {name}: frame {done}/{len(indices)}  "
+                                 f"{wallclock.perf_counter() - start:5.1f}s ({n_proc} processes)")
+                    stream.flush()
+        with open(tmp, "wb") as fh:
+            for block in GifStream.header(results[0][0], pal):
+                fh.write(block)
+            for part in parts:
+                with open(part, "rb") as src:
+                    while chunk := src.read(1 << 22):
+                        fh.write(chunk)
+            fh.write(b";")
+            fh.flush()
+            os.fsync(fh.fileno())
+    finally:
+        for part in parts:
+            part.unlink(missing_ok=True)
+        if show:
+            stream.write("\n")
+    return [p for j in range(len(chunks)) for p in results[j][1]]
