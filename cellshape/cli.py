@@ -141,9 +141,24 @@ def _cmd_status(args) -> int:
     return {"completed": 0, "running": 0}.get(status, 1)
 
 
+def _not_running(directory: str) -> None:
+    """A run directory that a live run is still writing is left alone (exit 3)."""
+    from .errors import OutputError
+    from .output import run_status
+
+    try:
+        status, summary = run_status(directory)
+    except OutputError:
+        return                          # not a run directory: rundata.load says what is missing
+    if status == "running":
+        raise OutputError(directory, f"a cellshape run (pid {summary.get('pid')}) is still "
+                                     "writing this directory; wait until it ends")
+
+
 def _cmd_plot(args) -> int:
     from .figures import write_figures
 
+    _not_running(args.dir)
     for path in write_figures(args.dir):
         print(path)
     return 0
@@ -156,6 +171,7 @@ def _cmd_animate(args) -> int:
 
     if args.every < 1:
         raise ScenarioError("--every", "", "an integer >= 1", args.every)
+    _not_running(args.dir)
     path = Path(args.dir) / args.file
     path, n, _ = write_animation(args.dir, path, every=args.every, fps=args.fps,
                                  substrate=args.substrate,

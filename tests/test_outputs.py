@@ -197,3 +197,19 @@ def test_wilson_interval_is_not_empty_at_zero():
     assert lo == 0.0 and 0.3 < hi < 0.35             # 0 of 8: P < 0.32 at 95 %
     lo, hi = wilson_interval(0.31, 150)
     assert lo < 0.31 < hi and hi - lo < 0.16
+
+
+def test_plot_and_animate_leave_a_directory_a_live_run_is_writing(tmp_path, capsys):
+    import json
+    import os
+    import platform
+
+    out = tmp_path / "live"
+    out.mkdir()
+    (out / "summary.json").write_text(json.dumps({
+        "kind": "cellshape run", "status": "running", "steps_planned": 10,
+        "pid": os.getpid(), "host": platform.node()}))
+    for command in ("plot", "animate"):
+        assert main([command, str(out)]) == 3
+        assert "still writing" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
