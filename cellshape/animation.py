@@ -164,8 +164,10 @@ class FrameRenderer:
                     ax.fill_between(xs, wall, edge, color="0.55", lw=0, zorder=1)
                     ax.plot(xs, wall, color="k", lw=1.2, zorder=2)
         first = run.frame_nodes(0)
-        for nodes in first:
-            self.ax.plot(*np.vstack([nodes, nodes[:1]]).T, color="k", lw=0.8, ls="--", zorder=3)
+        from matplotlib.collections import LineCollection
+
+        self.ax.add_collection(LineCollection([np.vstack([n, n[:1]]) for n in first], colors="k",
+                                              linewidths=0.8, linestyles="--", zorder=3))
         self.cells = PolyCollection(first, edgecolors="k", linewidths=0.8, zorder=4)
         self.ax.add_collection(self.cells)
         self.outlines = None
@@ -221,8 +223,9 @@ class FrameRenderer:
         self.samplers = []          # (name, rows, cols, M, block grid shape, vmax, lut)
         for name, ax, vmax, lut in self.fields:
             b = ax.get_window_extent()
-            c0, c1 = int(math.ceil(b.x0)), int(math.floor(b.x1))
-            r0, r1 = height - int(math.floor(b.y1)), height - int(math.ceil(b.y0))
+            # 2 px inside the axes: the frame (spines) drawn once stays intact
+            c0, c1 = int(math.ceil(b.x0)) + 2, int(math.floor(b.x1)) - 2
+            r0, r1 = height - int(math.floor(b.y1)) + 2, height - int(math.ceil(b.y0)) - 2
             inv = ax.transData.inverted()
             # sampled at the centres of 2 x 2 pixel blocks (<= 0.2 um at >= 5 px/um; c and u
             # vary over microns), each block then filled with its colour
@@ -237,7 +240,7 @@ class FrameRenderer:
         """The artists drawn in every frame: everything inside the axes but their frame."""
         keep = set()
         for ax in axes:
-            keep.update(ax.images, ax.lines, ax.collections, ax.spines.values())
+            keep.update(ax.images, ax.lines, ax.collections)
         keep.add(self.title)
         return keep
 
