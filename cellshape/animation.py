@@ -485,13 +485,16 @@ def _workers(n_frames: int, workers: int | None) -> int:
 def write_animation(run_dir, path=None, *, every: int = 1, fps: float = 10.0,
                     substrate: bool = False, max_frames: int | None = None,
                     progress: bool | None = None, stream=None,
-                    workers: int | None = None):
+                    workers: int | None = None, should_stop=None):
     """Draw the animation of the run in `run_dir` into `path` (default DIR/animation.gif).
 
     The file is written under a temporary name and renamed when complete.  `every` draws
     every K-th output time (and the last); `fps` frames per second.  Returns
     (path, frames, pixels): pixels[j] holds the (row, column) of each cell's node mean in
-    frame j, so a caller can check what is drawn there.  A GIF of many frames is drawn by
+    frame j, so a caller can check what is drawn there.  `should_stop()`, checked after
+    every frame (or every finished part), ends the drawing with KeyboardInterrupt (a
+    signal handler's exception can be lost in a garbage-collector callback; its flag
+    is not).  A GIF of many frames is drawn by
     `workers` forked processes (default: one per core, at most 4), each a contiguous run of
     frames into a fragment file; the fragments are joined behind one header (the frames
     of a GIF with a global palette are independent).
@@ -519,10 +522,10 @@ def write_animation(run_dir, path=None, *, every: int = 1, fps: float = 10.0,
     try:
         if n_proc > 1:
             pixels = _write_gif_parallel(run, indices, tmp, fps, substrate, n_proc, show,
-                                         stream, path.name)
+                                         stream, path.name, should_stop)
         else:
             pixels = _write_serial(run, indices, tmp, fps, substrate, formats[ext], show,
-                                   stream, path.name)
+                                   stream, path.name, should_stop)
     except BaseException:                 # an interrupt: no half-written file stays
         tmp.unlink(missing_ok=True)
         raise
@@ -530,7 +533,8 @@ def write_animation(run_dir, path=None, *, every: int = 1, fps: float = 10.0,
     return path, len(indices), pixels
 
 
-def _write_serial(run, indices, tmp: Path, fps, substrate, fmt, show, stream, name) -> list:
+def _write_serial(run, indices, tmp: Path, fps, substrate, fmt, show, stream, name,
+                  should_stop=None) -> list:
     """`write_animation` in this process; returns the pixels."""
     renderer = FrameRenderer(run, substrate=substrate)
     out = GifStream(tmp, fps, renderer.palette()) if fmt == "GIF" else _PillowAll(tmp, fps, fmt)
@@ -541,6 +545,8 @@ def _write_serial(run, indices, tmp: Path, fps, substrate, fmt, show, stream, na
             frame = renderer.render(int(k))
             out.add(frame, renderer.exact, renderer.changing)
             pixels.append(renderer.pixel(_centres(run, int(k)), frame.shape))
+            if should_stop is not None and should_stop():
+                raise KeyboardInterrupt
             now = wallclock.perf_counter()
             if show and (now - last > 0.2 or j == len(indices) - 1):
                 last = now
@@ -554,20 +560,36 @@ def _write_serial(run, indices, tmp: Path, fps, substrate, fmt, show, stream, na
     return pixels
 
 
-def _write_gif_parallel(run, indices, tmp: Path, fps, substrate, n_proc, show, stream, name):
+def _write_gif_parallel(run, indices, tmp: Path, fps, substrate, n_proc, show, stream, name,
+                        should_stop=None):
     """`write_animation`'s GIF by `n_proc` forked processes; returns the pixels."""
     import multiprocessing
 
     pal = palette(run, substrate)
-    chunks = [c for c in np.array_split(np.asarray(indices), 4 * n_proc) if len(c)]
+    # parts of <= ~40 frames: an interrupt is seen within a part's time (~1 s)
+    chunks = [c for c in np.array_split(np.asarray(indices), max(4 * n_proc, len(indices) // 40))
+              if len(c)]
     parts = [tmp.with_name(f"{tmp.name}.part{j}") for j in range(len(chunks))]
     tasks = [(j, c.tolist(), str(parts[j]), fps, pal) for j, c in enumerate(chunks)]
     start = wallclock.perf_counter()
     results, done = {}, 0
     ctx = multiprocessing.get_context("fork")
+    # While the pool runs, SIGINT/SIGTERM only note the request, acted on between parts:
+    # raised asynchronously inside the pool's bookkeeping (a weakref callback) the
+    # handler's exception would be lost, with a traceback printed.
+    import signal
+    import threading
+
+    noted: list[int] = []
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        previous = {sig: signal.signal(sig, lambda signum, frame: noted.append(signum))
+                    for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         with ctx.Pool(n_proc, initializer=_start_worker, initargs=(run, substrate)) as pool:
             for j, size, pixels in pool.imap_unordered(_render_fragment, tasks):
+                if noted or (should_stop is not None and should_stop()):
+                    raise KeyboardInterrupt
                 results[j] = (size, pixels)
                 done += len(chunks[j])
                 if show:
@@ -585,6 +607,8 @@ def _write_gif_parallel(run, indices, tmp: Path, fps, substrate, n_proc, show, s
             fh.flush()
             os.fsync(fh.fileno())
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         for part in parts:
             part.unlink(missing_ok=True)
         if show:

@@ -143,7 +143,7 @@ def _cmd_status(args) -> int:
 
 def _not_running(directory: str) -> None:
     """A run directory that a live run is still writing is left alone (exit 3)."""
-    from .errors import OutputError
+    from .errors import OutputConflictError, OutputError
     from .output import run_status
 
     try:
@@ -151,8 +151,8 @@ def _not_running(directory: str) -> None:
     except OutputError:
         return                          # not a run directory: rundata.load says what is missing
     if status == "running":
-        raise OutputError(directory, f"a cellshape run (pid {summary.get('pid')}) is still "
-                                     "writing this directory; wait until it ends")
+        raise OutputConflictError(directory, f"a cellshape run (pid {summary.get('pid')}) is "
+                                             "still writing this directory; wait until it ends")
 
 
 def _cmd_plot(args) -> int:
@@ -178,15 +178,6 @@ def _cmd_animate(args) -> int:
                                  progress=False if args.quiet else None)
     print(f"{path}: {n} frames at {args.fps:g} fps")
     return 0
-
-
-def wilson_interval(p: float, n: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Wilson score interval of a proportion p observed in n samples (scipy's binomtest):
-    unlike p +- sqrt(p(1-p)/n) it is not empty at p = 0 or 1 and stays in [0, 1]."""
-    from scipy.stats import binomtest
-
-    ci = binomtest(int(round(p * n)), n).proportion_ci(confidence, method="wilson")
-    return float(ci.low), float(ci.high)
 
 
 def _cmd_montecarlo(args) -> int:
@@ -228,7 +219,9 @@ def _cmd_montecarlo(args) -> int:
         line = f"{name}: {entry['records']}/{entry['samples_planned']} samples"
         if entry.get("p_phase3") is not None:
             tol = "drawn" if entry["tolerance"] is None else f"{entry['tolerance']:g} um"
-            lo, hi = wilson_interval(entry["p_phase3"], entry["n"])
+            from .stats import wilson_interval
+
+            lo, hi = wilson_interval(round(entry["p_phase3"] * entry["n"]), entry["n"])
             line += (f", P(phase 3) = {entry['p_phase3']:.3f} (95% Wilson interval "
                      f"{lo:.3f}-{hi:.3f}, n = {entry['n']}; tolerance {tol})")
         line += f", {entry['failures']} failed"

@@ -210,21 +210,27 @@ def shapes(run, path: Path, n_panels: int = 5) -> Path:
     return _save(fig, path)
 
 
-def write_figures(run_dir, out=None) -> list[Path]:
+def write_figures(run_dir, out=None, should_stop=None) -> list[Path]:
     """Every figure of the run in `run_dir` (a path or a RunData), into `out` (default:
-    that directory)."""
+    that directory).  `should_stop()`, checked after each figure, ends with
+    KeyboardInterrupt."""
     from . import rundata
 
     run = run_dir if isinstance(run_dir, rundata.RunData) else rundata.load(run_dir)
     out = run.dir if out is None else Path(out)
-    written = []
+    plan = []
     if run.n_out == 0:
-        return written
+        return []
     if run.n_cells:
-        written.append(csi_area(run, out / "csi_area.png"))
-    written.append(shapes(run, out / "shapes.png"))
+        plan.append((csi_area, "csi_area.png"))
+    plan.append((shapes, "shapes.png"))
     if run.scenario.wound is not None and "wound_area_ratio" in run.columns:
-        written.append(wound_area(run, out / "wound_area.png"))
+        plan.append((wound_area, "wound_area.png"))
     if run.scenario.channel is not None and run.n_cells:
-        written.append(transit(run, out / "transit.png"))
+        plan.append((transit, "transit.png"))
+    written = []
+    for draw, name in plan:
+        written.append(draw(run, out / name))
+        if should_stop is not None and should_stop():
+            raise KeyboardInterrupt
     return written

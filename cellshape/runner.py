@@ -18,6 +18,7 @@ import contextlib
 import logging
 import math
 import signal
+import threading
 import time as wallclock
 import typing
 from pathlib import Path
@@ -354,22 +355,41 @@ def _advance(sim: Simulation, rec: Recorder, bar: Progress, stop) -> tuple[str, 
 
 def write_figures(run_dir: Path, out: Path, *, plots: bool = True, gif: bool = True,
                   gif_every: int = 1, fps: float = 10.0, gif_substrate: bool = False,
-                  progress: bool | None = None) -> None:
+                  progress: bool | None = None, should_stop=None) -> None:
     """The PNG figures and animation.gif of the run in `run_dir`, drawn from its files
     (`figures`, `animation`) into `out`.
 
     `run` passes the run directory's staging folder: each file is renamed into place
     once every figure is complete.  The one place the figures of a run are made.
+    Meanwhile SIGINT/SIGTERM only note the request, acted on (KeyboardInterrupt) after the
+    figure or the part of the animation in progress (<~1 s): raised asynchronously inside
+    matplotlib's or multiprocessing's bookkeeping (a weakref callback) a handler's exception
+    would be lost, with a traceback printed.
     """
-    if plots:
-        from .figures import write_figures as figures
+    noted: list[int] = []
 
-        figures(run_dir, out)
-    if gif:
-        from .animation import write_animation
+    def stop_now() -> bool:
+        return bool(noted) or (should_stop is not None and bool(should_stop()))
 
-        write_animation(run_dir, Path(out) / "animation.gif", every=gif_every, fps=fps,
-                        substrate=gif_substrate, progress=progress)
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        previous = {sig: signal.signal(sig, lambda signum, frame: noted.append(signum))
+                    for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        if plots:
+            from .figures import write_figures as figures
+
+            figures(run_dir, out, should_stop=stop_now)
+        if stop_now():
+            raise KeyboardInterrupt
+        if gif:
+            from .animation import write_animation
+
+            write_animation(run_dir, Path(out) / "animation.gif", every=gif_every, fps=fps,
+                            substrate=gif_substrate, progress=progress, should_stop=stop_now)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | None = None,
@@ -444,7 +464,8 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
             try:
                 write_figures(writer.dir, writer.staging, plots=plots, gif=gif,
                               gif_every=gif_every, fps=fps, gif_substrate=gif_substrate,
-                              progress=progress)
+                              progress=progress,
+                              should_stop=getattr(stop, "is_set", None))
                 with signals_deferred():
                     writer.publish()
             except KeyboardInterrupt:

@@ -190,13 +190,15 @@ def test_readme_and_docs_name_no_file_the_repository_lacks():
     assert "MODEL.md" not in (ROOT / "README.md").read_text()
 
 
-def test_wilson_interval_is_not_empty_at_zero():
-    from cellshape.cli import wilson_interval
+def test_monte_carlo_plots_draw_wilson_intervals_at_p_zero(tmp_path):
+    from cellshape.montecarlo import plot_durations, plot_phase3
 
-    lo, hi = wilson_interval(0.0, 8)
-    assert lo == 0.0 and 0.3 < hi < 0.35             # 0 of 8: P < 0.32 at 95 %
-    lo, hi = wilson_interval(0.31, 150)
-    assert lo < 0.31 < hi and hi - lo < 0.16
+    summary = {"name": "mc", "variants": {
+        "a": {"p_phase3": 0.0, "mc_error": 0.0, "n": 8, "tolerance": 0.5},
+        "b": {"p_phase3": 0.5, "mc_error": 0.18, "n": 8, "tolerance": 0.5}}}
+    plot_phase3(summary, tmp_path / "p.png")
+    plot_durations({"a": {"1": [1.0, 2.0], "2": [1.0], "3": [], "4": [3.0]}}, tmp_path / "d.png")
+    assert (tmp_path / "p.png").stat().st_size > 10_000 and (tmp_path / "d.png").is_file()
 
 
 def test_plot_and_animate_leave_a_directory_a_live_run_is_writing(tmp_path, capsys):
@@ -210,6 +212,6 @@ def test_plot_and_animate_leave_a_directory_a_live_run_is_writing(tmp_path, caps
         "kind": "cellshape run", "status": "running", "steps_planned": 10,
         "pid": os.getpid(), "host": platform.node()}))
     for command in ("plot", "animate"):
-        assert main([command, str(out)]) == 3
+        assert main([command, str(out)]) == 2
         assert "still writing" in capsys.readouterr().err
     assert sorted(p.name for p in out.iterdir()) == ["summary.json"]

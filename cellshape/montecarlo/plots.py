@@ -6,6 +6,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..stats import wilson_interval
 from .store import SAMPLES_FILE, read_samples
 from .summary import _by_variant, _durations, _ok
 
@@ -23,7 +24,7 @@ def _pyplot():
 
 
 def plot_phase3(summary: dict, path: str | Path, experiment: dict | None = None) -> Path:
-    """Fig 7.14: P(phase 3) per variant with its Monte Carlo error as error bars.
+    """Fig 7.14: P(phase 3) per variant with its 95% Wilson interval and n.
 
     experiment : optional ``{"p": float, "error": float | None, "label": str,
     "source": str}`` drawn beside the model (Mak et al. 2013 values from a cited data
@@ -32,14 +33,15 @@ def plot_phase3(summary: dict, path: str | Path, experiment: dict | None = None)
     plt = _pyplot()
     names = [v for v, e in summary["variants"].items() if e.get("p_phase3") is not None]
     p = [summary["variants"][v]["p_phase3"] for v in names]
-    err = [summary["variants"][v]["mc_error"] for v in names]
+    n = [summary["variants"][v]["n"] for v in names]
+    lo, hi = np.array([wilson_interval(round(pi * ni), ni) for pi, ni in zip(p, n)]).reshape(-1, 2).T
     tols = {summary["variants"][v]["tolerance"] for v in names}
     fig, ax = plt.subplots(figsize=(7, 4))
     x = np.arange(len(names))
-    ax.bar(x, p, yerr=err, capsize=4, color="tab:blue", label="model (+- MC error)")
-    for xi, v in zip(x, names):
-        ax.annotate(f"n = {summary['variants'][v]['n']}", (xi, 0.01), ha="center", fontsize=7,
-                    color="white")
+    ax.bar(x, p, yerr=[np.asarray(p) - lo, hi - np.asarray(p)], capsize=4, color="tab:blue",
+           label="model (95% Wilson interval)")
+    for xi, ni, top in zip(x, n, hi):
+        ax.annotate(f"n = {ni}", (xi, min(top + 0.02, 0.93)), ha="center", fontsize=7)
     labels = list(names)
     if experiment is not None:
         ax.bar(len(names), experiment["p"], yerr=experiment.get("error"), capsize=4,
@@ -75,6 +77,9 @@ def plot_durations(durations: dict[str, dict[str, list[float]]], path: str | Pat
         keep = [i for i, d in enumerate(data) if d]
         if keep:
             ax.boxplot([data[i] for i in keep], positions=[i + 1 for i in keep])
+        for i, d in enumerate(data):              # the number of samples of each box
+            ax.annotate(f"n = {len(d)}", (i + 1, 1.0), xycoords=("data", "axes fraction"),
+                        xytext=(0, -10), textcoords="offset points", ha="center", fontsize=7)
         ax.set_xticks(np.arange(1, len(names) + 1), names, rotation=30, fontsize=8)
         ax.set_title(f"phase {ph}")
         ax.set_ylabel("duration (min)")
@@ -88,16 +93,17 @@ def plot_durations(durations: dict[str, dict[str, list[float]]], path: str | Pat
 
 
 def plot_tolerance(summary: dict, path: str | Path) -> Path:
-    """P(phase 3) against the fall-back tolerance (um), +- MC error band, per variant."""
+    """P(phase 3) against the fall-back tolerance (um), 95% Wilson band, per variant."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     for v, e in summary["variants"].items():
         curve = e.get("phase3_vs_tolerance")
         if not curve:
             continue
-        t, p, err = (np.asarray(curve[k], float) for k in ("tolerance", "p", "mc_error"))
+        t, p = (np.asarray(curve[k], float) for k in ("tolerance", "p"))
+        lo, hi = np.array([wilson_interval(round(pi * curve["n"]), curve["n"]) for pi in p]).reshape(-1, 2).T
         line, = ax.plot(t, p, "o-", label=f"{v} (n = {curve['n']})")
-        ax.fill_between(t, p - err, p + err, color=line.get_color(), alpha=0.2)
+        ax.fill_between(t, lo, hi, color=line.get_color(), alpha=0.2)
     for t in {e.get("tolerance") for e in summary["variants"].values()} - {None}:
         ax.axvline(t, color="gray", ls="--", lw=1)
         ax.annotate(f"scenario tolerance {t:g} um", (t, 0.95), fontsize=7, color="gray",
