@@ -53,7 +53,14 @@ def _is_montecarlo_file(path: str) -> bool:
 def _cmd_check(args) -> int:
     from .scenario import load
 
-    if _is_montecarlo_file(args.scenario):
+    try:
+        scenario = load(args.scenario, args.overrides)
+    except ScenarioError as err:
+        # a Monte Carlo file loads as a scenario with an unknown key `base`
+        if not (err.key == "base" and _is_montecarlo_file(args.scenario)):
+            raise
+        scenario = None
+    if scenario is None:
         from pathlib import Path
 
         from . import montecarlo
@@ -66,8 +73,6 @@ def _cmd_check(args) -> int:
               f"variants: {', '.join(mc.variants)}); run it with `cellshape montecarlo`.")
         print(f"# Its base scenario {mc.base}, resolved (before the file's `set` and draws):")
         scenario = load(Path(mc.base))
-    else:
-        scenario = load(args.scenario, args.overrides)
     if args.explain:
         from .scenario import explain
 
@@ -84,9 +89,6 @@ def _cmd_run(args) -> int:
 
     if args.seed is not None and args.seed < 0:
         raise ScenarioError("--seed", "", "an integer >= 0", args.seed)
-    if _is_montecarlo_file(args.scenario):
-        raise ScenarioError(args.scenario, "base", "a scenario file; this is a Monte Carlo "
-                            f"file: use `cellshape montecarlo {args.scenario}`")
     for name in ("gif_every", "vtk_every"):
         if getattr(args, name) < 1:
             raise ScenarioError("--" + name.replace("_", "-"), "", "an integer >= 1",
@@ -94,7 +96,14 @@ def _cmd_run(args) -> int:
     if args.fps <= 0:
         raise ScenarioError("--fps", "", "a number > 0", args.fps)
     limits = _limits(args)
-    scenario = load(args.scenario, args.overrides, limits=limits)
+    try:
+        scenario = load(args.scenario, args.overrides, limits=limits)
+    except ScenarioError as err:
+        # a Monte Carlo file loads as a scenario with an unknown key `base`: say what it is
+        if err.key == "base" and _is_montecarlo_file(args.scenario):
+            raise ScenarioError(args.scenario, "base", "a scenario file; this is a Monte "
+                                f"Carlo file: use `cellshape montecarlo {args.scenario}`") from None
+        raise
     source = args.scenario + (" (with --set)" if args.overrides else "")
     # the animation is drawn from the snapshots on disk: no field is kept in memory
     check_limits(scenario, limits, source, keep_fields=False)

@@ -464,8 +464,7 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
             try:
                 write_figures(writer.dir, writer.staging, plots=plots, gif=gif,
                               gif_every=gif_every, fps=fps, gif_substrate=gif_substrate,
-                              progress=progress,
-                              should_stop=getattr(stop, "is_set", None))
+                              progress=progress)      # a signal from here stops them
                 with signals_deferred():
                     writer.publish()
             except KeyboardInterrupt:
