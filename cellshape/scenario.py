@@ -327,7 +327,8 @@ class Channel:
     stop_at_exit: bool = _f(True, None, "end the run once the cell's front reaches the channel exit")
     depth: float = _f(1.0, positive, "depth of the channel (um), only to turn the 2D model's "
                       "wall force per unit depth into a force (summary wall_force_max_nN); "
-                      "1 um: the thesis's implicit value (the device height is not stated)")
+                      "1 um: the thesis's implicit value (the device height is not stated)",
+                      unit="um")
 
 
 @dataclass(frozen=True)
