@@ -70,6 +70,19 @@ def _view(run, pad: float = 8.0) -> tuple[float, float, float, float]:
     return (max(0.0, x0), min(s.domain.width, x1), max(0.0, y0), min(s.domain.height, y1))
 
 
+def draw_walls(ax, ch, y0: float, y1: float, lw: float = 1.0) -> None:
+    """The channel's wall solids on `ax`: grey between each wall y_axis +- w(x)/2 and the
+    view's edge y0 / y1 (um), the walls themselves as black lines (width `lw` pt)."""
+    xs = np.unique(np.r_[np.linspace(ch.x_start, ch.x_end, 400), ch.edges,
+                         ch.edges - 1e-9, ch.edges + 1e-9])
+    xs = xs[(xs >= ch.x_start) & (xs <= ch.x_end)]
+    hw = ch.half_width(xs)
+    for sign, edge in ((1, y1), (-1, y0)):
+        wall = ch.y_axis + sign * hw
+        ax.fill_between(xs, wall, edge, color="0.55", lw=0, zorder=1)
+        ax.plot(xs, wall, color="k", lw=lw, zorder=2)
+
+
 def interpolation_matrix(mesh, xs: np.ndarray, ys: np.ndarray):
     """Sparse (len(ys) * len(xs), n_vertices) P1 interpolation onto the grid of xs x ys (um).
 
@@ -155,14 +168,7 @@ class FrameRenderer:
         ch = run.channel
         for ax in axes:
             if ch is not None:
-                xs = np.unique(np.r_[np.linspace(ch.x_start, ch.x_end, 400), ch.edges,
-                                     ch.edges - 1e-9, ch.edges + 1e-9])
-                xs = xs[(xs >= ch.x_start) & (xs <= ch.x_end)]
-                hw = ch.half_width(xs)
-                for sign, edge in ((1, y1), (-1, y0)):
-                    wall = ch.y_axis + sign * hw
-                    ax.fill_between(xs, wall, edge, color="0.55", lw=0, zorder=1)
-                    ax.plot(xs, wall, color="k", lw=1.2, zorder=2)
+                draw_walls(ax, ch, y0, y1, lw=1.2)
         first = run.frame_nodes(0)
         from matplotlib.collections import LineCollection
 

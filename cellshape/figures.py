@@ -134,7 +134,7 @@ def shapes(run, path: Path, n_panels: int = 5) -> Path:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    from .animation import _view, interpolation_matrix
+    from .animation import _view, draw_walls, interpolation_matrix
 
     x0, x1, y0, y1 = _view(run)
     ks = shape_times(run, n_panels)
@@ -159,13 +159,7 @@ def shapes(run, path: Path, n_panels: int = 5) -> Path:
                               extent=(x0, x1, y0, y1), cmap="Blues",
                               norm=PowerNorm(0.5, 0.0, cmax), interpolation="bilinear")
         if ch is not None:
-            xs = np.unique(np.r_[np.linspace(ch.x_start, ch.x_end, 400), ch.edges,
-                                 ch.edges - 1e-9, ch.edges + 1e-9])
-            xs = xs[(xs >= ch.x_start) & (xs <= ch.x_end)]
-            hw = ch.half_width(xs)
-            for sign, edge in ((1, y1), (-1, y0)):
-                ax.fill_between(xs, ch.y_axis + sign * hw, edge, color="0.55", lw=0)
-                ax.plot(xs, ch.y_axis + sign * hw, color="k", lw=1)
+            draw_walls(ax, ch, y0, y1)
         for nodes in run.frame_nodes(0):
             ax.plot(*np.vstack([nodes, nodes[:1]]).T, color="k", lw=0.6, ls="--")
         faces = [run.phenotype_colour(p) for p in run.phenotypes[k]]
