@@ -5,9 +5,8 @@ Peng, Vermolen & Weihs (2021), thesis chapter 7.  Units: micrometre, minute, kil
 """
 import logging
 
-__version__ = "0.1.0"
-
-from .errors import (CellshapeError, MonteCarloError, OutputConflictError,  # noqa: E402
+from ._version import __version__  # noqa: F401
+from .errors import (CellshapeError, MonteCarloError, OutputConflictError,  # noqa: F401
                      OutputError, ScenarioError,
                      SimulationError, SolverError)
 

@@ -6,7 +6,7 @@ import json
 import logging
 import sys
 
-from . import __version__
+from ._version import __version__
 from .errors import EXIT_INTERRUPTED, CellshapeError, ScenarioError
 from .scenario import DEFAULT_LIMITS
 

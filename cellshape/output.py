@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .errors import OutputConflictError, OutputError
 
 log = logging.getLogger(__name__)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .geometry import area_perimeter
 from .errors import OutputError
 from .output import RunWriter, output_error, package_versions

@@ -60,7 +60,7 @@ def import_graph() -> dict[str, set[str]]:
             for t in targets:
                 while t and t not in modules:          # a name inside a module
                     t = t.rpartition(".")[0]
-                if t and t != name and t != "cellshape":
+                if t and t != name:
                     graph[name].add(t)
     return graph
 
@@ -95,6 +95,7 @@ def test_the_import_graph_has_no_cycle():
     graph = import_graph()
     assert len(graph) > 20 and "cellshape.substrate.core" in graph
     assert "cellshape.scenario" in graph["cellshape.substrate.params"]   # edges are found
+    assert "cellshape.warmup" in graph["cellshape"]        # the package namespace is counted
     cycle = find_cycle(graph)
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
