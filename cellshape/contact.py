@@ -17,7 +17,7 @@ Decisions (MODEL.md sections 1-2; issue 13):
   nodes' paths met the other's boundary), which was order-dependent and left an
   interface of interlocking notches (turning angles -153..180 deg, issue 13).
 - A boundary segment of cell i is *in contact* with cell k when one of its end nodes lies
-  within `CONTACT_TOL` of cell k's polygon (the interface leaves the two cells'
+  within `CELL_CONTACT_TOL` of cell k's polygon (the interface leaves the two cells'
   nodes 2 `INTERFACE_GAP` apart, far below it).
 - The repelling force of cell i on those segments is Q n_j dGamma_j outward, with
   Q = (pi/4) d E* / |l_m| (Eq 7.7), |l_m| the total length of i's contact segments, d the
@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-CONTACT_TOL = 1e-3  # um
+from .tolerances import CELL_CONTACT_TOL
 
 
 def _next(x: np.ndarray) -> np.ndarray:
@@ -98,7 +98,7 @@ def _in_box(points: np.ndarray, polygon: np.ndarray, pad: float) -> np.ndarray:
                           & (points[:, 1] >= lo[1]) & (points[:, 1] <= hi[1]))
 
 
-def contact_nodes(nodes_i: np.ndarray, nodes_k: np.ndarray, tol: float = CONTACT_TOL) -> np.ndarray:
+def contact_nodes(nodes_i: np.ndarray, nodes_k: np.ndarray, tol: float = CELL_CONTACT_TOL) -> np.ndarray:
     """Mask of cell i's nodes within `tol` of cell k's polygon (or inside it)."""
     mask = np.zeros(len(nodes_i), dtype=bool)
     if not _bbox_overlap(nodes_i, nodes_k, tol):
@@ -145,7 +145,7 @@ def penetration_depth(centre_i, equilibrium_i, centre_k, equilibrium_k) -> float
 
 
 #: Half the gap (um) left between two cells' nodes on a shared interface: far below
-#: CONTACT_TOL, so both sides count as touching (Eq 7.5-7.7, 7.13).
+#: CELL_CONTACT_TOL, so both sides count as touching (Eq 7.5-7.7, 7.13).
 INTERFACE_GAP = 1.0e-5
 
 #: Overlap area (um^2) above which two proposed cell polygons are taken to overlap.

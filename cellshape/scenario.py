@@ -416,6 +416,13 @@ def explain(scenario: Scenario) -> str:
     return "\n".join(lines) + "\n"
 
 
+def default(section: type, key: str):
+    """The schema's default of `key` in `section` (e.g. ``default(CellDefaults, "E_c")``):
+    the one place a default is stated, for the modules that take the same parameter."""
+    f = section.__dataclass_fields__[key]
+    return f.default_factory() if f.default is dataclasses.MISSING else f.default
+
+
 def _plain(obj):
     if dataclasses.is_dataclass(obj):
         return {f.name: _plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}

@@ -50,6 +50,7 @@ from .mesh import GridMesh, graded_grid, uniform_grid
 from .phases import PhaseTracker, detect_phases
 from .errors import SimulationError  # noqa: F401 (re-exported)
 from .scenario import Scenario
+from .tolerances import CELL_CONTACT_TOL
 
 log = logging.getLogger(__name__)
 
@@ -504,7 +505,7 @@ class Simulation:
         cells = self.cells
         self.contact_force[:] = 0.0
         self.penetration[:] = 0.0
-        near = self._near_pairs(contact.CONTACT_TOL) if s.contact.enabled and len(cells) > 1 else None
+        near = self._near_pairs(CELL_CONTACT_TOL) if s.contact.enabled and len(cells) > 1 else None
         for i, cell in enumerate(cells):
             touching = []
             if near is not None:

@@ -2,8 +2,8 @@
 
 :func:`cellshape.channel.wall_forces` and :func:`~cellshape.channel.constrain_step` run the
 numba kernels ``_wall_kernel`` and ``_constrain_kernel``; the numpy implementations they
-replaced are kept in the module as ``_wall_forces_reference`` and
-``_constrain_step_reference`` and are the oracle here.  Every field of :class:`WallLoad` and
+replaced are kept in :mod:`cellshape.reference` as ``channel_wall_forces`` and
+``channel_constrain_step`` and are the oracle here.  Every field of :class:`WallLoad` and
 the constrained displacement must agree to 1e-12 (relative, or absolute on the field's
 scale) on random and realistic cells in the SNB10 device, a periodic device and a general
 profile: in the reservoir, straddling the mouth and the exit, pressed on both walls of the
@@ -17,7 +17,9 @@ import numpy as np
 import pytest
 
 from cellshape import channel as cm
-from cellshape.channel import Channel, WallLoad
+from cellshape import reference
+from cellshape.channel import Channel, WallLoad, kernels
+from cellshape.tolerances import WALL_CONTACT_TOL
 
 E_C, NU_C = 5.0, 0.32
 RTOL = 1e-12
@@ -64,7 +66,7 @@ def assert_same_load(got: WallLoad, ref: WallLoad, what=""):
 
 def both_loads(ch, nodes, xhat, centre, **kw):
     got = cm.wall_forces(ch, nodes, xhat, centre, E_C, NU_C, **kw)
-    ref = cm._wall_forces_reference(ch, nodes, xhat, centre, E_C, NU_C, **kw)
+    ref = reference.channel_wall_forces(ch, nodes, xhat, centre, E_C, NU_C, **kw)
     return got, ref
 
 
@@ -73,13 +75,13 @@ def check_cell(ch, nodes, xhat, centre, rng, what, **kw):
     got, ref = both_loads(ch, nodes, xhat, centre, **kw)
     assert_same_load(got, ref, what)
     n = len(nodes)
-    tol = kw.get("tol", cm.CONTACT_TOL)
+    tol = kw.get("tol", WALL_CONTACT_TOL)
     dx = rng.normal(scale=rng.choice([0.05, 0.5, 3.0]), size=(n, 2))
     for f, mu in [(ref.node_force, 0.03), (ref.node_force, rng.uniform(0.0, 0.1, n)),
                   (30.0 * ref.node_force, 0.06), (rng.uniform(0, 50, n), np.array([0.04])),
                   (2.5, 0.03), (0.0, 0.0), (np.array([7.0]), rng.uniform(0, 1, n))]:
         out = cm.constrain_step(ch, nodes, dx, f, mu, tol=tol)
-        assert_close(out, cm._constrain_step_reference(ch, nodes, dx, f, mu, tol=tol),
+        assert_close(out, reference.channel_constrain_step(ch, nodes, dx, f, mu, tol=tol),
                      f"{what} constrain_step")
 
 
@@ -144,7 +146,7 @@ def test_nodes_exactly_on_section_boundaries_and_contact_threshold(name):
     rng = np.random.default_rng(3)
     edges = ch.edges
     for i in range(60):
-        tol = [cm.CONTACT_TOL, 0.0, 1e-3][i % 3]
+        tol = [WALL_CONTACT_TOL, 0.0, 1e-3][i % 3]
         nodes, xhat, centre = random_cell(ch, rng, x_c=rng.choice(edges) + rng.uniform(-6, 6))
         n = len(nodes)
         k = rng.random(n) < 0.5
@@ -163,7 +165,7 @@ def test_nodes_exactly_on_section_boundaries_and_contact_threshold(name):
         dx[:, 0] = np.where(np.abs(dx[:, 0]) < 4.0, dx[:, 0], 0.3)
         f = rng.uniform(0.0, 3.0, n)
         assert_close(cm.constrain_step(ch, nodes, dx, f, 0.03, tol=tol),
-                     cm._constrain_step_reference(ch, nodes, dx, f, 0.03, tol=tol),
+                     reference.channel_constrain_step(ch, nodes, dx, f, 0.03, tol=tol),
                      f"{name} edge steps #{i}")
 
 
@@ -203,7 +205,7 @@ def test_a_driven_cell_through_each_device_step_by_step():
             dx = (v * np.array([1.0, 0.0]) + E_C * (c + xhat - nodes)) * dt
             dx += rng.normal(scale=0.05, size=dx.shape)
             step = cm.constrain_step(ch, nodes, dx, f_nodes, mu_f)
-            assert_close(step, cm._constrain_step_reference(ch, nodes, dx, f_nodes, mu_f),
+            assert_close(step, reference.channel_constrain_step(ch, nodes, dx, f_nodes, mu_f),
                          f"{name} step {k}")
             nodes = nodes + step
             got, ref = both_loads(ch, nodes, xhat, nodes.mean(axis=0))
@@ -231,10 +233,10 @@ def test_kernels_match_the_references_bit_for_bit():
             dx = rng.normal(scale=1.0, size=nodes.shape)
             np.testing.assert_array_equal(
                 cm.constrain_step(ch, nodes, dx, ref.node_force, 0.03),
-                cm._constrain_step_reference(ch, nodes, dx, ref.node_force, 0.03))
+                reference.channel_constrain_step(ch, nodes, dx, ref.node_force, 0.03))
     for n in [0, 1, 7, 8, 9, 127, 128, 129, 257, 1000, 4099]:
         a = rng.standard_normal(n) * 10.0 ** rng.uniform(-6, 6, n)
-        assert cm._sum(a, n) == np.sum(a)
+        assert kernels._sum(a, n) == np.sum(a)
 
 
 # --------------------------------------------------------------------- arguments
@@ -247,15 +249,15 @@ def test_argument_forms_and_errors_are_those_of_the_reference():
     strided = np.repeat(nodes, 2, axis=0)[::2]
     for x in (fortran, strided, nodes.tolist()):
         assert_same_load(cm.wall_forces(ch, x, xhat, tuple(centre), E_C, NU_C),
-                         cm._wall_forces_reference(ch, x, xhat, tuple(centre), E_C, NU_C))
+                         reference.channel_wall_forces(ch, x, xhat, tuple(centre), E_C, NU_C))
     ints = np.rint(nodes).astype(int)
     assert_same_load(cm.wall_forces(ch, ints, np.rint(xhat).astype(int), [45, 2], 5, 0),
-                     cm._wall_forces_reference(ch, ints, np.rint(xhat).astype(int), [45, 2], 5, 0))
+                     reference.channel_wall_forces(ch, ints, np.rint(xhat).astype(int), [45, 2], 5, 0))
     dx = np.asfortranarray(rng.normal(size=nodes.shape))
     f = np.repeat(rng.uniform(0, 40, 40), 2)[::2]
     for args in [(strided, dx, f, 0.03), (nodes, dx.tolist(), f.tolist(), [0.03]),
                  (ints, dx, 3, np.full(40, 0.05))]:
-        assert_close(cm.constrain_step(ch, *args), cm._constrain_step_reference(ch, *args),
+        assert_close(cm.constrain_step(ch, *args), reference.channel_constrain_step(ch, *args),
                      "argument forms")
     out = cm.constrain_step(ch, nodes, dx, f, 0.03)
     assert out is not dx and isinstance(out, np.ndarray)
@@ -267,12 +269,12 @@ def test_argument_forms_and_errors_are_those_of_the_reference():
         lambda fn: fn(ch, nodes, dx, f, np.full((40, 1), 0.03)),
     ]
     for call in bad_calls:
-        for fn in (cm.constrain_step, cm._constrain_step_reference):
+        for fn in (cm.constrain_step, reference.channel_constrain_step):
             with pytest.raises(ValueError):
                 call(fn)
     for args in [(nodes, xhat[:5], centre), (nodes, xhat, [1.0, 2.0, 3.0]),
                  (nodes.ravel(), xhat, centre)]:
-        for fn in (cm.wall_forces, cm._wall_forces_reference):
+        for fn in (cm.wall_forces, reference.channel_wall_forces):
             with pytest.raises(ValueError):
                 fn(ch, *args, E_C, NU_C)
 
@@ -288,7 +290,7 @@ def test_non_finite_displacements_propagate_as_in_numpy():
     f = rng.uniform(0, 5, 40)
     f[::5] = np.nan
     with np.errstate(invalid="ignore"):       # inf - inf and 0 * inf in the reference
-        ref = cm._constrain_step_reference(ch, nodes, dx, f, 0.03)
+        ref = reference.channel_constrain_step(ch, nodes, dx, f, 0.03)
     out = cm.constrain_step(ch, nodes, dx, f, 0.03)
     assert np.isnan(out).any()
     np.testing.assert_array_equal(out, ref)

@@ -2,6 +2,7 @@
 import numpy as np
 
 from cellshape import contact
+from cellshape.tolerances import CELL_CONTACT_TOL
 
 
 def circle(centre, R, n=40, phase=0.0):
@@ -9,7 +10,7 @@ def circle(centre, R, n=40, phase=0.0):
     return np.asarray(centre, float) + R * np.column_stack([np.cos(th), np.sin(th)])
 
 
-def brute_contact_nodes(a, b, tol=contact.CONTACT_TOL):
+def brute_contact_nodes(a, b, tol=CELL_CONTACT_TOL):
     _, dist = contact.nearest_on_polygon(a, b)
     return (dist <= tol) | contact.inside(a, b)
 

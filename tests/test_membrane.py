@@ -12,7 +12,7 @@ import yaml
 
 from cellshape import cells as cellmod
 from cellshape import channel as cm
-from cellshape import contact, geometry, scenario
+from cellshape import contact, geometry, reference, scenario
 from cellshape.simulation import Simulation, build_channel
 from wallcheck import area_in_walls, wall_solids
 
@@ -82,7 +82,7 @@ def test_corner_segments_are_wall_contact():
     with_corner = cm.wall_forces(CH, y, 1.3 * xhat, y.mean(axis=0), 5.0, 0.32, corner=corner)
     without = cm.wall_forces(CH, y, 1.3 * xhat, y.mean(axis=0), 5.0, 0.32)
     assert 0 in with_corner.segments and 0 not in without.segments
-    ref = cm._wall_forces_reference(CH, y, 1.3 * xhat, y.mean(axis=0), 5.0, 0.32, corner=corner)
+    ref = reference.channel_wall_forces(CH, y, 1.3 * xhat, y.mean(axis=0), 5.0, 0.32, corner=corner)
     np.testing.assert_allclose(with_corner.forces, ref.forces, rtol=1e-14, atol=0)
 
 
