@@ -30,12 +30,26 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from .tolerances import CELL_CONTACT_TOL
+from .tolerances import CELL_CONTACT_TOL, OVERLAP_AREA_TOL
 
 
 def _next(x: np.ndarray) -> np.ndarray:
     """Rows shifted by one, ``x[(j + 1) % M]`` (``np.roll(x, -1, axis=0)``, cheaper)."""
     return np.concatenate((x[1:], x[:1]))
+
+
+def near_pairs(box: np.ndarray, pad: float) -> list[list[int]]:
+    """For each cell, the other cells whose bounding box, grown by pad (um), meets its own.
+
+    box (n, 2, 2): [i, 0] = (x_min, y_min), [i, 1] = the maxima (um).  The contact
+    functions make the same test first and do nothing for other pairs, so skipping those
+    pairs changes nothing; it only saves their calls.
+    """
+    lo, hi = box[:, 0], box[:, 1]
+    meet = np.all(lo[:, None, :] - pad <= hi[None, :, :], axis=2)
+    meet &= meet.T
+    np.fill_diagonal(meet, False)
+    return [np.flatnonzero(row).tolist() for row in meet]
 
 
 def hertz_modulus(E_1: float, nu_1: float, E_2: float = np.inf, nu_2: float = 0.0) -> float:
@@ -148,8 +162,6 @@ def penetration_depth(centre_i, equilibrium_i, centre_k, equilibrium_k) -> float
 #: CELL_CONTACT_TOL, so both sides count as touching (Eq 7.5-7.7, 7.13).
 INTERFACE_GAP = 1.0e-5
 
-#: Overlap area (um^2) above which two proposed cell polygons are taken to overlap.
-OVERLAP_AREA_TOL = 1.0e-9
 
 
 def compliance(E_c: float, nu_c: float) -> float:

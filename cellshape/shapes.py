@@ -21,11 +21,13 @@ Table 7.3's ellipse (6.25, 4) and hypocycloid (20/sqrt(6), 5/sqrt(6)) both enclo
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
-__all__ = ["parameter_angles", "circle", "ellipse", "hypocycloid", "blend", "template", "KINDS"]
+__all__ = ["parameter_angles", "circle", "ellipse", "hypocycloid", "blend", "template", "from_spec",
+           "KINDS"]
 
 
 def _check_n(n) -> int:
@@ -181,3 +183,10 @@ def template(kind: str, n: int, **params) -> np.ndarray:
             + (f"; unexpected {', '.join(extra)}" if extra else "")
         )
     return func(*(params[p] for p in names), n)
+
+
+def from_spec(shape, n: int) -> np.ndarray:
+    """Template of a scenario shape (`scenario.Circle`, `Ellipse`, `Hypocycloid`: a
+    dataclass with ``kind`` and its lengths in um) with n nodes."""
+    params = {k: v for k, v in dataclasses.asdict(shape).items() if k != "kind"}
+    return template(shape.kind, n, **params)

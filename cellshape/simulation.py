@@ -10,20 +10,25 @@ One step of length dt (thesis section 7.2, MODEL.md sections 1-5), data flowing 
    interfaces (`contact.resolve_contacts`, Eq 7.13 for both cells at once, independent of
    their order), and a back-off of the displacement of nodes (or cells) whose result would
    fold, cut a wall or overlap: every accepted state is valid by construction;
-4. load: traction P n dGamma on free segments (Eq 7.4), Hertz repulsion on segments
-   touching another cell (Eq 7.5-7.7) or a wall (Eq 7.8), as point forces on the mesh;
+4. load (`forces`): traction P n dGamma on free segments (Eq 7.4), Hertz repulsion on
+   segments touching another cell (Eq 7.5-7.7) or a wall (Eq 7.8), as point forces on
+   the mesh;
 5. solve the substrate (Eq 7.2-7.3); carry each cell's equilibrium template and the
    wound markers with it;
 6. solve the signal (Eq 7.1) with the new v;
-7. behave: engulfment switches touched sources off; differentiation (Eq 7.15);
-8. record every `time.output_every` steps.
+7. behave (`behaviours`): engulfment switches touched sources off; differentiation
+   (Eq 7.15);
+8. record every `time.output_every` steps (the runner).
+
+Each cell's state is its polygon (`cells.Cell`) and a `state.CellState` beside it
+(`Simulation.states`); `Simulation.track` records the trajectory.
 
 The fields live on a fixed Eulerian mesh (see `signal` and `substrate`), so nothing is
 reassembled or refactorised in the loop.  One `numpy.random.Generator`, seeded from the
 scenario (or the caller), drives all randomness.
 
 Cost (issue 7): each step computes every cell's centre, orientation and rotated template
-once (`_Frame`) for the forces, the contact depth and the carry; locates all the points
+once (`state.Frame`) for the forces, the contact depth and the carry; locates all the points
 it samples on the mesh in one call (nodes, force points, centres, wound markers); skips
 pairs of cells whose bounding boxes do not meet (the contact functions would return at
 once for them); and skips work whose result is exactly zero (the carry where v = 0, the
@@ -34,22 +39,21 @@ parameters and dt (`_field_solvers`): a Monte Carlo worker pays it once.
 """
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import time as wallclock
-from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numpy as np
 
+from . import behaviours
 from . import cells as cellmod
-from . import contact, coupling, geometry, shapes
+from . import contact, coupling, forces, geometry, shapes
 from . import channel as channelmod
 from .mesh import GridMesh, graded_grid, uniform_grid
 from .phases import PhaseTracker, detect_phases
 from .errors import SimulationError  # noqa: F401 (re-exported)
 from .scenario import Scenario
+from .state import CellState, Frame
 from .tolerances import CELL_CONTACT_TOL
 
 log = logging.getLogger(__name__)
@@ -82,13 +86,8 @@ def _largest_cell_radius(s: Scenario) -> float:
     return max(radii, default=0.0)
 
 
-def _shape_template(shape, n: int) -> np.ndarray:
-    params = {k: v for k, v in dataclasses.asdict(shape).items() if k != "kind"}
-    return shapes.template(shape.kind, n, **params)
-
-
 def _template(s: Scenario, i: int) -> np.ndarray:
-    return _shape_template(s.cells[i].shape, s.cell_param(i, "n_nodes"))
+    return shapes.from_spec(s.cells[i].shape, s.cell_param(i, "n_nodes"))
 
 
 def build_channel(s: Scenario) -> channelmod.Channel | None:
@@ -144,30 +143,17 @@ def _field_solvers(s: Scenario, mesh: GridMesh, fast: bool):
     return tuple(None if x is None else x.fresh() for x in cached)
 
 
-@dataclass
-class CellExtra:
-    """Per-cell state the node model does not hold: traction, differentiation, stretch."""
+class _Laps:
+    """Adds the wall-clock time since the last call (or since creation) to timings[key] (s)."""
 
-    traction: float
-    phenotype: str
-    base: np.ndarray                 # unstretched template (blend of the phenotypes' shapes)
-    stretch: np.ndarray = field(default_factory=lambda: np.eye(2))   # carried by the tissue
-    origin: np.ndarray | None = None       # fibroblast template, while differentiating
-    target: np.ndarray | None = None       # myofibroblast template
-    t_w: float | None = None               # time differentiation started
-    traction_origin: float = 0.0           # traction before differentiation
-    w: float = 0.0                         # blend weight of Eq 7.15
-    area_initial: float = 0.0
-    wall_node_force: np.ndarray | None = None
-    corner: np.ndarray | None = None       # segments resting on a wall corner (hold_edges)
+    def __init__(self, timings: dict[str, float]):
+        self.timings = timings
+        self.last = wallclock.perf_counter()
 
-
-class _Frame(NamedTuple):
-    """A cell's centre x_c (um), orientation phi (rad, Eq 7.11) and B(phi) xhat (N, 2) (um)."""
-
-    centre: np.ndarray
-    phi: float
-    equilibrium: np.ndarray
+    def __call__(self, key: str) -> None:
+        now = wallclock.perf_counter()
+        self.timings[key] = self.timings.get(key, 0.0) + (now - self.last)
+        self.last = now
 
 
 # ---------------------------------------------------------------------------------------
@@ -209,7 +195,7 @@ class Simulation:
             self.mechanism = cellmod.FixedVelocity(V=mot.V, direction=tuple(mot.direction))
 
         self.cells: list[cellmod.Cell] = []
-        self.extra: list[CellExtra] = []
+        self.states: list[CellState] = []      # per cell, beside its polygon (state.py)
         for i, spec in enumerate(s.cells):
             xhat = _template(s, i)
             cell = cellmod.Cell.from_template(spec.centre, xhat, spec.angle,
@@ -217,16 +203,14 @@ class Simulation:
                                               phenotype=s.cell_param(i, "phenotype"), mu_m=mot.mu_m,
                                               k_A=s.cell_param(i, "area_stiffness"))
             self.cells.append(cell)
-            self.extra.append(CellExtra(traction=s.cell_param(i, "traction"),
-                                        phenotype=cell.phenotype, base=cell.xhat.copy(),
-                                        area_initial=cell.area,
-                                        wall_node_force=np.zeros(cell.n_nodes)))
+            self.states.append(CellState(traction=s.cell_param(i, "traction"),
+                                         phenotype=cell.phenotype, base=cell.xhat.copy(),
+                                         area_initial=cell.area,
+                                         wall_node_force=np.zeros(cell.n_nodes)))
         self.wound = _wound_markers(s)
         self.wound_area_initial = float(geometry.area(self.wound)) if self.wound is not None else None
-        self.wall: list[channelmod.WallLoad | None] = [None] * len(self.cells)
-        self.contact_force = np.zeros(len(self.cells))
         self.backoffs = 0     # cell-steps that needed a smaller displacement (_move_cells)
-        self.penetration = np.zeros(len(self.cells))
+        self._touching = s.contact.enabled and len(self.cells) > 1   # cell-cell contact on
         # per-step trajectory (for speeds and transit phases): t, centre x, y, front, rear
         self.track = np.full((self.n_steps + 1, len(self.cells), 5), np.nan)
         self._offsets = np.cumsum([0] + [c.n_nodes for c in self.cells])
@@ -234,75 +218,112 @@ class Simulation:
         self._trackers: list[PhaseTracker] = []   # per cell, fed lazily (`tracker`)
         self._track_now()
 
+    # ---------------------------------------------------------------- per-cell views
+    @property
+    def extra(self) -> list[CellState]:
+        """The per-cell states (`states`; the name the run records read)."""
+        return self.states
+
+    @property
+    def wall(self) -> list[channelmod.WallLoad | None]:
+        """Each cell's wall load of the last step (Eq 7.8); None before it or without walls."""
+        return [st.wall for st in self.states]
+
+    @property
+    def contact_force(self) -> np.ndarray:
+        """Each cell's total Hertz force from other cells in the last step (kg um/min^2)."""
+        return np.array([st.contact_force for st in self.states], dtype=float)
+
+    @property
+    def penetration(self) -> np.ndarray:
+        """Each cell's largest overlap depth with another cell in the last step (um)."""
+        return np.array([st.penetration for st in self.states], dtype=float)
+
     # ---------------------------------------------------------------- the step
     def step(self) -> None:
-        s, dt = self.scenario, self.dt
-        tic = wallclock.perf_counter
-        t0 = tic()
-        cells = self.cells
-        offsets = self._offsets
+        """One step of length dt: the stages of the module docstring, in their order (the
+        wall-clock time of each is added to `timings`, s)."""
+        lap = _Laps(self.timings)
+        grad_c, v_nodes = self._sense()                                    # 1
+        lap("sense")
+        self._move_cells(self._node_steps(grad_c, v_nodes), self._touching)  # 2, 3
+        lap("cells_contact")
+        frames = self._frames()
+        self._check_nodes(frames)
+        points, point_forces = self._load(frames)                          # 4
+        gaussian = self.scenario.substrate.point_forces == "gaussian"
+        loc_points, loc_centres, loc_wound = self._locate_step(frames, None if gaussian else points)
+        lap("forces")
+        v = self._solve_substrate(points, point_forces, loc_points)        # 5
+        if v is not None:
+            self._carry(v, frames, loc_centres, loc_wound)
+        lap("substrate")
+        self._solve_signal(v)                                              # 6
+        lap("signal")
+        self.step_index += 1
+        self.t = round(self.step_index * self.dt, 12)
+        self._behave(loc_centres)                                          # 7
+        self._check_health()        # and the track row (8: the runner records)
+        lap("behaviours")
+
+    # ---------------------------------------------------------------- 1-2: sense, node steps
+    def _sense(self) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """grad c and the substrate velocity v at every node (concatenated in cell order),
+        or None where not needed (no chemotaxis, no signal, substrate at rest: v = 0 would
+        add exact zeros)."""
         located = self._node_location()
         grad_c = v_nodes = None
         if located is not None and self.signal is not None and isinstance(self.mechanism, cellmod.Chemotaxis):
             grad_c = self.signal.gradient(located)
         if located is not None and self.substrate is not None and self.substrate.moving:
-            v_nodes = self.substrate.velocity_at(located)   # (v = 0 would add exact zeros)
-        t1 = tic()
+            v_nodes = self.substrate.velocity_at(located)
+        return grad_c, v_nodes
 
-        mot = s.motility
+    def _node_steps(self, grad_c: np.ndarray | None, v_nodes: np.ndarray | None) -> list[np.ndarray]:
+        """Each cell's node step of Eq 7.12 (`cells.node_step`), with the walls on its nodes
+        (`channel.constrain_step`, Eq 7.13-7.14, last step's wall forces for the friction)."""
+        s, dt, mot, offsets = self.scenario, self.dt, self.scenario.motility, self._offsets
         displacements = []
-        touching = s.contact.enabled and len(cells) > 1
-        for i, cell in enumerate(cells):
+        for i, cell in enumerate(self.cells):
             rows = slice(offsets[i], offsets[i + 1])
             active = cellmod.active_rate(cell, self.mechanism, None if grad_c is None else grad_c[rows])
             dx = cellmod.node_step(cell, dt, active, None if v_nodes is None else v_nodes[rows],
                                    mot.sigma_rw, self.rng, mot.noise)
             if self.channel is not None:
-                dx = channelmod.constrain_step(self.channel, cell.nodes, dx,
-                                               self.extra[i].wall_node_force, s.channel.mu_f,
-                                               corner=self.extra[i].corner)
+                st = self.states[i]
+                dx = channelmod.constrain_step(self.channel, cell.nodes, dx, st.wall_node_force,
+                                               s.channel.mu_f, corner=st.corner)
             displacements.append(dx)
-        self._move_cells(displacements, touching)
-        t2 = tic()
+        return displacements
 
-        frames = self._frames()
-        self._check_nodes(frames)
-        points, forces = self._forces(frames)
-        if len(cells) > 1:      # the load's sums in an order that does not depend on the
-            order = np.lexsort((forces[:, 1], forces[:, 0], points[:, 1], points[:, 0]))
-            points, forces = points[order], forces[order]     # cells' order in the file
-        gaussian = s.substrate.point_forces == "gaussian"
-        loc_points, loc_centres, loc_wound = self._locate_step(frames, None if gaussian else points)
-        t3 = tic()
-        v = None
-        if self.substrate is not None:
-            if gaussian:
-                load = coupling.gaussian_load(self.mesh, points, forces, s.substrate.gaussian_width)
-            else:
-                load = coupling.point_load(self.mesh, loc_points, forces)
-            v = self.substrate.step(load)
-            if not self.substrate.finite:
-                raise SimulationError("the substrate velocity is not finite (NaN/inf)",
-                                      self.step_index + 1, round((self.step_index + 1) * dt, 12))
-            self._carry(v, frames, loc_centres, loc_wound)
-        t4 = tic()
-        if self.signal is not None:
-            c = self.signal.step(self.sources, self.rates, velocity=v)
-            if not math.isfinite(float(c.sum())):   # NaN and inf reach the sum
-                raise SimulationError("the concentration is not finite (NaN/inf)",
-                                      self.step_index + 1, round((self.step_index + 1) * dt, 12))
-        t5 = tic()
-        self.step_index += 1
-        self.t = round(self.step_index * dt, 12)
-        self._behave(loc_centres)
-        self._check_health()        # and the track row
-        t6 = tic()
-        timings = self.timings
-        for key, span in (("sense", t1 - t0), ("cells_contact", t2 - t1), ("forces", t3 - t2),
-                          ("substrate", t4 - t3), ("signal", t5 - t4), ("behaviours", t6 - t5)):
-            timings[key] = timings.get(key, 0.0) + span
+    # ---------------------------------------------------------------- 5-6: the fields
+    def _solve_substrate(self, points: np.ndarray, point_forces: np.ndarray,
+                         loc_points: coupling.Located | None) -> np.ndarray | None:
+        """The substrate's step (Eq 7.2-7.3) under the cells' point forces; its new nodal
+        velocity v (um/min), or None without a substrate."""
+        if self.substrate is None:
+            return None
+        sb = self.scenario.substrate
+        if sb.point_forces == "gaussian":
+            load = coupling.gaussian_load(self.mesh, points, point_forces, sb.gaussian_width)
+        else:
+            load = coupling.point_load(self.mesh, loc_points, point_forces)
+        v = self.substrate.step(load)
+        if not self.substrate.finite:
+            raise SimulationError("the substrate velocity is not finite (NaN/inf)",
+                                  self.step_index + 1, round((self.step_index + 1) * self.dt, 12))
+        return v
 
-    def _locate_step(self, frames: list["_Frame"], points: np.ndarray | None):
+    def _solve_signal(self, v: np.ndarray | None) -> None:
+        """The signal's step (Eq 7.1) with the sources' rates and the substrate velocity v."""
+        if self.signal is None:
+            return
+        c = self.signal.step(self.sources, self.rates, velocity=v)
+        if not math.isfinite(float(c.sum())):   # NaN and inf reach the sum
+            raise SimulationError("the concentration is not finite (NaN/inf)",
+                                  self.step_index + 1, round((self.step_index + 1) * self.dt, 12))
+
+    def _locate_step(self, frames: list["Frame"], points: np.ndarray | None):
         """One point location for all that is sampled on the mesh until the nodes move again:
         the force points (if given and the substrate is on), the cell centres (carry,
         differentiation), the wound markers and the nodes themselves (sensing at the start
@@ -343,19 +364,6 @@ class Simulation:
             box[i, 0] = c.nodes.min(axis=0)
             box[i, 1] = c.nodes.max(axis=0)
         return box
-
-    def _near_pairs(self, pad: float, box: np.ndarray | None = None) -> list[list[int]]:
-        """For each cell, the other cells whose bounding box, grown by pad (um), meets its own.
-
-        The contact functions make the same test first and do nothing for other pairs, so
-        skipping those pairs here changes nothing; it only saves their calls.
-        """
-        box = self._boxes() if box is None else box
-        lo, hi = box[:, 0], box[:, 1]
-        meet = np.all(lo[:, None, :] - pad <= hi[None, :, :], axis=2)
-        meet &= meet.T
-        np.fill_diagonal(meet, False)
-        return [np.flatnonzero(row).tolist() for row in meet]
 
     #: Fractions of a cell's displacement tried in turn until its new polygon is valid
     #: (`_move_cells`); 0 keeps the previous, valid, polygon (the cell sits the step out).
@@ -409,7 +417,7 @@ class Simulation:
                 lv = levels[i]
                 if lv is not None and lv.min() == last:
                     proposed.append(starts[i])
-                    corners.append(self.extra[i].corner)
+                    corners.append(self.states[i].corner)
                     ok.append(True)
                     continue
                 dx = displacements[i] if lv is None else fractions[lv][:, None] * displacements[i]
@@ -426,7 +434,7 @@ class Simulation:
             pairs = []
             if touching:
                 box = np.array([[p.min(axis=0), p.max(axis=0)] for p in proposed])
-                near = self._near_pairs(0.0, box)
+                near = contact.near_pairs(box, 0.0)
                 pairs = [(i, k) for i in range(n) for k in near[i] if i < k]
                 if pairs:
                     fixed = [lv is not None and lv.min() == last for lv in levels]
@@ -470,7 +478,7 @@ class Simulation:
         self.backoffs += sum(1 for lv in levels if lv is not None)
         for i, cell in enumerate(cells):
             cell.nodes = proposed[i]
-            self.extra[i].corner = corners[i]
+            self.states[i].corner = corners[i]
 
     def _valid_polygon(self, x: np.ndarray, moved: bool) -> bool:
         """A proposed cell polygon (N, 2) is simple, counter-clockwise and (if `moved` by
@@ -484,70 +492,34 @@ class Simulation:
         return not moved or self.channel is None or channelmod.edges_clear(self.channel, x)
 
     # ---------------------------------------------------------------- forces
-    def _frames(self) -> list["_Frame"]:
+    def _frames(self) -> list["Frame"]:
         """Each cell's centre, orientation (Eq 7.11) and rotated template B(phi) xhat, once
         per step for the forces, the contact depth and the carry (the nodes do not move
         between them)."""
-        return [_Frame(*cellmod.frame(c)) for c in self.cells]
+        return [Frame(*cellmod.frame(c)) for c in self.cells]
 
-    def _forces(self, frames: list["_Frame"] | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Point forces on the substrate (points (m, 2) um, forces (m, 2) kg um/min^2).
-
-        Traction P n dGamma at every segment midpoint (Eq 7.4), replaced by the Hertz
-        repulsion on segments touching another cell (Eq 7.5-7.7); a cell's wall segments
-        push (Eq 7.8) and do not pull.  A cell with P = 0 and no cell contact exerts only
-        its wall forces: its zero midpoint forces are left out (they add nothing to the
-        load).
-        """
-        s = self.scenario
+    def _forces(self, frames: list["Frame"] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The cells' point forces on the substrate, cell by cell (`forces.substrate_load`,
+        Eq 7.4-7.8): (points (m, 2) um, forces (m, 2) kg um/min^2)."""
         frames = self._frames() if frames is None else frames
-        pts, frc = [], []
-        cells = self.cells
-        self.contact_force[:] = 0.0
-        self.penetration[:] = 0.0
-        near = self._near_pairs(CELL_CONTACT_TOL) if s.contact.enabled and len(cells) > 1 else None
-        for i, cell in enumerate(cells):
-            touching = []
-            if near is not None:
-                for k in near[i]:
-                    seg = contact.contact_segments(contact.contact_nodes(cell.nodes, cells[k].nodes))
-                    if seg.any():
-                        touching.append((k, seg))
-            traction = self.extra[i].traction
-            force = None
-            if traction != 0.0 or touching:
-                mid, length, normal = geometry.segments(cell.nodes)
-                force = traction * normal * length[:, None]    # pulling, Eq 7.4
-                for k, seg in touching:
-                    d = contact.penetration_depth(frames[i].centre, frames[i].equilibrium,
-                                                  frames[k].centre, frames[k].equilibrium)
-                    e_star = contact.hertz_modulus(cell.E_c, cell.nu_c, cells[k].E_c, cells[k].nu_c)
-                    l_m = float(length[seg].sum())
-                    q = math.pi / 4 * d * e_star / l_m                          # Eq 7.7
-                    force[seg] = -q * normal[seg] * length[seg, None]          # Eq 7.5
-                    self.contact_force[i] += q * l_m
-                    self.penetration[i] = max(self.penetration[i], d)
-            if self.channel is not None:
-                c = s.channel
-                wall = channelmod.wall_forces(self.channel, cell.nodes, frames[i].equilibrium,
-                                              frames[i].centre, cell.E_c, cell.nu_c,
-                                              E_wall=np.inf if c.E_wall is None else c.E_wall,
-                                              nu_wall=c.nu_wall, corner=self.extra[i].corner)
-                self.wall[i] = wall
-                self.extra[i].wall_node_force = wall.node_force
-                if force is not None:
-                    force[wall.segments] = 0.0      # wall segments push (Eq 7.8), never pull
-                pts.append(wall.points)
-                frc.append(wall.forces)
-            if force is not None:
-                pts.append(mid)
-                frc.append(force)
-        if not pts:
-            return np.zeros((0, 2)), np.zeros((0, 2))
-        return np.concatenate(pts), np.concatenate(frc)
+        near = contact.near_pairs(self._boxes(), CELL_CONTACT_TOL) if self._touching else None
+        c = self.scenario.channel
+        if self.channel is None:
+            return forces.substrate_load(self.cells, self.states, frames, near)
+        return forces.substrate_load(self.cells, self.states, frames, near, self.channel,
+                                     E_wall=np.inf if c.E_wall is None else c.E_wall,
+                                     nu_wall=c.nu_wall)
+
+    def _load(self, frames: list["Frame"]) -> tuple[np.ndarray, np.ndarray]:
+        """`_forces`, with more than one cell in an order independent of the cells' order
+        in the scenario (`forces.in_point_order`)."""
+        points, point_forces = self._forces(frames)
+        if len(self.cells) > 1:
+            points, point_forces = forces.in_point_order(points, point_forces)
+        return points, point_forces
 
     # ---------------------------------------------------------------- carried by the tissue
-    def _carry(self, v: np.ndarray, frames: list["_Frame"], loc_centres: coupling.Located,
+    def _carry(self, v: np.ndarray, frames: list["Frame"], loc_centres: coupling.Located,
                loc_wound: coupling.Located | None) -> None:
         """Carry the templates (stretch by sym grad v at the centre) and the wound markers.
 
@@ -559,7 +531,7 @@ class Simulation:
             return
         if self.cells:
             grads = self.substrate.velocity_gradient_at(loc_centres)
-            for cell, extra, L, frame in zip(self.cells, self.extra, grads, frames):
+            for cell, extra, L, frame in zip(self.cells, self.states, grads, frames):
                 if not L.any():
                     continue
                 extra.stretch = cellmod.carry_stretch(cell, extra.base, extra.stretch, L, dt,
@@ -569,47 +541,22 @@ class Simulation:
 
     # ---------------------------------------------------------------- behaviours
     def _behave(self, loc_centres: coupling.Located | None = None) -> None:
+        """Engulfment and differentiation (Eq 7.15) on the state the step left (`behaviours`)."""
         s = self.scenario
         if len(self.sources) and self.engulfs.any():
-            reach = s.signal.engulf_distance
-            for j in np.flatnonzero(self.engulfs & (self.rates > 0)):
-                point = self.sources[j:j + 1]
-                for cell in self.cells:
-                    # a source farther than `reach` from the cell's bounding box is neither
-                    # inside the cell nor within `reach` of its boundary
-                    gap = np.maximum(np.maximum(cell.nodes.min(axis=0) - point[0],
-                                                point[0] - cell.nodes.max(axis=0)), 0.0)
-                    if math.hypot(gap[0], gap[1]) > reach:
-                        continue
-                    _, dist = contact.nearest_on_polygon(point, cell.nodes)
-                    if contact.inside(point, cell.nodes)[0] or dist[0] <= reach:
-                        self.rates[j] = 0.0
-                        log.info("source %d engulfed at t = %.3g min", j, self.t)
-                        break
+            behaviours.engulf(self.sources, self.rates, self.engulfs, self.cells,
+                              s.signal.engulf_distance, self.t)
         d = s.differentiation
         if not d.enabled or self.signal is None:
             return
         centres = np.array([c.centre for c in self.cells])
         if loc_centres is None or len(loc_centres) != len(centres):
             loc_centres = coupling.locate(self.mesh, centres)
-        c_at = self.signal.sample(loc_centres)
-        for i, (cell, extra) in enumerate(zip(self.cells, self.extra)):
-            if extra.t_w is None and s.cells[i].differentiates and c_at[i] > d.threshold:
-                extra.t_w = self.t
-                extra.origin = extra.base
-                extra.target = _shape_template(d.target, cell.n_nodes)
-                extra.phenotype = d.phenotype
-                cell.phenotype = d.phenotype
-                extra.traction_origin = extra.traction
-            if extra.t_w is not None:
-                w = 1.0 - math.exp(-d.lambda_w * (self.t - extra.t_w))           # Eq 7.15
-                extra.w = w
-                extra.base = shapes.blend(extra.origin, extra.target, w)
-                extra.traction = (1 - w) * extra.traction_origin + w * d.traction
-                cell.set_template(extra.base @ extra.stretch.T)
+        behaviours.differentiate(self.cells, self.states, [c.differentiates for c in s.cells], d,
+                                 self.signal.sample(loc_centres), self.t)
 
     # ---------------------------------------------------------------- health
-    def _check_nodes(self, frames: list["_Frame"]) -> None:
+    def _check_nodes(self, frames: list["Frame"]) -> None:
         """Refuse non-finite node positions before they reach the fields: a NaN or
         infinite node makes the cell's centre (the node mean) NaN or infinite."""
         for i, frame in enumerate(frames):

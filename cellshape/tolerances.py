@@ -1,4 +1,4 @@
-"""The geometric tolerances of the contact rules, each stated once (um).
+"""The geometric tolerances of the contact rules, each stated once (um, um^2).
 
 They are different tolerances, not one value written twice: a wall is a line the
 clamped nodes sit on up to rounding, while a cell-cell interface leaves the two cells'
@@ -17,3 +17,7 @@ CELL_CONTACT_TOL: float = 1.0e-3
 #: A polygon is clear of the wall solids when no node or edge lies deeper in them than
 #: this (um): `channel.edges_clear` and the final check of `channel.hold_edges`.
 WALL_CLEAR_TOL: float = 1.0e-9
+
+#: Overlap area (um^2) above which two proposed cell polygons are taken to overlap
+#: (`contact.overlap`).
+OVERLAP_AREA_TOL: float = 1.0e-9

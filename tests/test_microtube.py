@@ -156,7 +156,7 @@ def test_more_wall_friction_makes_the_transit_longer(runs, default):
     top of the thesis's Monte Carlo range U(0.03, 0.06)) and 0.3.
 
     The effect within the thesis's range is small (about +0.1 min on ~14 min, i.e. one or
-    two steps of 0.07 min; see cellshape/channel.py), so there it is tested on the mean
+    two steps of 0.07 min; see cellshape/channel), so there it is tested on the mean
     of the paired differences; the tenfold contrast must lengthen every transit.
     """
     assert default.channel.mu_f == 0.03
