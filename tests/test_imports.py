@@ -103,3 +103,9 @@ def test_the_import_graph_has_no_cycle():
 def test_the_cycle_finder_finds_a_lazy_cycle():
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_no_module_is_over_800_lines():
+    long = {name: n for name, path in _modules().items()
+            if (n := len(path.read_text().splitlines())) > 800}
+    assert not long, f"modules over 800 lines: {long}"

@@ -5,13 +5,14 @@ import math
 from dataclasses import dataclass, field
 
 from ..scenario import Substrate as _SubstrateSchema
+from ..scenario import default
 
 __all__ = ["SubstrateParams", "SolveStats"]
 
 
 def _schema(name: str) -> float:
     """The scenario schema's default of substrate key `name` (the one place it is stated)."""
-    return _SubstrateSchema.__dataclass_fields__[name].default
+    return default(_SubstrateSchema, name)
 
 
 @dataclass(frozen=True)
