@@ -1,4 +1,4 @@
-"""Cell state and the stochastic node step of Eq 7.12 (thesis section 7.2.3; MODEL.md 1).
+"""Cell state and the stochastic node step of Eq 7.12 (thesis section 7.2.3; docs/model.md 1).
 
 A cell is a polygon of N boundary nodes (um), held to an equilibrium template by
 springs from its centre.  One Euler-Maruyama step of Eq 7.12 moves node j by
@@ -422,7 +422,7 @@ def node_step(
         sigma_rw = 0), so the stream does not depend on sigma_rw.  May be None only if
         sigma_rw == 0.
     noise : {"per_cell", "per_node"}
-        One increment per cell shared by its nodes (default, MODEL.md), or independent
+        One increment per cell shared by its nodes (default, docs/model.md), or independent
         per node.  The centre of a per-node cell diffuses N times more slowly in MSD.
     phi : float, optional
         The orientation of Eq 7.11 (rad) if the caller has it already; default: fitted
@@ -586,7 +586,7 @@ def _carry_stretch(base, stretch, L, dt, phi, new, xhat):
 
 
 def carry_template(cell: Cell, grad_v, dt: float, phi: float | None = None) -> np.ndarray:
-    """Carry the equilibrium template with the substrate's stretching (MODEL.md 1).
+    """Carry the equilibrium template with the substrate's stretching (docs/model.md 1).
 
     The template lives in the tissue: in the lab frame its offsets B(phi) xhat_j become
     (I + dt S) B(phi) xhat_j with S = sym(grad v(x_c)) (1/min), the rotation part of
@@ -594,7 +594,7 @@ def carry_template(cell: Cell, grad_v, dt: float, phi: float | None = None) -> n
 
         xhat_j <- (I + dt B(phi)^T S B(phi)) xhat_j        (:func:`stretch_matrix`),
 
-    which is MODEL.md's xhat_j <- (I + dt S) xhat_j for an unrotated cell (phi = 0) and
+    which is docs/model.md's xhat_j <- (I + dt S) xhat_j for an unrotated cell (phi = 0) and
     stretches the right axes of a rotated one.  A_0 scales by det(I + dt S) and, with
     CSI_0, is refreshed.  A permanently contracted substrate (alpha > 0) thus leaves a
     permanently smaller equilibrium cell (Fig 7.9).

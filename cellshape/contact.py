@@ -1,6 +1,6 @@
 """Cell-cell contact: non-intersection, contact segments and Hertz repulsion (Eq 7.5-7.7, 7.13).
 
-Decisions (MODEL.md sections 1-2; issue 13):
+Decisions (docs/model.md sections 2-3; issue 13):
 - Eq 7.13 for two cells, resolved for both together (`resolve_contacts`): every cell's
   move is proposed first; a pair whose proposed polygons intersect is put on a shared
   flat interface, the line L perpendicular to the line of centres at the weighted middle

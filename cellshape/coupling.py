@@ -12,7 +12,7 @@ them, fully vectorised:
 - :func:`gaussian_load` is the smoothed alternative of thesis Part II (Chapter 5), each
   delta replaced by the Gaussian ``delta_eps(x) = exp(-|x|^2 / (2 eps^2)) / (2 pi eps^2)``;
 - :class:`GradientRecovery` gives a continuous nodal gradient of a P1 field (needed for
-  the chemotactic drive ``grad c`` at cell nodes, MODEL.md section 4); ``at`` evaluates
+  the chemotactic drive ``grad c`` at cell nodes, docs/model.md section 5); ``at`` evaluates
   it at a few located points without recovering it on the whole mesh.
 
 Lengths in um; forces in whatever unit the caller uses (kg um / min^2 for the substrate).

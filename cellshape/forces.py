@@ -1,6 +1,6 @@
 """The cells' point forces on the substrate: traction, cell-cell and wall Hertz contact.
 
-Thesis Eq 7.4-7.8 (MODEL.md section 2).  For every cell, at every segment midpoint m_j:
+Thesis Eq 7.4-7.8 (docs/model.md section 3).  For every cell, at every segment midpoint m_j:
 
 * traction (Eq 7.4): P n_j dGamma_j, P the cell's traction per membrane length
   (kg/min^2), n_j the inward unit normal, dGamma_j the segment length (um), pulling;

@@ -1,4 +1,4 @@
-"""Polygon geometry of spring-boundary cells (thesis section 7.2.3; MODEL.md section 1).
+"""Polygon geometry of spring-boundary cells (thesis section 7.2.3; docs/model.md section 1).
 
 A cell boundary is a closed polygon of N nodes stored as a float array ``x`` of shape
 ``(N, 2)`` in micrometres (um), ordered counter-clockwise (CCW).  Segment ``j`` joins

@@ -2,7 +2,7 @@
 
 The fields of cellshape (the signal concentration c of Eq 7.1 and the substrate velocity
 v of Eq 7.2-7.3) live on one *fixed* triangular mesh of the rectangular domain.  Fixing
-the mesh (an Eulerian formulation, allowed by MODEL.md section 3) keeps every finite
+the mesh (an Eulerian formulation, allowed by docs/model.md section 4) keeps every finite
 element matrix constant, so it is assembled and factorised once.
 
 The mesh is a tensor-product grid: grid lines ``xs`` (nx+1 values) and ``ys`` (ny+1

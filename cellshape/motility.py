@@ -1,4 +1,4 @@
-"""The active displacement rate a_j of Eq 7.12 (thesis section 7.2.3; MODEL.md 1).
+"""The active displacement rate a_j of Eq 7.12 (thesis section 7.2.3; docs/model.md 1).
 
 Chemotaxis, a_j = beta grad c / (|grad c| + gamma) at each node (Eq 7.9), or a fixed
 velocity V mu_m (CSI/CSI_0 + A/A_0)/2 e shared by all nodes, with the mobility
@@ -70,7 +70,7 @@ def active_chemotaxis(grad_c, beta, gamma):
     beta : float
         Mobility (um/min), see :func:`mobility`.
     gamma : float
-        Small positive constant (same units as |grad c|; MODEL.md default 1e-6) keeping
+        Small positive constant (same units as |grad c|; default 1e-6) keeping
         the rate finite where grad c = 0.
 
     Returns
@@ -89,7 +89,7 @@ def active_chemotaxis(grad_c, beta, gamma):
 def active_velocity(V, mu_m, factor, direction) -> np.ndarray:
     """Fixed-velocity rate a = V mu_m (CSI/CSI_0 + A/A_0)/2 e, the same for all nodes.
 
-    The microtube runs of section 7.3.5 / Table 7.5 (MODEL.md 1): V takes beta_0's place.
+    The microtube runs of section 7.3.5 / Table 7.5 (docs/model.md 1): V takes beta_0's place.
 
     Parameters
     ----------
@@ -140,7 +140,7 @@ class Chemotaxis:
     beta_0 : float
         Maximal response (um/min; Table 7.1: 10).
     gamma : float
-        Regularisation of |grad c| (concentration units per um; MODEL.md default 1e-6).
+        Regularisation of |grad c| (concentration units per um; default 1e-6).
     """
 
     beta_0: float
@@ -175,7 +175,7 @@ def _chemotaxis_rate(x, g, beta_mu, csi_0, area_0, gamma, out):
 
 @dataclass(frozen=True)
 class FixedVelocity:
-    """Fixed velocity: a = V mu_m (CSI/CSI_0 + A/A_0)/2 e for every node (MODEL.md 1).
+    """Fixed velocity: a = V mu_m (CSI/CSI_0 + A/A_0)/2 e for every node (docs/model.md 1).
 
     Parameters
     ----------

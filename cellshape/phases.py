@@ -1,4 +1,4 @@
-"""Transit phases of a cell through a subnuclear barrier (Mak et al. 2013; MODEL.md s.6).
+"""Transit phases of a cell through a subnuclear barrier (Mak et al. 2013; docs/model.md s.6).
 
 Thesis section 7.3.5.  The channel's first LC begins at ``x_start``, the barrier (SNB)
 spans ``[s0, s1]`` and the second LC ends at ``x_end``.  From a sampled trajectory -
@@ -29,7 +29,7 @@ behaviour, dt-dependent); with ``observe_every == dt`` the labels are exactly th
 the per-step detection.  The default and its measurement: see
 ``cellshape.scenario.Phases`` and validation/mak2013/convergence.py.
 
-Decisions (the thesis and MODEL.md leave these open):
+Decisions (the thesis leaves these open):
 
 * **event times are the first observation time at which the condition holds** (no
   interpolation between observations), so every event is late by less than one
@@ -289,7 +289,7 @@ def phase3_probability(max_fallbacks, tolerances):
 def detect_phases(t, centre_x, front, rear, *, x_start: float, s0: float, s1: float,
                   x_end: float, tolerance: float = 0.5,
                   observe_every: float | None = None) -> Phases:
-    """Split one sampled transit into the phases of Mak et al. (MODEL.md section 6).
+    """Split one sampled transit into the phases of Mak et al. (docs/model.md section 6).
 
     Parameters
     ----------
@@ -373,7 +373,7 @@ class PhaseTracker:
     After samples ``0 .. n-1`` were given to :meth:`update` in order, :attr:`label` is
     ``detect_phases(t[:n], centre_x[:n], front[:n], rear[:n], ...).labels[-1]``,
     :attr:`max_fallback` its ``max_fallback`` and :attr:`phase3` its ``phase3`` (same
-    arguments, same floating-point comparisons; MODEL.md section 6), at O(1) cost a sample
+    arguments, same floating-point comparisons; docs/model.md section 6), at O(1) cost a sample
     instead of detect_phases' O(n) a call.  The running maximum of the centre and the
     first-passage indices are the state carried from sample to sample.
 

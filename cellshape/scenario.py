@@ -5,7 +5,7 @@ anything wrong (unknown key, wrong type, value out of range, a cell outside the 
 overlapping cells, ...) raises one `ScenarioError` whose message names the file, the dotted
 key path (``cells[1].shape.a``) and what was expected.
 
-The defaults below are those of thesis Table 7.1 (and MODEL.md section 5); scenario files
+The defaults below are those of thesis Table 7.1 (and docs/model.md section 7); scenario files
 state only what differs.  Units: um, min, kg; stresses in kg/(um min^2) (= 277.78 Pa).
 """
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Equilibrium templates of cells (thesis section 7.2.3, Table 7.3, Eq 7.15; MODEL.md 1).
+"""Equilibrium templates of cells (thesis section 7.2.3, Table 7.3, Eq 7.15; docs/model.md 1).
 
 A template is the equilibrium shape of a cell in its own frame: the offsets xhat_j of
 its N boundary nodes from the cell centre, sampled at the parameter angles
@@ -118,7 +118,7 @@ def hypocycloid(a: float, b: float, n: int) -> np.ndarray:
 def blend(xhat_from, xhat_to, w: float) -> np.ndarray:
     """Node-wise blend of two templates, (1 - w) xhat_from + w xhat_to (um).
 
-    The differentiation template of MODEL.md 5.2 (the node-wise form of the thesis's
+    The differentiation template of docs/model.md section 1 (the node-wise form of the thesis's
     parameter blend, Eq 7.15), with w = 1 - exp(-lambda_w (t - t_w)) supplied by the
     caller.  Both templates must have the same N and be sampled at the same theta_j;
     the blend of centred templates is centred.

@@ -1,11 +1,11 @@
-"""The signal (chemoattractant) concentration, thesis Eq 7.1 / MODEL.md section 4.
+"""The signal (chemoattractant) concentration, thesis Eq 7.1 / docs/model.md section 5.
 
     dc/dt + div(v c) - div(D grad c) = sum_s k_s delta(x - x_s)    in Omega,
     D dc/dn = -D kappa c          (Robin: dc/dn + kappa c = 0)     on dOmega,
     c(x, 0) = 0,
 
 discretised with continuous P1 elements on a fixed :class:`~cellshape.mesh.GridMesh`
-(Eulerian formulation, MODEL.md section 3) and backward Euler in time.  Testing with w
+(Eulerian formulation, docs/model.md section 4) and backward Euler in time.  Testing with w
 and integrating by parts, the Robin condition contributes ``D kappa int_dOmega c w``, and
 the convection term is treated *explicitly*: with v = 0 on the outer boundary,
 

@@ -1,6 +1,6 @@
 """The time loop: sense, move, resolve contact, load, solve, carry, behave, record.
 
-One step of length dt (thesis section 7.2, MODEL.md sections 1-5), data flowing one way:
+One step of length dt (thesis section 7.2, docs/model.md sections 1-5), data flowing one way:
 
 1. sense: sample grad c and the substrate velocity v at every cell node;
 2. move: the node step of Eq 7.12 for every cell (`cells.node_step`);
@@ -597,7 +597,7 @@ class Simulation:
             row[i, 4] = x[:, 0].min()
 
     def phases(self, i: int = 0):
-        """Transit phases of cell i so far as observed (MODEL.md 6), or None without a channel."""
+        """Transit phases of cell i so far as observed (docs/model.md 6), or None without a channel."""
         if self.channel is None:
             return None
         tr = self.track[: self.step_index + 1, i]

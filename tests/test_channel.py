@@ -195,7 +195,7 @@ def test_pressure_of_a_9um_cell_squeezed_to_3_3um():
     expected = np.pi / 4.0 * d_max * E_C / (1.0 - NU_C**2) * KPA_PER_STRESS_UNIT
     assert load.d_max == pytest.approx(d_max, rel=1e-12)
     assert load.pressure == pytest.approx(expected, rel=1e-12)
-    assert 8.5 < load.pressure < 9.5        # ~8.9 kPa, MODEL.md section 2
+    assert 8.5 < load.pressure < 9.5        # ~8.9 kPa, docs/model.md section 3
     assert KPA_PER_STRESS_UNIT == pytest.approx(0.27778, rel=1e-4)
 
 
@@ -233,7 +233,7 @@ def test_uniform_compression_gives_hertz_total_per_side(delta, e_wall):
 
 
 def test_friction_force_is_the_per_length_force_and_independent_of_n():
-    """|f_j| of Eq 7.14 is Q_m, the repelling force per membrane length (MODEL.md s.1):
+    """|f_j| of Eq 7.14 is Q_m, the repelling force per membrane length (docs/model.md s.2):
     for a uniform compression it equals (pi/4) delta E* / |l_m| at every contact node
     whose two segments touch the same wall, and it does not change with N, while the
     lumped point force shrinks like 1/N (the reason it is not used for friction)."""
@@ -293,7 +293,7 @@ def test_single_touching_node_transmits_force():
 
 # --------------------------------------------------------------------- a whole cell
 def test_cell_driven_through_the_snb_is_not_stuck_and_never_in_a_wall():
-    """MODEL.md section 1's decision: a R = 9 cell pushed at V = 10 against E_c = 5
+    """docs/model.md section 2's decision: a R = 9 cell pushed at V = 10 against E_c = 5
     springs enters and leaves the 3.3 um SNB (it would stick with step faces)."""
     ch = CH
     dt, v, mu_f = 0.07, 10.0, 0.03

@@ -1,4 +1,4 @@
-"""Transit phases (MODEL.md section 6) on hand-made trajectories and random walks."""
+"""Transit phases (docs/model.md section 6) on hand-made trajectories and random walks."""
 from pathlib import Path
 
 import numpy as np
@@ -165,7 +165,7 @@ def test_input_validation():
 
 
 def reference_phases(t, c, front, rear, x_start, s0, s1, x_end, tol):
-    """Straightforward sample-by-sample state machine of MODEL.md section 6."""
+    """Straightforward sample-by-sample state machine of docs/model.md section 6."""
     state, runmax = 0, -np.inf
     labels = np.zeros(t.size, dtype=int)
     for i in range(t.size):

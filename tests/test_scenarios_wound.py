@@ -93,7 +93,7 @@ def test_softer_cells_dip_deeper_paired_seeds():
 
 
 def test_permanent_area_loss_grows_with_alpha_paired_seeds():
-    """The template lives in the tissue (MODEL.md 1): with alpha > 0 the substrate keeps
+    """The template lives in the tissue (docs/model.md 1): with alpha > 0 the substrate keeps
     part of its contraction and the relaxed cell ends smaller than with alpha = 0."""
     final = {}
     for alpha in (0.0, 0.1):

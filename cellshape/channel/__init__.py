@@ -1,12 +1,12 @@
 """The microtube of Mak et al. (2013): a channel along x with a stepped width profile.
 
-Thesis section 7.3.5 and MODEL.md sections 1-2.  The device is a large channel (LC,
+Thesis section 7.3.5 and docs/model.md sections 2-3.  The device is a large channel (LC,
 15 um wide), a subnuclear barrier (SNB10: 3.3 um wide, 10 um long) and a second LC.
 Its walls are the horizontal lines ``y = y_axis +- w(x)/2``; before ``x_start`` lies
 the open reservoir the cell comes from and after ``x_end`` the open outlet, neither
 with walls.
 
-Wall rule (MODEL.md section 1, a decision of the project):
+Wall rule (docs/model.md section 2, a decision of the project):
 
 * a node is *in contact* when it lies in the channel (``x_start <= x <= x_end``) with
   ``|y - y_axis| >= w(x)/2`` (up to a small tolerance);

@@ -14,7 +14,7 @@ from .profile import Channel, _points
 
 def constrain_step(channel: Channel, x, dx, forces_mag, mu_f,
                    tol: float = WALL_CONTACT_TOL, corner=None) -> np.ndarray:
-    """Apply the microtube wall to one Euler-Maruyama step (Eq 7.13-7.14, MODEL.md s.1).
+    """Apply the microtube wall to one Euler-Maruyama step (Eq 7.13-7.14, docs/model.md s.2).
 
     For nodes in contact with a wall at the start of the step (:func:`in_contact`):
 
@@ -91,7 +91,7 @@ def _corner_mask(corner, n: int) -> np.ndarray:
 
 def hold_edges(channel: Channel, x, max_sweeps: int = 64,
                tol: float = WALL_CONTACT_TOL) -> tuple[np.ndarray, np.ndarray, bool]:
-    """Keep a polygon's *edges*, not only its nodes, out of the wall solids (MODEL.md s.1).
+    """Keep a polygon's *edges*, not only its nodes, out of the wall solids (docs/model.md s.2).
 
     The free region at abscissa x is the interval |y - y_axis| <= w(x)/2, w piecewise
     constant between the section boundaries x_k (inf outside the channel).  With both

@@ -89,7 +89,7 @@ class WallLoad:
 def wall_forces(channel: Channel, nodes, xhat_rot, centre, E_c: float, nu_c: float,
                 E_wall: float = np.inf, nu_wall: float = NU_WALL,
                 tol: float = WALL_CONTACT_TOL, corner=None) -> WallLoad:
-    """Repelling point forces of a cell on the channel walls (Eq 7.6-7.8, MODEL.md s.2).
+    """Repelling point forces of a cell on the channel walls (Eq 7.6-7.8, docs/model.md s.3).
 
     On every contact segment j the cell pushes the wall with the point force
     ``-Q_m n_j dGamma_j`` at the segment midpoint m_j, where

@@ -1,6 +1,6 @@
 """Monte Carlo over scenarios on Dask: distributions, seeds, streamed results, summaries.
 
-Thesis section 7.3.5 (Tables 7.5-7.6, Figs 7.14-7.16) and MODEL.md section 6: many runs of
+Thesis section 7.3.5 (Tables 7.5-7.6, Figs 7.14-7.16) and docs/model.md section 6: many runs of
 one scenario with some parameters drawn at random, for several active mechanisms
 ("variants"), summarised as the probability of phase 3 with its Monte Carlo error and
 the distributions of the phase durations.

@@ -1,11 +1,11 @@
 # One cancer cell through a microtube with a subnuclear barrier (thesis section 7.3.5,
-# Table 7.4, Figs 7.12-7.13; MODEL.md sections 1, 2, 5.4, 6).  Every value not stated
+# Table 7.4, Figs 7.12-7.13; docs/model.md sections 1-3 and 6).  Every value not stated
 # here is the Table 7.1 default (E_c 5, nu_c 0.32, mu_f 0.03, beta_0 10, sigma_rw 1, ...).
 #
 # Device: the schema's SNB10 defaults - LC 15 um wide and 40 um long, SNB 3.3 x 10 um,
 # LC 40 um (the LC lengths are not in the thesis) - from x_start = 155 to x_end = 245,
 # centred in the 400 x 400 um domain on the axis y = 200.  Its walls are obstacles for
-# the cell (the clamped channel of MODEL.md 1) and take its repelling forces (Eq 7.8).
+# the cell (the clamped channel of docs/model.md 2) and take its repelling forces (Eq 7.8).
 #
 # Cell: R = 9, phenotype "cancer", traction 0 (it exerts only repelling forces, on the
 # walls).  It starts in the reservoir with its front 10 um before the entrance: the
@@ -26,11 +26,11 @@
 # machine, ~0.35 s a transit).  Use --set mesh.h=1.5 for finer substrate fields (VTK output).
 #
 # Substrate: the lagged scheme (eps x L products with last step's L: a constant operator,
-# one triangular solve a step) instead of MODEL.md's implicit one (~2-4 preconditioned
+# one triangular solve a step) instead of docs/model.md's implicit one (~2-4 preconditioned
 # iterations a step).  Over a whole seeded transit the node positions of the two schemes
 # differ by at most 8e-5 um (v <= 0.1 um/min, u <= 0.015 um here), at 5.7 against 9.3 ms
 # a step before the later optimisations (measured with both in one run, seed 3).  --set substrate.scheme=implicit for
-# MODEL.md's scheme.
+# docs/model.md's scheme.
 #
 # Horizon: the default transit takes ~14 min (front entering to front at the exit,
 # 13.6 +- 0.4 over seeds); the slowest corner of the Monte Carlo of Table 7.5 (V = 6,

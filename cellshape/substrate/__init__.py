@@ -1,6 +1,6 @@
 """Morphoelastic substrate: velocity v and effective Eulerian strain eps (thesis Eq 7.2-7.3).
 
-Equations (MODEL.md section 3; thesis Eq 7.2-7.3, chapter 3.2 Eq 3.4-3.5)::
+Equations (docs/model.md section 4; thesis Eq 7.2-7.3, chapter 3.2 Eq 3.4-3.5)::
 
     rho [Dv/Dt + v (div v)] - div sigma = f                              in Omega
     D eps/Dt + eps skw(L) - skw(L) eps + (tr eps - 1) sym(L) = -alpha eps in Omega
@@ -44,7 +44,7 @@ Discretisation (decisions; the README's model section repeats them)
   With alpha = 0 the tissue returns to its original shape up to a residual of second
   order in the strain (relative residual ~ 2 x the peak strain): the P0 strain's
   nonlinear and convective terms leave a small self-equilibrated part.
-* ``scheme="lagged"`` (an option; MODEL.md's scheme is the default "implicit") uses the
+* ``scheme="lagged"`` (an option; docs/model.md's scheme is the default "implicit") uses the
   previous step's L^n in the products of eps with L, so the operator is the constant
   symmetric K0: one triangular solve per step, equally first order in dt.
 

@@ -48,7 +48,7 @@ class Substrate(_Assembly, _Solver):
     extrapolate : bool
         Start the iteration from the linear extrapolation 2 v^n - v^{n-1} (else v^n).
     scheme : {"implicit", "lagged"}
-        "implicit" (default, MODEL.md): L = grad v^{n+1} everywhere in the strain update.
+        "implicit" (default, docs/model.md): L = grad v^{n+1} everywhere in the strain update.
         "lagged": the products of eps with L (``skw(L) eps - eps skw(L) - tr(eps) sym(L)``)
         use the previous step's L^n, only the ``sym(L)`` source and the viscous stress
         use L^{n+1}.  The operator is then the constant, symmetric K0, factorised once:

@@ -182,7 +182,7 @@ def build_report(results: Path, refined: Path | None, convergence: Path | None =
               f"{summary.get('samples')} samples planned per variant).", ""]
     lines += [f"Experiment: {experiment['citation']}.", ""]
     tol = next(iter(summary["variants"].values()))["tolerance"]
-    lines += [f"Phase-3 fall-back tolerance: {tol} um (MODEL.md 6). P(phase 3) depends strongly "
+    lines += [f"Phase-3 fall-back tolerance: {tol} um (docs/model.md 6). P(phase 3) depends strongly "
               "on it; see the tolerance table below.", ""]
     lines += observation_lines(summary)
 
