@@ -16,25 +16,27 @@ SNB10 = str(ROOT / "scenarios/microtube_snb10.yaml")
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 
 
+#: Runs the command given as its arguments, waits for it and prints its peak RSS (kB) on
+#: stdout.  A child forked straight from pytest would report pytest's own resident size as
+#: its peak (Linux carries the parent's high-water mark through fork and exec), so the
+#: measured process is forked from this small interpreter instead, as /usr/bin/time does.
+_MEASURE = ("import os, subprocess, sys\n"
+            "p = subprocess.Popen(sys.argv[1:], stdout=subprocess.DEVNULL)\n"
+            "_, status, usage = os.wait4(p.pid, 0)\n"
+            "print(usage.ru_maxrss, flush=True)\n"
+            "sys.exit(os.waitstatus_to_exitcode(status))\n")
+
+
 def _peak_mb(*args, timeout=60):
     """Exit code, stderr, wall seconds and peak RSS (MB) of one CLI process (wait4)."""
     start = time.monotonic()
-    proc = subprocess.Popen([sys.executable, "-m", "cellshape", *args], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, cwd=ROOT, env=ENV)
-    deadline = start + timeout
-    while True:
-        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
-        if pid:
-            break
-        if time.monotonic() > deadline:
-            proc.kill()
-            pytest.fail(f"{args} still running after {timeout} s")
-        time.sleep(0.02)
+    try:
+        proc = subprocess.run([sys.executable, "-c", _MEASURE, sys.executable, "-m", "cellshape",
+                               *args], capture_output=True, cwd=ROOT, env=ENV, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"{args} still running after {timeout} s")
     wall = time.monotonic() - start
-    err = proc.stderr.read().decode()
-    proc.stderr.close()
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    return proc.returncode, err, wall, usage.ru_maxrss / 1024
+    return proc.returncode, proc.stderr.decode(), wall, int(proc.stdout.split()[-1]) / 1024
 
 
 def _deep_file(tmp_path):
