@@ -1,7 +1,7 @@
 # written by validation/mak2013/convergence.py
 name: convergence_v10_dt0.035
 description: issue-14 paired study, case v10_dt0.035
-base: ../../../../../scenarios/microtube_snb10.yaml
+base: ../../scenarios/microtube_snb10.yaml
 seed: 2013
 samples: 150
 parameters:
@@ -28,7 +28,8 @@ outputs:
 - phase_durations
 - max_fallback
 - transit_complete
-- pressure_max_kpa
+- hertz_load_max_kpa_um
+- wall_stress_max_kpa
 tolerances:
 - 0.1
 - 0.15
