@@ -30,7 +30,7 @@ from skfem.helpers import ddot, dot, eye, grad, mul, sym_grad, trace, transpose
 
 from .channel.constraints import _corner_mask
 from .channel.profile import Channel, _in_contact, _norm, _points
-from .channel.wall_load import NU_WALL, _wall_load, effective_modulus
+from .channel.wall_load import NU_WALL, _wall_load, wall_inputs
 from .tolerances import WALL_CONTACT_TOL
 
 __all__ = ["SubstrateReference", "channel_constrain_step", "channel_wall_forces", "convection",
@@ -266,12 +266,7 @@ def channel_wall_forces(channel: Channel, nodes, xhat_rot, centre, E_c: float, n
                         E_wall: float = np.inf, nu_wall: float = NU_WALL,
                         tol: float = WALL_CONTACT_TOL, corner=None) -> WallLoad:
     """:func:`cellshape.channel.wall_forces` in numpy (Eq 7.6-7.8): the oracle of the kernel's tests."""
-    x = _points(nodes)
-    xh = _points(xhat_rot)
-    if xh.shape != x.shape:
-        raise ValueError(f"xhat_rot shape {xh.shape} differs from nodes shape {x.shape}")
-    xc = np.asarray(centre, dtype=float).reshape(2)
-    e_star = effective_modulus(E_c, nu_c, E_wall, nu_wall)
+    x, xh, xc, e_star = wall_inputs(nodes, xhat_rot, centre, E_c, nu_c, E_wall, nu_wall)
 
     d = np.maximum(0.0, _norm(xh) - _norm(x - xc))
     contact = _in_contact(channel, x[:, 0], x[:, 1], tol)

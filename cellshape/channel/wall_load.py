@@ -134,13 +134,7 @@ def wall_forces(channel: Channel, nodes, xhat_rot, centre, E_c: float, nu_c: flo
     arithmetic of the numpy statement :func:`cellshape.reference.channel_wall_forces` (its sums in numpy's
     pairwise order).
     """
-    x = _points(nodes)
-    xh = _points(xhat_rot)
-    if xh.shape != x.shape:
-        raise ValueError(f"xhat_rot shape {xh.shape} differs from nodes shape {x.shape}")
-    xc = np.asarray(centre, dtype=float).reshape(2)
-    e_star = effective_modulus(E_c, nu_c, E_wall, nu_wall)
-
+    x, xh, xc, e_star = wall_inputs(nodes, xhat_rot, centre, E_c, nu_c, E_wall, nu_wall)
     corner = _corner_mask(corner, x.shape[0])
     (segs, points, forces, contact, d, density, lumped, l_lower, l_upper, total,
      d_max) = _wall_kernel(np.ascontiguousarray(x), np.ascontiguousarray(xh), float(xc[0]),
@@ -148,6 +142,17 @@ def wall_forces(channel: Channel, nodes, xhat_rot, centre, E_c: float, nu_c: flo
                            channel._edges, channel._half_pad, corner)
     return _wall_load(segs, points, forces, contact, d, density, lumped, l_lower, l_upper,
                       total, d_max, e_star)
+
+
+def wall_inputs(nodes, xhat_rot, centre, E_c, nu_c, E_wall, nu_wall):
+    """The checked inputs of a wall-force evaluation, shared by :func:`wall_forces` and its
+    numpy oracle: nodes (N, 2) and B(phi) xhat (N, 2) (um), centre (2,) (um), E* of Eq 7.6."""
+    x = _points(nodes)
+    xh = _points(xhat_rot)
+    if xh.shape != x.shape:
+        raise ValueError(f"xhat_rot shape {xh.shape} differs from nodes shape {x.shape}")
+    xc = np.asarray(centre, dtype=float).reshape(2)
+    return x, xh, xc, effective_modulus(E_c, nu_c, E_wall, nu_wall)
 
 
 def _wall_load(segs, points, forces, contact, d, density, lumped, l_lower: float,
