@@ -202,7 +202,11 @@ def transit_steps(s: Scenario, seeds: int = 2) -> float:
 
 
 def run_bench(names=("microtube_snb10", "migration"), steps: int = 300,
-              workers: int | None = None, transit_seeds: int = 2) -> dict:
+              workers: int | None = None, transit_seeds: int = 2,
+              mesh_h: tuple[float, ...] | None = None) -> dict:
+    """The report of `cellshape bench`: each scenario of `names` (:func:`bench_scenario`,
+    with the Monte Carlo projection for a channel), and with `mesh_h` the first one's
+    :func:`mesh_scaling` at those ``mesh.h`` values."""
     workers = workers or os.cpu_count() or 1
     report = {"workers": workers, "scenarios": []}
     for name in names:
@@ -220,11 +224,50 @@ def run_bench(names=("microtube_snb10", "migration"), steps: int = 300,
                                                                           n_steps, workers)
             r["table_7_6_hours_with_setup"] = 4 * 1400 / r["samples_per_hour_with_setup"]
         report["scenarios"].append(r)
+    if mesh_h:
+        report["mesh_scaling"] = mesh_scaling(names[0], tuple(mesh_h), steps)
     report["peak_rss_mb"] = _peak_rss_mb()
     head = report["scenarios"][0]
     for key in ("per_step_ms", "floor_ms", "ratio", "samples_per_hour"):
         report[key] = head.get(key)
     return report
+
+
+def mesh_scaling(name: str = "microtube_snb10", hs=(2.0, 0.5), steps: int = 300) -> dict:
+    """The cost of a step against the mesh: scenario `name` benchmarked at each ``mesh.h``
+    (um) of `hs` (:func:`bench_scenario`, the same seed and steps), the first the reference.
+
+    Per h: vertices, the per-step median over the steps that solve every PDE and the
+    mean over all steps (the figure of ``summary.json``'s timings, the measure issue 19
+    states its limit in), the floor; and the ratios to the first h's of both costs beside
+    the vertex ratio (a cost linear in the mesh has a cost ratio equal to it).  The runs
+    are in the order of `hs`; on a noisy machine compare ratios of one call.
+    """
+    path = shipped.directory() / f"{name}.yaml"
+    rows = []
+    for h in hs:
+        r = bench_scenario(load(path, [f"mesh.h={h}"]), steps)
+        rows.append({"h": float(h), "vertices": r["vertices"], "per_step_ms": r["per_step_ms"],
+                     "mean_step_ms": r["mean_step_ms"], "floor_ms": r["floor_ms"],
+                     "solves_in_step_ms": r["solves_in_step_ms"], "split_ms": r["split_ms"]})
+    ref = rows[0]
+    for row in rows:
+        row["vertex_ratio"] = row["vertices"] / ref["vertices"]
+        row["cost_ratio"] = row["per_step_ms"] / ref["per_step_ms"]
+        row["mean_cost_ratio"] = row["mean_step_ms"] / ref["mean_step_ms"]
+    return {"scenario": name, "rows": rows}
+
+
+def format_mesh_scaling(scaling: dict) -> str:
+    lines = [f"{scaling['scenario']} against the mesh (ratios to the first row):",
+             "  mesh.h um  vertices  per-step ms  mean ms  floor ms  solves ms  vertex ratio"
+             "  cost ratio  mean-cost ratio"]
+    for r in scaling["rows"]:
+        lines.append(f"  {r['h']:8.2f}  {r['vertices']:8d}  {r['per_step_ms']:11.2f}  "
+                     f"{r['mean_step_ms']:7.2f}  {r['floor_ms']:8.2f}  {r['solves_in_step_ms']:9.2f}"
+                     f"  {r['vertex_ratio']:12.2f}  {r['cost_ratio']:10.2f}  "
+                     f"{r['mean_cost_ratio']:15.2f}")
+    return "\n".join(lines)
 
 
 def format_report(report: dict) -> str:
@@ -252,5 +295,7 @@ def format_report(report: dict) -> str:
                          f"{r['samples_per_hour']:.0f} samples/hour; Table 7.6 (4 x 1400): "
                          f"{r['table_7_6_hours']:.2f} h ({r['table_7_6_hours_with_setup']:.2f} h "
                          "with each sample's set-up); a lower bound, see the module docstring")
+    if "mesh_scaling" in report:
+        lines.append(format_mesh_scaling(report["mesh_scaling"]))
     lines.append(f"peak memory {report['peak_rss_mb']:.0f} MB")
     return "\n".join(lines)

@@ -279,7 +279,16 @@ def _cmd_bench(args) -> int:
     from .bench import format_report, run_bench
 
     names = args.scenarios.split(",") if args.scenarios else ("microtube_snb10", "migration")
-    report = run_bench(names, steps=args.steps, workers=args.workers)
+    mesh_h = None
+    if args.mesh_h:
+        try:
+            mesh_h = tuple(float(h) for h in args.mesh_h.split(","))
+        except ValueError:
+            mesh_h = ()
+        if not mesh_h or not all(h > 0 for h in mesh_h):
+            raise ScenarioError("--mesh-h", "", "comma-separated positive mesh.h values (um), "
+                                "e.g. 2,0.5", args.mesh_h)
+    report = run_bench(names, steps=args.steps, workers=args.workers, mesh_h=mesh_h)
     print(json.dumps(report) if args.json else format_report(report))
     return 0
 
@@ -385,6 +394,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=300, help="steps timed per scenario, at most to the channel exit (default 300: a whole SNB10 transit)")
     p.add_argument("--workers", type=int, default=None, help="Monte Carlo workers to project for")
     p.add_argument("--scenarios", help="comma-separated shipped scenario names")
+    p.add_argument("--mesh-h", help="also time the first scenario at these comma-separated "
+                   "mesh.h values (um), e.g. 2,0.5: the cost of a step against the mesh")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_bench)
     return parser

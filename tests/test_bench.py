@@ -75,3 +75,26 @@ def test_bench_times_what_a_run_does_after_each_step(monkeypatch):
     assert r["split_ms"]["output"] > 0
     from cellshape import runner
     assert bench.after_step is counted and original is runner.after_step
+
+
+def test_mesh_scaling_reports_cost_against_vertices():
+    """`cellshape bench --mesh-h`: one row per mesh.h, ratios to the first row's."""
+    out = bench.mesh_scaling("microtube_snb10", (8.0, 4.0), steps=20)
+    first, second = out["rows"]
+    assert (first["h"], second["h"]) == (8.0, 4.0)
+    assert second["vertices"] > first["vertices"]
+    assert first["vertex_ratio"] == first["cost_ratio"] == first["mean_cost_ratio"] == 1.0
+    assert np.isclose(second["vertex_ratio"], second["vertices"] / first["vertices"])
+    assert np.isclose(second["cost_ratio"], second["per_step_ms"] / first["per_step_ms"])
+    assert np.isclose(second["mean_cost_ratio"], second["mean_step_ms"] / first["mean_step_ms"])
+    assert all(r["per_step_ms"] > 0 and r["floor_ms"] > 0 for r in out["rows"])
+    text = bench.format_mesh_scaling(out)
+    assert "vertex ratio" in text and f"{second['vertices']:8d}" in text
+
+
+def test_mesh_h_option_rejects_bad_values(capsys):
+    from cellshape.cli import main
+
+    assert main(["bench", "--mesh-h", "2,zero"]) == 2
+    err = capsys.readouterr().err
+    assert "--mesh-h" in err and "positive mesh.h values" in err and "2,zero" in err
