@@ -19,7 +19,7 @@ import pytest
 from cellshape import channel as cm
 from cellshape import reference
 from cellshape.channel import Channel, WallLoad, kernels
-from cellshape.tolerances import WALL_CONTACT_TOL
+from cellshape.tolerances import WALL_CLEAR_TOL, WALL_CONTACT_TOL
 
 E_C, NU_C = 5.0, 0.32
 RTOL = 1e-12
@@ -298,3 +298,54 @@ def test_non_finite_displacements_propagate_as_in_numpy():
     out = cm.constrain_step(ch, nodes, dx, f, 0.03)
     assert np.isnan(out).any()
     np.testing.assert_array_equal(out, ref)
+
+
+# --------------------------------------------------------------------- hold_edges
+def hold_edges_every_sweep(ch, x, max_sweeps=64):
+    """`hold_edges` as it was before it stopped at a sweep that moves nothing: sweeps
+    while any edge cuts a corner by delta > 0 (also by a rounding residue that moves no
+    node), up to max_sweeps.  Returns (x, corner, held, sweeps run)."""
+    x = np.array(x, dtype=float)
+    args = (float(ch.y_axis), ch._edges, ch._half_pad, ch._half_pad_end)
+    n = len(x)
+    corner = np.zeros(n, dtype=bool)
+    sweeps = 0
+    for _ in range(max_sweeps):
+        sweeps += 1
+        moved = False
+        for j in range(n):
+            k = (j + 1) % n
+            delta, s, sign, left = kernels._cut(x, j, k, *args)
+            if delta > 0.0:
+                if (x[j, 0] < x[k, 0]) == (left > 0.5):
+                    x[k, 1] -= sign * delta / s
+                else:
+                    x[j, 1] -= sign * delta / (1.0 - s)
+                kernels._clamp_node(x, j, *args)
+                kernels._clamp_node(x, k, *args)
+                corner[j] = True
+                moved = True
+        if not moved:
+            break
+    kernels._corner_scan(x, corner, float(ch.y_axis), WALL_CONTACT_TOL, *args[1:])
+    held = all(kernels._cut(x, j, (j + 1) % n, *args)[0] <= WALL_CLEAR_TOL for j in range(n))
+    return x, corner, held, sweeps
+
+
+def test_hold_edges_stops_early_with_the_result_of_every_sweep():
+    """The kernel stops at the first sweep that moves no node by a bit; every later sweep
+    would repeat it, so x, corner and held are those of sweeping on to max_sweeps (the
+    cases where that happens are there: a residual cut that moves nothing)."""
+    rng = np.random.default_rng(8)
+    exhausted = 0
+    for name, ch in CHANNELS.items():
+        for i in range(150):
+            nodes, _, _ = random_cell(ch, rng, x_c=rng.uniform(ch.x_start, ch.x_end))
+            nodes = np.where(ch.contains(nodes[:, 0])[:, None], cm.clamp(ch, nodes), nodes)
+            x_ref, corner_ref, held_ref, sweeps = hold_edges_every_sweep(ch, nodes)
+            exhausted += sweeps == 64
+            x, corner, held = cm.hold_edges(ch, nodes)
+            np.testing.assert_array_equal(x, x_ref, err_msg=f"{name} #{i}")
+            np.testing.assert_array_equal(corner, corner_ref, err_msg=f"{name} #{i}")
+            assert held == held_ref, f"{name} #{i}"
+    assert exhausted > 20

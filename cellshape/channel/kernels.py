@@ -325,17 +325,32 @@ def _clamp_node(x, j, y_axis, edges, half_pad, half_end):
 
 
 @kernel
+def _differs(a, b):
+    """a and b are not the same float bit for bit (signed zeros differ; NaN differs)."""
+    return a != b or np.copysign(1.0, a) != np.copysign(1.0, b)
+
+
+@kernel
 def _hold_edges_kernel(x, corner, y_axis, tol, edges, half_pad, half_end, max_sweeps):
-    """:func:`hold_edges` in place on x (N, 2); corner (N,) is set; returns held."""
+    """:func:`hold_edges` in place on x (N, 2); corner (N,) is set; returns held.
+
+    The sweeps stop at the first one that moves no node by a bit: a cut left by
+    rounding (delta ~1e-15 um) moves its node by less than an ulp, and every later
+    sweep would repeat that sweep exactly (same x, same corner marks) up to
+    ``max_sweeps``.  In a SNB10 transit 195 of 600 calls did so, ~65 us of ~69 us a
+    call (2026-12-20, this machine); stopping there gives the same x and corner.
+    """
     n = x.shape[0]
     for sweep in range(max_sweeps):
-        moved = False
+        changed = False
         for j in range(n):
             k = j + 1 if j + 1 < n else 0
             delta, s, sign, left = _cut(x, j, k, y_axis, edges, half_pad, half_end)
             if delta > 0.0:
                 # the node in the narrower section is held there by its walls: the node
                 # on the wide side, which has room, takes the corner contact
+                yj = x[j, 1]
+                yk = x[k, 1]
                 j_narrow = (x[j, 0] < x[k, 0]) == (left > 0.5)
                 if j_narrow:
                     x[k, 1] -= sign * delta / s
@@ -344,8 +359,8 @@ def _hold_edges_kernel(x, corner, y_axis, tol, edges, half_pad, half_end, max_sw
                 _clamp_node(x, j, y_axis, edges, half_pad, half_end)
                 _clamp_node(x, k, y_axis, edges, half_pad, half_end)
                 corner[j] = True
-                moved = True
-        if not moved:
+                changed = changed or _differs(x[j, 1], yj) or _differs(x[k, 1], yk)
+        if not changed:
             break
     _corner_scan(x, corner, y_axis, tol, edges, half_pad, half_end)
     for j in range(n):
