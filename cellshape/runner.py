@@ -143,7 +143,7 @@ class Recorder:
         back = max(0, k - int(round(SPEED_WINDOW / sim.dt)))
         then = track[back].tolist()
         rows = []
-        for i, (cell, extra) in enumerate(zip(sim.cells, sim.extra)):
+        for i, (cell, extra) in enumerate(zip(sim.cells, sim.states)):
             _, cx, cy, front, rear = now[i]
             speed = float("nan")
             if k > back:
@@ -152,9 +152,9 @@ class Recorder:
             a, p = area_perimeter(cell.nodes)      # the arithmetic of cell.area, .perimeter, .csi
             area = float(a)
             row = [t, i, extra.phenotype, cx, cy, area, float(p), float(4.0 * np.pi * a / p ** 2),
-                   area / extra.area_initial, speed, extra.traction, sim.contact_force[i]]
+                   area / extra.area_initial, speed, extra.traction, np.float64(extra.contact_force)]
             if channel:
-                wall = sim.wall[i]
+                wall = extra.wall
                 if wall is None:
                     row += [0.0, 0.0, 0.0, 0.0]
                 else:

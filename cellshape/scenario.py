@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import errno
+import functools
 import math
 import os
 import re
@@ -499,6 +500,14 @@ def _join(path: str, key: str) -> str:
     return f"{path}.{key}" if path else key
 
 
+@functools.lru_cache(maxsize=None)
+def _hints(cls) -> dict:
+    """``typing.get_type_hints`` of a schema class, evaluated once per class: the string
+    annotations (``from __future__ import annotations``) cost ~1 ms of the ~1.6 ms that
+    building a Monte Carlo sample's scenario took (cProfile, 2026-12-20).  Read only."""
+    return typing.get_type_hints(cls)
+
+
 class _Builder:
     def __init__(self, source: str):
         self.source = source
@@ -511,7 +520,7 @@ class _Builder:
             data = {}
         if not isinstance(data, dict):
             self.fail(path or "(top level)", f"a mapping of {cls.__name__.lower()} keys", data)
-        hints = typing.get_type_hints(cls)
+        hints = _hints(cls)
         fields = {f.name: f for f in dataclasses.fields(cls)}
         for key in data:
             if not isinstance(key, str) or key not in fields:
@@ -593,7 +602,7 @@ class _Builder:
 
     def tagged(self, options, value, key, default=None):
         """A mapping whose `kind` picks the type; without `kind`, the default's kind."""
-        kinds = {typing.get_args(typing.get_type_hints(o)["kind"])[0]: o for o in options}
+        kinds = {typing.get_args(_hints(o)["kind"])[0]: o for o in options}
         if not isinstance(value, dict):
             self.fail(key, "a mapping with kind: " + " | ".join(kinds), value)
         kind = value.get("kind", getattr(default, "kind", None))

@@ -680,10 +680,10 @@ class Simulation:
                                    for a, s0, s1, z in self.barrier_stretches()])
         mine = self._trackers[i]
         last = self.step_index if upto is None else upto
-        rows = self.track[mine[0].samples: last + 1, i].tolist()
-        for t, cx, _, front, rear in rows:
-            for tracker in mine:
-                tracker.update(t, cx, front, rear)
+        if mine[0].samples <= last:        # rows not fed yet (none when asked again)
+            for t, cx, _, front, rear in self.track[mine[0].samples: last + 1, i].tolist():
+                for tracker in mine:
+                    tracker.update(t, cx, front, rear)
         return mine
 
     def tracker(self, i: int = 0) -> PhaseTracker:
