@@ -338,7 +338,8 @@ def _hold_edges_kernel(x, corner, y_axis, tol, edges, half_pad, half_end, max_sw
     rounding (delta ~1e-15 um) moves its node by less than an ulp, and every later
     sweep would repeat that sweep exactly (same x, same corner marks) up to
     ``max_sweeps``.  In a SNB10 transit 195 of 600 calls did so, ~65 us of ~69 us a
-    call (2026-12-20, this machine); stopping there gives the same x and corner.
+    call (2026-12-20, this machine); stopping there gives the same x and corner.  The
+    final check (no cut deeper than WALL_CLEAR_TOL) is read off the corner scan's pass.
     """
     n = x.shape[0]
     for sweep in range(max_sweeps):
@@ -362,24 +363,21 @@ def _hold_edges_kernel(x, corner, y_axis, tol, edges, half_pad, half_end, max_sw
                 changed = changed or _differs(x[j, 1], yj) or _differs(x[k, 1], yk)
         if not changed:
             break
-    _corner_scan(x, corner, y_axis, tol, edges, half_pad, half_end)
-    for j in range(n):
-        k = j + 1 if j + 1 < n else 0
-        delta, s, sign, left = _cut(x, j, k, y_axis, edges, half_pad, half_end)
-        if delta > WALL_CLEAR_TOL:
-            return False
-    return True
+    return _corner_scan(x, corner, y_axis, tol, edges, half_pad, half_end) <= WALL_CLEAR_TOL
 
 
 @kernel
 def _corner_scan(x, corner, y_axis, tol, edges, half_pad, half_end):
-    """Mark the segments within tol of a corner (or cutting it)."""
+    """Mark the segments within tol of a corner (or cutting it); returns the deepest cut
+    (0 if none): :func:`hold_edges`'s final check, from the same pass."""
     n = x.shape[0]
+    deepest = 0.0
     for j in range(n):
         k = j + 1 if j + 1 < n else 0
         delta, s, sign, _ = _cut(x, j, k, y_axis, edges, half_pad, half_end)
         if delta > 0.0:
             corner[j] = True
+            deepest = _maximum(deepest, delta)
             continue
         xa = x[j, 0]
         xb = x[k, 0]
@@ -396,6 +394,7 @@ def _corner_scan(x, corner, y_axis, tol, edges, half_pad, half_end):
             r = (x[j, 1] + s * (x[k, 1] - x[j, 1])) - y_axis
             if abs(r) >= h - tol:
                 corner[j] = True
+    return deepest
 
 
 @kernel
