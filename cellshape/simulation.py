@@ -359,9 +359,11 @@ class Simulation:
         parts = [nodes, centres] + ([points] if with_points else [])
         if self.wound is not None:
             parts.append(self.wound)
-        ends = np.cumsum([0] + [len(q) for q in parts])
         located = coupling.locate(self.mesh, np.concatenate(parts))
-        where = [located[ends[k]:ends[k + 1]] for k in range(len(parts))]
+        where, start = [], 0
+        for q in parts:
+            where.append(located[start:start + len(q)])
+            start += len(q)
         self._located = (nodes, where[0])
         return (where[2] if with_points else None, where[1],
                 where[-1] if self.wound is not None else None)

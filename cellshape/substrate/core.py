@@ -12,7 +12,7 @@ from ..coupling import GradientRecovery, interpolate
 from ..mesh import GridMesh
 from .assembly import (_Assembly, _components, _fill_reducing_order, _gradient_tensor,
                        _to_tensor, p1_gradients)
-from .kernels import _displace, _GridKernels, _lagged_strain
+from .kernels import _displace, _GridKernels, _lagged_strain, _on_all_dofs
 from .params import SolveStats, SubstrateParams, _schema
 from .solver import _Solver
 
@@ -261,8 +261,8 @@ class Substrate(_Assembly, _Solver):
             b += ((rho / self.dt) * (self._mass @ self.v.reshape(-1))
                   - rho * self._inertia_load(self.v))[self._free_idx]
         vf = self._solve_constant(b)
-        vflat = np.zeros(self.n_dofs)
-        vflat[self._free_idx] = vf
+        vflat = np.empty(self.n_dofs)
+        _on_all_dofs(vf, self._free_idx, vflat)
         Lc = self._grid.grad(vflat)
         _lagged_strain(Y, Lc, c, c * dt)
         e = Y
