@@ -7,8 +7,6 @@ Units: um, min, kg.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .._jit import kernel
@@ -241,16 +239,21 @@ def _on_all_dofs(x, free, out):
 
 @kernel
 def _displace(u, v, dt):
-    """u += dt v in place (flat arrays); returns (every v finite, some v != 0)."""
-    finite, moving = True, False
+    """u += dt v in place (flat arrays); returns (every v finite, some v != 0).
+
+    Two branch-free loops that LLVM vectorises: 2.1 us on the SNB10 mesh against 7 us
+    for one loop with the tests as branches (timeit, 2026-12-20); the same u and flags
+    (a NaN is neither finite nor 0, an inf not finite).
+    """
     for k in range(u.size):
-        vk = v[k]
-        u[k] += dt * vk
-        if vk != 0.0:
-            moving = True
-            if not math.isfinite(vk):   # NaN != 0 too
-                finite = False
-    return finite, moving
+        u[k] += dt * v[k]
+    not_finite = 0
+    nonzero = 0
+    for k in range(v.size):
+        a = abs(v[k])
+        not_finite += not (a <= 1.7976931348623157e308)    # NaN or inf
+        nonzero += not (a == 0.0)                            # NaN too
+    return not_finite == 0, nonzero > 0
 
 
 @kernel
