@@ -21,11 +21,29 @@ from numba import njit
 _KERNELS: list = []
 
 
-def kernel(fn):
-    """Compile ``fn`` with numba (nopython, on-disk cache, no GIL)."""
-    compiled = njit(cache=True, nogil=True)(fn)
-    _KERNELS.append(compiled)
-    return compiled
+def kernel(fn=None, *, inline: bool = False):
+    """Compile ``fn`` with numba (nopython, on-disk cache, no GIL).
+
+    ``@kernel(inline=True)`` for a small helper that other kernels call in their loops
+    (a min, a section's half width, an edge's corner cut): numba then inlines its IR into
+    every caller.  A call to a separately compiled function is not inlined by LLVM, and
+    the caller passes its arrays to it as reference-counted structs on every call:
+    40 corner-cut tests of an edge loop took 2.9 us against 0.8 us with the helper's
+    ``_minimum`` inlined (timeit, 2026-12-20); in a SNB10 sample hold_edges went from
+    13.6 to 10 us a step and constrain_step from 8.7 to 6.2 us.  Same arithmetic either
+    way (no fastmath).  The price: the first compilation of the kernels (the warm-up on
+    a new installation) took ~30 s instead of ~22 s.  Helpers called once per kernel
+    call (a sum, a centre) gain nothing and stay separate.
+    An inlined helper has no machine code of its own to cache (it is compiled into its
+    callers, and on its own when Python calls it), so it is not one of `_KERNELS`.
+    """
+    def compile_(f):
+        compiled = njit(cache=True, nogil=True, inline="always" if inline else "never")(f)
+        if not inline:
+            _KERNELS.append(compiled)
+        return compiled
+
+    return compile_ if fn is None else compile_(fn)
 
 
 def _index(k) -> str | None:

@@ -15,17 +15,17 @@ from .._jit import kernel
 from ..tolerances import WALL_CLEAR_TOL
 
 
-@kernel
+@kernel(inline=True)
 def _maximum(a, b):
     return a if (a > b or a != a) else b
 
 
-@kernel
+@kernel(inline=True)
 def _minimum(a, b):
     return a if (a < b or a != a) else b
 
 
-@kernel
+@kernel(inline=True)
 def _pairwise_block(a, lo, n):
     # numpy's pairwise_sum on a[lo:lo + n], n <= 128: < 8 terms in order, else 8
     # interleaved partial sums combined as ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
@@ -101,7 +101,7 @@ def _sum(a, n):
     return 0.0 + vals[0]
 
 
-@kernel
+@kernel(inline=True)
 def _piece_at(p, x, edges, half_pad, half_end):
     """Half width of padded section p at x (:meth:`Channel._piece`): half_pad[p] +
     (half_end[p] - half_pad[p]) t, t the fraction of the section, exact at its ends."""
@@ -119,7 +119,7 @@ def _piece_at(p, x, edges, half_pad, half_end):
     return a + (b - a) * t
 
 
-@kernel
+@kernel(inline=True)
 def _sides(x, edges):
     """(right, left) = np.searchsorted(edges, x, side="right"/"left") (NaN sorts last)."""
     ne = edges.shape[0]
@@ -143,7 +143,7 @@ def _sides(x, edges):
     return lo, left
 
 
-@kernel
+@kernel(inline=True)
 def _half_width_at(x, edges, half_pad, half_end):
     """:meth:`Channel.half_width` at one x: the smaller of the two one-sided values."""
     if x != x:
@@ -273,7 +273,7 @@ def _wall_kernel(x, xhat_rot, xc0, xc1, e_star, y_axis, tol, edges, half_pad, ha
             d_max)
 
 
-@kernel
+@kernel(inline=True)
 def _cut(x, j, k, y_axis, edges, half_pad, half_end):
     """Deepest corner cut of edge j -> k: (delta > 0 or 0, s, sign of the wall side,
     1.0 if the side left of that boundary is the narrower one).
@@ -318,13 +318,13 @@ def _cut(x, j, k, y_axis, edges, half_pad, half_end):
     return best, best_s, best_sign, best_left
 
 
-@kernel
+@kernel(inline=True)
 def _clamp_node(x, j, y_axis, edges, half_pad, half_end):
     hw = _half_width_at(x[j, 0], edges, half_pad, half_end)
     x[j, 1] = _minimum(_maximum(x[j, 1], y_axis - hw), y_axis + hw)
 
 
-@kernel
+@kernel(inline=True)
 def _differs(a, b):
     """a and b are not the same float bit for bit (signed zeros differ; NaN differs)."""
     return a != b or np.copysign(1.0, a) != np.copysign(1.0, b)

@@ -159,7 +159,7 @@ def _grid_known_load(ec, Lc, dt, c2mu, clam, nx, ny, hxh, hyh, load, free, F, Y,
         b[r] = load[free[r]] - F[free[r]]
 
 
-@kernel
+@kernel(inline=True)
 def _scatter_stress(F, a00, row, hx, hy, lxx, lxy, lyy, uxx, uxy, uyy):
     """F += int S : grad phi over rectangle a00 (vertex index of its lower-left corner) of
     the P0 symmetric stresses of its lower (l) and upper (u) halves; hx, hy: half the
@@ -177,7 +177,7 @@ def _scatter_stress(F, a00, row, hx, hy, lxx, lxy, lyy, uxx, uxy, uyy):
     F[2 * a01 + 1] += hx * uyy - hy * uxy
 
 
-@kernel
+@kernel(inline=True)
 def _eps_stress_at(L00, L01, L10, L11, e00, e01, e11, k2mu, klam):
     """(xx, xy, yy) of the eps-dependent stress c dt C : [skw(L) eps - eps skw(L) - tr(eps) sym(L)]
     of one element; k2mu = c dt 2 mu, klam = c dt lambda (kg/(um min)).
