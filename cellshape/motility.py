@@ -193,8 +193,8 @@ class FixedVelocity:
         """Active rate (um/min), shape (N, 2), identical rows; ``grad_c`` is ignored.
 
         :func:`active_velocity`'s arithmetic with the direction normalised once (its
-        ``e / norm``, `_unit`); 3 us a call against 11 us for active_velocity and np.tile
-        (timeit, 40 nodes, 2026-12-20).
+        ``e / norm``, `_unit`) and the rows filled in place of np.tile: ~5-7.5 us a call
+        against ~11 us (timeit, 40 nodes, 2026-12-20; ~3 us of it the shape factor).
         """
         e, norm = self._unit
         out = np.empty((cell.n_nodes, 2))
