@@ -658,3 +658,34 @@ def test_progress_bar_follows_the_terminal_by_default():
         bar.update(done, f", {failed} failed")
     bar.close()
     assert "3/3 samples, 1 failed" in stream.getvalue()
+
+
+def test_local_workers_run_without_dask_malloc_trim_threshold():
+    """Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536 by default, which makes every array
+    above 128 KB a fresh mmap (~22% of a worker's time in the kernel): the local cluster's
+    workers run without it, with the profiler off, and docs/dask/cellshape.yaml (for a
+    cluster of the user's own) says the same."""
+    import os
+
+    import dask
+    import yaml
+    from distributed.nanny import _get_env_variables
+
+    key = "distributed.nanny.pre-spawn-environ"
+    assert "MALLOC_TRIM_THRESHOLD_" in _get_env_variables(key)      # Dask's default
+    with dask.config.set(mcmod.LOCAL_WORKER_CONFIG):
+        assert "MALLOC_TRIM_THRESHOLD_" not in _get_env_variables(key)
+    doc = yaml.safe_load((ROOT / "docs" / "dask" / "cellshape.yaml").read_text())
+    with dask.config.set(doc):
+        assert "MALLOC_TRIM_THRESHOLD_" not in _get_env_variables(key)
+        assert dask.config.get("distributed.worker.profile.enabled") is False
+    assert set(mcmod.LOCAL_WORKER_CONFIG) == {"distributed.worker.profile.enabled",
+                                              key + ".MALLOC_TRIM_THRESHOLD_"}
+
+    client, cluster, n = mcmod._open_client(1, None)
+    try:
+        seen = client.run(lambda: os.environ.get("MALLOC_TRIM_THRESHOLD_"))
+    finally:
+        client.close()
+        cluster.close()
+    assert n == 1 and list(seen.values()) == [None]

@@ -52,13 +52,23 @@ def run_sample(scenario_data: dict, seed: int, outputs: Sequence[str],
 
 
 
-#: Dask settings of the local cluster's workers.  Dask's statistical profiler samples a
-#: worker's stack every 10 ms and keeps one call tree a second for the last 1000 s
-#: (``profile_history`` and ``profile_keys_history``): ~30 KB a tree for our call stacks,
-#: ~100 MB a worker after 1000 s of work.  Workers started by the user for
-#: ``--scheduler`` need ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False`` in their
-#: environment for the same (README).
-LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+#: Dask settings of the local cluster's workers (the same as ``docs/dask/cellshape.yaml``,
+#: for workers started by the user for ``--scheduler``: README).
+#:
+#: - Dask's statistical profiler samples a worker's stack every 10 ms and keeps one call
+#:   tree a second for the last 1000 s (``profile_history`` and ``profile_keys_history``):
+#:   ~30 KB a tree for our call stacks, ~100 MB a worker after 1000 s of work.  Off.
+#: - A Nanny starts its worker with ``MALLOC_TRIM_THRESHOLD_=65536`` (Dask's default
+#:   ``pre-spawn-environ``, to return freed memory to the system at once).  Set explicitly,
+#:   it also fixes glibc's mmap threshold at 128 KB, so every array of a step above that
+#:   (the strain, the velocity gradient: 170-230 KB on the SNB10 mesh) is a fresh mmap
+#:   whose pages the kernel faults in and zeroes: the workers spent 22-24% of their CPU
+#:   time in the kernel (``/proc/PID/stat``), and 300 V = 10 samples on 2 workers took
+#:   43.6 s wall (22.5 s system time) against 34.2 s (1.9 s) with the variable unset (the
+#:   samples identical; 2026-12-20, 2-core machine).  Unset (None: Dask leaves it out),
+#:   glibc's dynamic thresholds keep such blocks on the heap.
+LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
+                       "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 
 
 def _open_client(workers: int | None, scheduler: str | None):
