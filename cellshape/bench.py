@@ -31,8 +31,13 @@ directory; the bench stops where a run would, at the channel exit), and reported
   the memory bandwidth and the cores with the Dask client and scheduler.  Measured on
   the 2-core machine: projection 0.19-0.30 h, real run of `scenarios/mak2013_snb10.yaml`'s
   four Table 7.6 variants 0.35 h (21 min 17 s; a sample 0.45 s on average in the
-  workers; `validation/mak2013/results/README.md`) before issue 19, 0.25 h (14.9 min)
-  after it (Cholesky factors; no unread signal solved).
+  workers; `validation/mak2013/results/README.md`) before issue 19, 0.15 h (9.0 min)
+  after it (Cholesky factors; no unread signal solved; less Python glue a step; workers
+  without Dask's ``MALLOC_TRIM_THRESHOLD_``).  The two workers of that machine run at
+  ~1.4 times the throughput of one, which this projection does not know.
+
+`--mesh-h` (:func:`mesh_scaling`) times the first scenario at several ``mesh.h``: the cost
+of a step against the number of vertices.
 """
 from __future__ import annotations
 

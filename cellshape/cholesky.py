@@ -13,6 +13,15 @@ back-to-back solves; LU -> Cholesky): mesh.h = 2 (3649 vertices) signal 0.19 -> 
 substrate (6786 free DOFs) 0.59 -> 0.32 ms; mesh.h = 1 0.58 -> 0.30 and 2.77 -> 1.16 ms.
 The solutions agree to 1e-13 (relative).
 
+Measured and not taken (issue 19, 2026-12-20, the SNB10 operators at mesh.h = 2 and
+0.5, median of back-to-back solves): Intel PARDISO through pypardiso (2-4x slower:
+0.77 against 0.22 ms for the substrate at h = 2), a supernodal solve of our own in numba
+with the factor of SuperLU's symmetric-mode LU (2-3x slower: the supernodes of a
+minimum-degree order are 2-4 columns wide), smoothed-aggregation multigrid (pyamg;
+100-500 CG iterations to 1e-12 on the graded grid's anisotropic cells), and two
+right-hand sides per CHOLMOD call for two Monte Carlo samples side by side (no gain
+inside real steps, where the factor is out of cache either way).
+
 The factor is of the symmetric part ``(A + A^T) / 2``: assembled element by element, A
 is symmetric only up to round-off (max |A - A^T| ~ 1e-17 max |A| on SNB10), and so is
 its symmetric part's difference from it.
