@@ -108,11 +108,17 @@ def active_velocity(V, mu_m, factor, direction) -> np.ndarray:
     ndarray, shape (2,)
         The rate (um/min), to be broadcast over the nodes.
     """
+    e, norm = _unit_direction(direction)
+    return V * mu_m * float(factor) * e / norm
+
+
+def _unit_direction(direction) -> tuple[np.ndarray, float]:
+    """(e, |e|) of a direction (2,), checked: a non-zero 2-vector."""
     e = np.asarray(direction, dtype=float)
     norm = np.linalg.norm(e) if e.shape == (2,) else 0.0
     if not norm > 0.0:
         raise ValueError(f"direction must be a non-zero 2-vector; got {direction!r}")
-    return V * mu_m * float(factor) * e / norm
+    return e, norm
 
 
 def _sample(f: NodeField, points: np.ndarray, what: str) -> np.ndarray:
@@ -203,12 +209,8 @@ class FixedVelocity:
 
     @functools.cached_property
     def _unit(self) -> tuple[np.ndarray, float]:
-        """(e, |e|) of `direction`, checked as :func:`active_velocity` checks it."""
-        e = np.asarray(self.direction, dtype=float)
-        norm = np.linalg.norm(e) if e.shape == (2,) else 0.0
-        if not norm > 0.0:
-            raise ValueError(f"direction must be a non-zero 2-vector; got {self.direction!r}")
-        return e, norm
+        """(e, |e|) of `direction` (:func:`_unit_direction`, as :func:`active_velocity`)."""
+        return _unit_direction(self.direction)
 
 
 def active_rate(cell: Cell, mechanism, grad_c: NodeField | None = None) -> np.ndarray:
