@@ -24,7 +24,7 @@ print("scipy", scipy.__version__, "solves captured", len(captured), "mesh DOFs",
 n = sub._nf
 ec_now = [cases[0][2]]
 A = spla.LinearOperator((n, n), matvec=lambda x: sub._apply(x, ec_now[0]))
-M = spla.LinearOperator((n, n), matvec=lambda x: sub._lu.solve(x))
+M = spla.LinearOperator((n, n), matvec=lambda x: sub._factor.solve(x))
 ec_now = [cases[0][2]]
 for rep in range(2):
     t0 = time.perf_counter(); its = []

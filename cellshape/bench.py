@@ -17,7 +17,7 @@ directory; the bench stops where a run would, at the channel exit), and reported
   PDE on the same mesh (the irreducible linear algebra of a step), timed back to back in
   blocks of `FLOOR_BLOCK` between the steps (median over all; interleaved so that a
   noisy machine slows floor and steps alike); the ratio of the medians step/floor; and the same solves as they cost inside the steps (median per
-  step of the triangular solves' time: the factors (Cholesky, :mod:`cellshape.cholesky`)
+  step of the triangular solves' time: the factors (:mod:`cellshape.cholesky`)
   may then be partly out of cache, so they can take longer than in the floor's
   back-to-back loop);
 - the set-up time of a `Simulation`: with assembly and factorisations (a process's first
@@ -32,7 +32,7 @@ directory; the bench stops where a run would, at the channel exit), and reported
   the 2-core machine: projection 0.19-0.30 h, real run of `scenarios/mak2013_snb10.yaml`'s
   four Table 7.6 variants 0.35 h (21 min 17 s; a sample 0.45 s on average in the
   workers; `validation/mak2013/results/README.md`) before issue 19, 0.15 h (9.0 min)
-  after it (Cholesky factors; no unread signal solved; less Python glue a step; workers
+  after it (symmetric factors; no unread signal solved; less Python glue a step; workers
   without Dask's ``MALLOC_TRIM_THRESHOLD_``).  The two workers of that machine run at
   ~1.4 times the throughput of one, which this projection does not know.
 
@@ -73,7 +73,7 @@ def floor_samples(sim: Simulation, repeats: int = 50) -> list[float]:
     for _ in range(repeats):
         t0 = time.perf_counter()
         if sim.signal is not None:
-            sim.signal._lu.solve(rhs)
+            sim.signal._factor.solve(rhs)
         if sim.substrate is not None:
             sim.substrate.solve_floor()
         times.append(time.perf_counter() - t0)
@@ -83,12 +83,12 @@ def floor_samples(sim: Simulation, repeats: int = 50) -> list[float]:
 class _TimedSolves:
     """Stands in for a stored factorisation and adds up the time of its ``solve`` calls."""
 
-    def __init__(self, lu) -> None:
-        self.lu, self.total, self.calls = lu, 0.0, 0
+    def __init__(self, factor) -> None:
+        self.factor, self.total, self.calls = factor, 0.0, 0
 
     def solve(self, rhs):
         t0 = time.perf_counter()
-        x = self.lu.solve(rhs)
+        x = self.factor.solve(rhs)
         self.total += time.perf_counter() - t0
         self.calls += 1
         return x
@@ -98,17 +98,17 @@ def _time_solves(sim: Simulation) -> list[_TimedSolves]:
     """Wrap the solvers' factorisations (again if a refactorisation replaced one)."""
     out = []
     for solver in (sim.substrate, sim.signal):
-        if solver is not None and getattr(solver, "_lu", None) is not None:
-            if not isinstance(solver._lu, _TimedSolves):
-                solver._lu = _TimedSolves(solver._lu)
-            out.append(solver._lu)
+        if solver is not None and getattr(solver, "_factor", None) is not None:
+            if not isinstance(solver._factor, _TimedSolves):
+                solver._factor = _TimedSolves(solver._factor)
+            out.append(solver._factor)
     return out
 
 
 def _untime_solves(sim: Simulation) -> None:
     for solver in (sim.substrate, sim.signal):
-        if solver is not None and isinstance(getattr(solver, "_lu", None), _TimedSolves):
-            solver._lu = solver._lu.lu
+        if solver is not None and isinstance(getattr(solver, "_factor", None), _TimedSolves):
+            solver._factor = solver._factor.factor
 
 
 def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:

@@ -18,7 +18,7 @@ So one step solves
 with M the mass, K the stiffness and R the boundary mass matrix, ``C_i = int c v .
 grad phi_i`` and the point sources tested against the P1 basis (the Dirac delta).  The
 matrix is constant and symmetric positive definite: the fast path assembles it once
-(scikit-fem), factorises it once (:class:`cellshape.cholesky.Cholesky`) and does one
+(scikit-fem), factorises it once (L D L^T, :class:`cellshape.cholesky.BlockLDL`) and does one
 forward and one backward solve per step.  Explicit
 convection makes the scheme first order in time (as backward Euler is anyway); it is
 stable roughly while ``dt |v|^2 / (2 D) <= 1`` (implicit-explicit Euler with Galerkin
@@ -41,7 +41,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from cellshape.cholesky import Cholesky
+from cellshape.cholesky import BlockLDL
 from cellshape.coupling import GradientRecovery, Located, interpolate, locate, point_load
 from cellshape.mesh import GridMesh
 
@@ -176,7 +176,7 @@ class Signal:
     dt : float
         Time step (min).
     fast : bool
-        True: system matrix assembled and Cholesky-factorised once, one solve per step.
+        True: system matrix assembled and factorised once (L D L^T), one solve per step.
         False: the reference implementation (:func:`cellshape.reference.signal_step`):
         every step assembles the matrices, the convection and the point sources with
         scikit-fem forms and solves with ``spsolve``; slow, the oracle of the tests.
@@ -207,8 +207,8 @@ class Signal:
             self.M, K, R = assemble_matrices(mesh)
             self._steady_matrix = (self.D * K + self.D * self.kappa * R).tocsc()
             self.A = (self.M / self.dt + self._steady_matrix).tocsc()
-            self._lu = Cholesky(self.A)         # SPD: one factor, solved each step
-            self._steady_lu = None
+            self._factor = BlockLDL(self.A)         # SPD: one factor, solved each step
+            self._steady_factor = None
             self._convection = _GridConvection(mesh)
         self._source_cache: tuple | None = None  # (sources bytes, rates bytes, load)
 
@@ -286,7 +286,7 @@ class Signal:
                                              self._source_load(sources, rates))
             if extra_load is not None:
                 rhs += extra_load
-            self._c = self._lu.solve(rhs)      # a new (nv,) float array: no setter checks
+            self._c = self._factor.solve(rhs)      # a new (nv,) float array: no setter checks
             self._grad_cache = None
         else:
             from .reference import signal_step
@@ -305,12 +305,12 @@ class Signal:
             raise ValueError("solve_steady needs a Signal built with fast=True")
         if self.kappa <= 0:
             raise ValueError("solve_steady needs kappa > 0 (pure Neumann problem is singular)")
-        if self._steady_lu is None:
-            self._steady_lu = Cholesky(self._steady_matrix)
+        if self._steady_factor is None:
+            self._steady_factor = BlockLDL(self._steady_matrix)
         b = self.source_load(sources, rates)
         if extra_load is not None:
             b = b + extra_load
-        return self._steady_lu.solve(b)
+        return self._steady_factor.solve(b)
 
     # ------------------------------------------------------------ sampling
     def sample(self, located: Located) -> np.ndarray:

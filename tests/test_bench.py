@@ -41,7 +41,7 @@ def test_bench_scenario_accounts_for_the_step(monkeypatch):
 def test_solve_timing_wraps_and_unwraps_the_factorisations():
     s = scenario.load(ROOT / "scenarios/microtube_snb10.yaml", ["mesh.h=4", "mesh.h_coarse=50"])
     sim = bench.Simulation(s, seed=0)
-    raw = type(sim.signal._lu)
+    raw = type(sim.signal._factor)
     timed = bench._time_solves(sim)
     assert len(timed) == 2
     for _ in range(3):
@@ -51,7 +51,7 @@ def test_solve_timing_wraps_and_unwraps_the_factorisations():
     assert timed[0].total == 0.0 and not sim.substrate.v.any()
     assert timed[1].total > 0
     bench._untime_solves(sim)
-    assert type(sim.signal._lu) is raw and type(sim.substrate._lu) is raw
+    assert type(sim.signal._factor) is raw and type(sim.substrate._factor) is raw
 
 
 def test_projection_is_workers_over_sample_time():

@@ -379,12 +379,12 @@ def test_fill_reducing_order_shrinks_the_factorisation():
     s = Substrate(mesh, SubstrateParams(), 0.1, scheme="implicit")
     K = s.operator()                               # increasing DOF order
     own = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A")
-    assert s._lu.L.nnz + s._lu.U.nnz < 0.95 * (own.L.nnz + own.U.nnz)
+    assert s._factor.L.nnz + s._factor.U.nnz < 0.95 * (own.L.nnz + own.U.nnz)
     b = np.random.default_rng(6).standard_normal(K.shape[0])
     natural = np.argsort(s._free_idx)       # internal position of each DOF in increasing order
     b_internal = np.empty_like(b)
     b_internal[natural] = b
-    x = s._lu.solve(b_internal)[natural]
+    x = s._factor.solve(b_internal)[natural]
     assert rel(x, own.solve(b)) < 1e-10
 
 

@@ -46,7 +46,7 @@ Discretisation (decisions; the README's model section repeats them)
   nonlinear and convective terms leave a small self-equilibrated part.
 * ``scheme="lagged"`` (an option; docs/model.md's scheme is the default "implicit") uses the
   previous step's L^n in the products of eps with L, so the operator is the constant
-  symmetric positive definite K0, Cholesky-factorised once (:mod:`cellshape.cholesky`):
+  symmetric positive definite K0, factorised once as L D L^T (:mod:`cellshape.cholesky`):
   one forward and one backward solve per step, equally first order in dt.
 
 Fast path (``fast=True``, default)

@@ -12,7 +12,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..cholesky import Cholesky
+from ..cholesky import BlockLDL
 from .kernels import _eps_stress
 
 __all__ = ["p1_gradients"]
@@ -227,14 +227,15 @@ class _Assembly:
         return (self._K0 + self._csr(self._scatter(Ke))).tocsr()
 
     def _factorise(self, ec: np.ndarray) -> None:
-        """Factorise K(eps).  Lagged scheme: K0, symmetric positive definite, by Cholesky
-        (:class:`cellshape.cholesky.Cholesky`).  Implicit scheme: K(eps), not symmetric,
-        by sparse LU; the free DOFs are already in a fill-reducing order
-        (:func:`_fill_reducing_order`), so SuperLU keeps the columns as they are."""
+        """Factorise K(eps).  The free DOFs are already in a fill-reducing order, a vertex's
+        two together (:func:`_fill_reducing_order`), which both factorisations keep.
+        Lagged scheme: K0, symmetric positive definite, as L D L^T in the 2x2 blocks of
+        the vertices (:class:`cellshape.cholesky.BlockLDL`).  Implicit scheme: K(eps),
+        not symmetric, by sparse LU."""
         if self.scheme == "lagged":
-            self._lu = Cholesky(self._K0)
+            self._factor = BlockLDL(self._K0, ordered=True)
         else:
-            self._lu = spla.splu(self._assemble(ec).tocsc(), permc_spec="NATURAL")
+            self._factor = spla.splu(self._assemble(ec).tocsc(), permc_spec="NATURAL")
         self.stats.refactorisations += 1
 
     def _inertia_load(self, v: np.ndarray) -> np.ndarray:

@@ -51,8 +51,8 @@ class Substrate(_Assembly, _Solver):
         "implicit" (default, docs/model.md): L = grad v^{n+1} everywhere in the strain update.
         "lagged": the products of eps with L (``skw(L) eps - eps skw(L) - tr(eps) sym(L)``)
         use the previous step's L^n, only the ``sym(L)`` source and the viscous stress
-        use L^{n+1}.  The operator is then the constant, symmetric K0, Cholesky-factorised
-        once: exactly one (forward and backward) solve per step.  Also first order in dt; the two schemes
+        use L^{n+1}.  The operator is then the constant, symmetric K0, factorised once
+        (L D L^T): exactly one (forward and backward) solve per step.  Also first order in dt; the two schemes
         share every steady state (see tests/test_substrate.py for their difference).
 
     State: ``v`` (nv, 2) um/min, ``u`` (nv, 2) um, ``eps`` (ne, 2, 2) (a property; assign
@@ -136,7 +136,7 @@ class Substrate(_Assembly, _Solver):
     def __getstate__(self) -> dict:
         """Picklable state: the factorisation is dropped and rebuilt on load."""
         state = self.__dict__.copy()
-        state.pop("_lu", None)
+        state.pop("_factor", None)
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -149,7 +149,7 @@ class Substrate(_Assembly, _Solver):
     def fresh(self) -> "Substrate":
         """A substrate at rest (v = u = eps = 0, time 0, new statistics) sharing this one's
         operators and factorisation, which a step never changes in place (a refactorisation
-        replaces ``_lu`` on the copy only).  Costs microseconds instead of a set-up."""
+        replaces ``_factor`` on the copy only).  Costs microseconds instead of a set-up."""
         if self._recovery is None:             # depends on the mesh only: built once, shared
             self._recovery = GradientRecovery(self.mesh)
         new = object.__new__(type(self))      # not copy.copy: that pickles (refactorises)

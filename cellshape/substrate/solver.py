@@ -39,7 +39,7 @@ class _Solver:
     def _solve_constant(self, b: np.ndarray) -> np.ndarray:
         """K0 v = b with the stored factorisation of the constant operator (lagged scheme)."""
         st = self.stats
-        x = self._lu.solve(b)
+        x = self._factor.solve(b)
         K0 = self._K0
 
         def residual() -> float:
@@ -111,7 +111,7 @@ class _Solver:
         V[0] = r / beta
         res, y, j = beta, None, 0
         for j in range(m):  # Krylov iterations
-            Z[j] = self._lu.solve(V[j])
+            Z[j] = self._factor.solve(V[j])
             w = self._apply(Z[j], ec)
             Vj = V[: j + 1]
             h = np.einsum("ij,j->i", Vj, w)  # einsum, not BLAS: see _norm
@@ -133,5 +133,5 @@ class _Solver:
         """One triangular solve with the stored factorisation (benchmark 'floor'), free DOFs."""
         if not self.fast:
             raise RuntimeError("Substrate.solve_floor needs the fast path (fast=True)")
-        return self._lu.solve(np.ones(self._nf))
+        return self._factor.solve(np.ones(self._nf))
 
