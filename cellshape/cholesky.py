@@ -34,7 +34,7 @@ The solutions agree with CHOLMOD's to 1e-13 (h = 2) and 1.3e-12 (h = 0.5), relat
 
 Measured and not taken (issue 19; the SNB10 operators at mesh.h = 2 and 0.5, median of
 back-to-back solves): SuperLU's LU (two factors read a step: 0.59 ms for the substrate
-at h = 2); CHOLMOD's supernodal solve (through cvxopt: 0.49 / 9.7 ms for the substrate
+at h = 2 on 2026-12-20, 0.87-0.92 ms in the slow spell of the table above); CHOLMOD's supernodal solve (through cvxopt: 0.49 / 9.7 ms for the substrate
 at h = 2 / 0.5, 0.22 / 2.2 ms for the signal); CHOLMOD in single precision (0.37 /
 7.6 ms: the solve is not bound by the bytes of the values); Intel PARDISO through
 pypardiso (2-4x slower); a scalar numba solve (0.17 against 0.116 ms for the signal); a
@@ -141,9 +141,8 @@ def _blocks(L: sp.coo_matrix, d: np.ndarray):
     raw[which, pos] = data
     col, row = keys // m, keys % m
     lc = l[col]
-    val = raw.copy()
-    val[:, 0] -= lc * raw[:, 1]                       # column 0 of L E^{-1}: c0 - l c1
-    val[:, 2] -= lc * raw[:, 3]
+    raw[:, 0] -= lc * raw[:, 1]                       # column 0 of L E^{-1}: c0 - l c1
+    raw[:, 2] -= lc * raw[:, 3]
     ptr = np.zeros(m + 1, dtype=np.int64)
     np.add.at(ptr, col + 1, 1)
     ptr = np.cumsum(ptr)
@@ -153,9 +152,9 @@ def _blocks(L: sp.coo_matrix, d: np.ndarray):
     dinv[:, 1] = -l / d1
     dinv[:, 2] = -l / d1
     dinv[:, 3] = 1.0 / d1
-    if np.any(ptr > np.iinfo(np.uint32).max):
+    if ptr[-1] > np.iinfo(np.uint32).max:
         raise ValueError("BlockLDL: the factor has more than 2^32 blocks")
-    return ptr.astype(np.uint32), row.astype(np.uint32), val, dinv
+    return ptr.astype(np.uint32), row.astype(np.uint32), raw, dinv
 
 
 @kernel
