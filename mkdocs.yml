@@ -14,6 +14,7 @@ theme:
 
 exclude_docs: |
   hooks.py
+  griffe_docstrings.py
   dask/
 
 hooks:
@@ -47,6 +48,7 @@ plugins:
           paths: [.]
           options:
             docstring_style: numpy
+            extensions: [docs/griffe_docstrings.py:ProseItems]
             show_source: false
             show_root_heading: true
             show_root_full_path: true

@@ -11,6 +11,7 @@ import dataclasses
 import html
 import importlib.util
 import os
+import re
 import subprocess
 import sys
 import types
@@ -41,6 +42,10 @@ def site(tmp_path_factory) -> Path:
                           text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return out
+
+
+def test_readme_gives_the_tested_build_command():
+    assert "python3 -m mkdocs build --strict" in (ROOT / "README.md").read_text(encoding="utf-8")
 
 
 def test_site_builds_strict(site):
@@ -156,3 +161,36 @@ def test_output_reference_shows_every_timeseries_column(site):
     for name in ("microtube_snb10", "migration"):          # a channel; a wound
         for column in runner.columns_for(sc.load(name)):
             assert f"<code>{column}</code>" in text, (name, column)
+
+
+def test_api_reference_documents_every_public_name(site):
+    import cellshape
+
+    text = (site / "reference/api/index.html").read_text(encoding="utf-8")
+    ids = set(re.findall(r'id="(cellshape[\w.]*)"', text))
+    for name in cellshape.__all__:
+        assert any(i.split(".")[-1] == name for i in ids), name
+    for name in ("cellshape.scenario.Scenario.with_", "cellshape.api.Run.nodes",
+                 "cellshape.api.open_run", "cellshape.api.open_montecarlo"):
+        assert name in ids, name
+    # Run's data attributes are documented in its docstring's Attributes section
+    run = text[text.index('id="cellshape.api.Run"'):text.index('id="cellshape.api.Run.nodes"')]
+    for attribute in ("path", "summary", "status", "timeseries", "times", "scenario"):
+        assert f'title="cellshape.api.Run.{attribute}"' in run, attribute
+
+
+def test_docstring_items_in_numpydoc_layout_for_the_site():
+    sys.path.insert(0, str(ROOT / "docs"))
+    try:
+        from griffe_docstrings import rewrite
+    finally:
+        sys.path.remove(str(ROOT / "docs"))
+    text = ("Run it.\n\nParameters\n----------\nout : the run directory, written as\n"
+            "``cellshape run`` writes it.\nseed : int, optional\n    the seed.\n"
+            "gif, plots : write the figures.\n\nReturns\n-------\nRun : the run read\n"
+            "back.\n\nout : not a section item")
+    assert rewrite(text) == (
+        "Run it.\n\nParameters\n----------\nout\n    the run directory, written as\n"
+        "    ``cellshape run`` writes it.\nseed : int, optional\n    the seed.\n"
+        "gif\n    write the figures.\nplots\n    write the figures.\n\nReturns\n-------\n"
+        "Run\n    the run read\n    back.\n\nout : not a section item")
