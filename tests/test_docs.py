@@ -25,6 +25,9 @@ import pytest
 from cellshape import scenario as sc
 
 ROOT = Path(__file__).resolve().parent.parent
+# The README's command (python3 -m mkdocs build --strict). Not -q: with it mkdocs drops
+# the warnings before strict mode counts them, and a broken link passes.
+BUILD = [sys.executable, "-m", "mkdocs", "build", "--strict"]
 
 pytestmark = pytest.mark.skipif(
     importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("mkdocstrings") is None,
@@ -37,8 +40,7 @@ def site(tmp_path_factory) -> Path:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]),
         NO_MKDOCS_2_WARNING="1")
-    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-q",
-                           "-d", str(out)], cwd=ROOT, env=env, capture_output=True,
+    proc = subprocess.run(BUILD + ["-d", str(out)], cwd=ROOT, env=env, capture_output=True,
                           text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return out
@@ -46,6 +48,26 @@ def site(tmp_path_factory) -> Path:
 
 def test_readme_gives_the_tested_build_command():
     assert "python3 -m mkdocs build --strict" in (ROOT / "README.md").read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[a page](nothere.md)", "not found among documentation files"),
+    ("[an anchor](#nothere)", "no such anchor"),
+])
+def test_the_build_fails_on_a_broken_link(tmp_path, text, message):
+    """The command with the site's settings (strict, validation) fails on a broken link."""
+    import yaml
+
+    config = yaml.safe_load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"))
+    small = {"site_name": "t", "docs_dir": "docs", "strict": config["strict"],
+             "validation": config["validation"], "nav": ["index.md"]}
+    (tmp_path / "mkdocs.yml").write_text(yaml.safe_dump(small), encoding="utf-8")
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "index.md").write_text(f"# Home\n\n{text}\n", encoding="utf-8")
+    proc = subprocess.run(BUILD + ["-d", str(tmp_path / "site")], cwd=tmp_path,
+                          env=dict(os.environ, NO_MKDOCS_2_WARNING="1"), capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode != 0 and message in proc.stderr, proc.stderr
 
 
 def test_site_builds_strict(site):
