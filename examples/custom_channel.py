@@ -40,7 +40,8 @@ def main() -> None:
     print("status:", r.status, "| t reached:", summary["t_end"], "min")
     for barrier in summary.get("barriers") or []:
         print(f"barrier {barrier['barrier']}: x {barrier['s0']:g}-{barrier['s1']:g} um, "
-              f"phase 3: {barrier['phase3']}, durations (min): {barrier['phase_durations']}")
+              f"phase 3: {barrier['phase3']}, durations (min): "
+              f"{ {p: d if d is None else round(d, 2) for p, d in barrier['phase_durations'].items()} }")
     ts = r.timeseries
     print("lowest CSI of the cell:", round(ts.csi.min(), 4), "at t =", ts.t[ts.csi.idxmin()], "min")
 
