@@ -20,7 +20,7 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 
 from .. import scenario as sc
-from .. import keypath, shipped
+from .. import keypath, shipped, yamlfile
 from ..errors import ScenarioError
 from ..scenario import Scenario
 from .distributions import Distribution
@@ -301,7 +301,7 @@ def load(path: str | Path) -> MonteCarlo:
     """
     path = shipped.resolve(path)
     source = str(path)
-    raw = sc._read_yaml(path)
+    raw = yamlfile.read(path)
     if not isinstance(raw, dict):
         raise ScenarioError(source, "(top level)", "a YAML mapping of Monte Carlo keys", raw)
     f = sc._Builder(source).build(_MonteCarloFile, raw)
