@@ -2,6 +2,12 @@
 
 A simulator of cell-shape evolution during migration and microchannel transit, after
 Peng, Vermolen & Weihs (2021), thesis chapter 7.  Units: micrometre, minute, kilogram.
+
+The Python API (:mod:`cellshape.api`): `load` a scenario (a file or a shipped name, with
+``--set``-style overrides), change it with `Scenario.with_`, `run` it (a `Run` with
+``.timeseries`` as a pandas DataFrame, ``.summary``, ``.nodes(cell)``, ``.status``), and
+read saved results with `open_run` and `open_montecarlo`.  Every error raised on purpose
+is a `CellshapeError` with a one-line message.
 """
 import logging
 
@@ -11,6 +17,25 @@ from .errors import (CellshapeError, MonteCarloError, OutputConflictError,  # no
                      SimulationError, SolverError)
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+__all__ = ["load", "run", "open_run", "open_montecarlo", "warm_up", "Scenario", "Run",
+           "MonteCarloResult", "CellshapeError", "ScenarioError", "SimulationError",
+           "SolverError", "MonteCarloError", "OutputError", "OutputConflictError"]
+
+_API = {"load", "run", "open_run", "open_montecarlo", "Run", "MonteCarloResult"}
+
+
+def __getattr__(name: str):
+    """The API's names, imported on first use (``import cellshape`` stays light)."""
+    if name in _API:
+        from . import api
+
+        return getattr(api, name)
+    if name == "Scenario":
+        from .scenario import Scenario
+
+        return Scenario
+    raise AttributeError(f"module 'cellshape' has no attribute {name!r}")
 
 
 def warm_up() -> None:

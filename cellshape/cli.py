@@ -38,16 +38,9 @@ def _notify(message: str) -> None:
 
 
 def _is_montecarlo_file(path: str) -> bool:
-    """True for a YAML mapping with the Monte Carlo keys ``base`` and ``parameters``/``variants``."""
-    import yaml
+    from .scenario import is_montecarlo_file
 
-    try:
-        with open(path, encoding="utf-8") as fh:
-            data = yaml.safe_load(fh.read(1_000_000))
-    except (OSError, yaml.YAMLError, UnicodeDecodeError):
-        return False                  # the scenario loader reports it with the key
-    return isinstance(data, dict) and "base" in data and (
-        "parameters" in data or "variants" in data or "samples" in data)
+    return is_montecarlo_file(path)
 
 
 def _cmd_check(args) -> int:
@@ -125,7 +118,8 @@ def _cmd_run(args) -> int:
                                      "--set overrides applied: " + ("; ".join(args.overrides) or "none")])
     status = summary["status"]
     print(f"{status}: {summary['steps']} steps, t = {summary['t_end']:.4g} min, "
-          f"{summary['wall_time_s']:.1f} s wall; results in {out}/")
+          f"{summary['wall_time_s']:.1f} s wall; results in {out}/"
+          + (f" ({summary['reason']})" if status == "completed" and summary.get("reason") else ""))
     if status == "failed":
         print(f"cellshape: run failed: {summary['reason']}", file=sys.stderr)
         return 1

@@ -348,6 +348,9 @@ def _advance(sim: Simulation, rec: Recorder, bar: Progress, stop) -> tuple[str, 
             done = after_step(sim, rec)
             bar.update(sim.step_index)
             if done:
+                if sim.step_index < sim.n_steps:
+                    return "completed", (f"stopped at the channel exit at t = {sim.t:.4g} min "
+                                         f"(step {sim.step_index})"), None
                 break
             if stop is not None and stop.is_set():
                 raise Interrupted()
@@ -522,7 +525,7 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
             snaps = SnapshotWriter(writer.staging)
             fields = VtkWriter(writer.staging, sim, vtk_every) if vtk else None
         rec = Recorder(sim, writer, keep_fields=False, snapshots=snaps, vtk=fields)
-        bar = Progress(sim.n_steps, progress)
+        bar = Progress(sim.n_steps, progress, describe=lambda: f"t = {sim.t:.4g} min")
     summary, error, data_done = None, None, False
 
     def finish_data() -> None:
@@ -538,7 +541,7 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
     try:
         status, reason, error = _advance(sim, rec, bar, stop)
         with signals_deferred():
-            bar.close()
+            bar.close(reason if status == "completed" and reason else "")
             summary = summarise(sim, rec, status, reason, wallclock.perf_counter() - start)
         if writer is None:
             return summary, rec

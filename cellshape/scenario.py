@@ -333,7 +333,31 @@ class Scenario:
         return getattr(self.cell_defaults, name) if own is None else own
 
     def replace(self, **changes) -> "Scenario":
+        """A copy with top-level fields replaced, unchecked (internal use: a run's seed or
+        name).  To change a scenario, use `with_`, which checks as ``--set`` does."""
         return dataclasses.replace(self, **changes)
+
+    def with_(self, overrides: typing.Sequence[str] = (), /, **changes) -> "Scenario":
+        """A new scenario with values changed at key paths, checked exactly as ``--set``.
+
+        `overrides` are ``"key.path=value"`` strings (the value read as YAML);
+        `changes` map key paths to Python values: ``s.with_(**{"cells[0].E_c": 3,
+        "time.t_end": 5})``.  Raises the one-line `ScenarioError` that ``--set`` gives,
+        e.g. for ``time.dt = -0.1``.
+        """
+        import json
+
+        assignments = list(overrides)
+        for key, value in changes.items():
+            try:
+                text = json.dumps(value, allow_nan=False)
+            except (TypeError, ValueError):
+                raise ScenarioError(getattr(self, "_source", "<scenario>"), key,
+                                    "a number, string, boolean, list or mapping", value) from None
+            assignments.append(f"{key}={text}")
+        source = getattr(self, "_source", "<scenario>")
+        return from_data(self.to_dict(), source, assignments,
+                         getattr(self, "_limits", None))
 
     def to_dict(self) -> dict:
         """Plain data; a source placed with ``at`` is written without its computed x, y
@@ -635,6 +659,8 @@ def from_data(data: Any, source: str = "<scenario>", overrides: typing.Sequence[
     _check_scenario(scenario, builder.fail, warn)
     if limits is not None:
         check_limits(scenario, limits, where)
+    object.__setattr__(scenario, "_source", source)     # what `with_` names in its errors
+    object.__setattr__(scenario, "_limits", limits)
     return scenario
 
 
@@ -647,6 +673,18 @@ def load(path: str | Path, overrides: typing.Sequence[str] = (),
     """
     path = shipped.resolve(path)
     return from_data(_read_yaml(path), str(path), overrides, limits)
+
+
+def is_montecarlo_file(path: str | Path) -> bool:
+    """True for a YAML mapping (a file, or a shipped file by name) with the Monte Carlo keys
+    ``base`` and ``parameters``, ``variants`` or ``samples``: what `cellshape check` and
+    `cellshape run` tell apart from a scenario."""
+    try:
+        data = _read_yaml(shipped.resolve(path))
+    except ScenarioError:
+        return False                  # the scenario loader reports it with the key
+    return isinstance(data, dict) and "base" in data and (
+        "parameters" in data or "variants" in data or "samples" in data)
 
 
 def loads(text: str, source: str = "<string>", overrides: typing.Sequence[str] = (),
