@@ -12,7 +12,8 @@ the mean phase durations (min, from the samples as a pandas DataFrame).
 Writes ``small_mc.yaml``, ``small_mc/`` (samples.jsonl, summary.json, the plots) and
 ``small_mc.csv`` (the table). With CELLSHAPE_EXAMPLE_SHORT=1 it runs two samples per
 variant of 0.5 min of model time each on one worker, without plots (a smoke test: no
-cell reaches the barrier), instead of 8 samples of the whole transit (40 min).
+cell reaches the barrier), instead of 8 samples per variant of the whole transit (the run
+ends at the channel exit, at most 40 min of model time).
 
     python3 examples/small_montecarlo.py
 """
