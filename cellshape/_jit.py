@@ -29,7 +29,7 @@ def kernel(fn=None, *, inline: bool = False):
     every caller.  A call to a separately compiled function is not inlined by LLVM, and
     the caller passes its arrays to it as reference-counted structs on every call:
     40 corner-cut tests of an edge loop took 2.9 us against 0.8 us with the helper's
-    ``_minimum`` inlined (timeit, 2026-12-20); in a SNB10 sample hold_edges went from
+    ``_minimum`` inlined (timeit); in a SNB10 sample hold_edges went from
     13.6 to 10 us a step and constrain_step from 8.7 to 6.2 us.  Same arithmetic either
     way (no fastmath).  The price: the first compilation of the kernels (the warm-up on
     a new installation) took ~30 s instead of ~22 s.  Helpers called once per kernel

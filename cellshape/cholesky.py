@@ -14,11 +14,11 @@ blocks are those of the vertex graph.  The signal's unknowns are paired in the o
 elimination; the zeros that fill its blocks (~40% more values) cost less than the
 indices they replace.
 
-Why a solve of our own (issue 19).  A triangular solve does 2 flops per value of L and
+Why a solve of our own.  A triangular solve does 2 flops per value of L and
 reads one index and one value for them: scalar sparse solves (CHOLMOD's simplicial
 solve, SuperLU's, a plain numba loop) are bound by the indexing, ~0.6-1.1 ns a value on
 this 2-core machine; in 2x2 blocks with 32-bit indices they are ~0.4 ns.  Measured
-(2026-12-23, ``benchmarks/factorisations.py``: median of back-to-back solves of the SNB10
+(``benchmarks/factorisations.py``: median of back-to-back solves of the SNB10
 operators; CHOLMOD = cholespy's simplicial LL^T in METIS order, the factor used before):
 
 ======================  ===========  ==============  ==================
@@ -32,9 +32,9 @@ signal (0.5)            27835        1.2             1.1
 
 The solutions agree with CHOLMOD's to 1e-13 (h = 2) and 1.3e-12 (h = 0.5), relative.
 
-Measured and not taken (issue 19; the SNB10 operators at mesh.h = 2 and 0.5, median of
+Measured and not taken (the SNB10 operators at mesh.h = 2 and 0.5, median of
 back-to-back solves): SuperLU's LU (two factors read a step: 0.59 ms for the substrate
-at h = 2 on 2026-12-20, 0.87-0.92 ms in the slow spell of the table above); CHOLMOD's supernodal solve (through cvxopt: 0.49 / 9.7 ms for the substrate
+at h = 2, 0.87-0.92 ms in the slow spell of the table above); CHOLMOD's supernodal solve (through cvxopt: 0.49 / 9.7 ms for the substrate
 at h = 2 / 0.5, 0.22 / 2.2 ms for the signal); CHOLMOD in single precision (0.37 /
 7.6 ms: the solve is not bound by the bytes of the values); Intel PARDISO through
 pypardiso (2-4x slower); a scalar numba solve (0.17 against 0.116 ms for the signal); a

@@ -62,8 +62,11 @@ def _cmd_check(args) -> int:
             raise ScenarioError(args.scenario, "--set", "no --set for a Monte Carlo file "
                                 "(its `set:` key overrides the base scenario)")
         mc = montecarlo.load(args.scenario)       # checks every variant and distribution
-        print(f"# {args.scenario}: a valid Monte Carlo file ({mc.samples} samples per variant; "
-              f"variants: {', '.join(mc.variants)}); run it with `cellshape montecarlo`.")
+        groups = ", ".join(dict.fromkeys(v.group or v.name for v in mc.variants.values()))
+        points = f", {len(mc.variants)} sweep points" if mc.sweep else ""
+        print(f"# {args.scenario}: a valid Monte Carlo file ({mc.samples} samples per "
+              f"{'point' if mc.sweep else 'variant'}; variants: {groups}{points}); run it with "
+              "`cellshape montecarlo`.")
         print(f"# Its base scenario {mc.base}, resolved (before the file's `set` and draws):")
         scenario = load(Path(mc.base))
     if args.explain:
@@ -195,9 +198,9 @@ def _cmd_montecarlo(args) -> int:
     if args.variants is not None:
         variants = [v.strip() for v in args.variants.split(",") if v.strip()]
         for v in variants:
-            if v not in mc.variants:
-                raise ScenarioError("--variants", v, f"a variant of {args.mc} "
-                                    f"(one of {', '.join(mc.variants)})")
+            if v not in mc.variants and v not in {x.group for x in mc.variants.values()}:
+                raise ScenarioError("--variants", v, f"a variant of {args.mc} (one of "
+                                    f"{', '.join(dict.fromkeys(x.group or x.name for x in mc.variants.values()))})")
     if args.samples is not None and args.samples < 1:
         raise ScenarioError("--samples", "", "an integer >= 1", args.samples)
     if args.workers is not None and args.workers < 1:

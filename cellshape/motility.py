@@ -200,7 +200,7 @@ class FixedVelocity:
 
         :func:`active_velocity`'s arithmetic with the direction normalised once (its
         ``e / norm``, `_unit`) and the rows filled in place of np.tile: ~5-7.5 us a call
-        against ~11 us (timeit, 40 nodes, 2026-12-20; ~3 us of it the shape factor).
+        against ~11 us (timeit, 40 nodes; ~3 us of it the shape factor).
         """
         e, norm = self._unit
         out = np.empty((cell.n_nodes, 2))

@@ -1,4 +1,4 @@
-"""Whole-scenario rules of the channel profile and of the sources placed on it (issue 18),
+"""Whole-scenario rules of the channel profile and of the sources placed on it,
 for :mod:`cellshape.scenario`: the profile's keys, its fit in the domain and its wall
 solids (to refuse cells overlapping a wall), the ``at: channel_exit`` placement of a
 source, the refusal of a chemotactic source short of the exit, and the run name that

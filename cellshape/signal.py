@@ -27,7 +27,7 @@ for D ~ 200 um^2/min.  Point sources are taken at their positions and rates of t
 time level (the caller passes them); a source outside the domain is clamped to the
 nearest boundary point (:func:`cellshape.coupling.locate`).
 
-Cost (issue 7): the convection load is a compiled grid stencil (`_GridConvection`; the
+Cost: the convection load is a compiled grid stencil (`_GridConvection`; the
 reference is the scikit-fem form :func:`cellshape.reference.convection`), skipped where v = 0 (it is exactly
 zero there), and the point-source load is cached while the sources and rates stay the
 same; the recovered grad c is evaluated only at the vertices around the sampled points.

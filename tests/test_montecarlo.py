@@ -646,18 +646,20 @@ def test_one_sample_of_the_thesis_monte_carlo_runs_through(tmp_path):
     assert out["transit_complete"] and all(out["phase_durations"][p] is not None for p in "124")
 
 
-def test_progress_bar_follows_the_terminal_by_default():
+def test_progress_is_a_bar_on_a_terminal_and_lines_elsewhere_by_default():
     import io
 
-    from cellshape.progress import Progress        # one bar for runs and Monte Carlo
+    from cellshape.progress import Progress        # one display for runs and Monte Carlo
 
-    assert Progress(10, None, unit="samples").enabled == sys.stderr.isatty()
+    bar = Progress(10, None, unit="samples")
+    assert bar.enabled and bar.tty == sys.stderr.isatty()
+    assert not Progress(10, False, unit="samples").enabled
     stream = io.StringIO()
-    bar = Progress(3, True, stream=stream, unit="samples")
+    bar = Progress(3, None, stream=stream, unit="samples")
     for done, failed in ((1, 0), (2, 1), (3, 1)):
         bar.update(done, f", {failed} failed")
     bar.close()
-    assert "3/3 samples, 1 failed" in stream.getvalue()
+    assert "cellshape: 3/3 samples (100%), 1 failed" in stream.getvalue()
 
 
 def test_local_workers_run_without_dask_malloc_trim_threshold():

@@ -18,8 +18,8 @@ Wall rule (docs/model.md section 2, a decision of the project):
   the reservoir to the LC width.  Nearest-point projection onto the step faces is
   deliberately not used: with it a 9 um cell driven by beta_0 = 10 against springs
   E_c = 5 can never enter a 3.3 um gap.
-* the walls hold the polygon's *edges*, not only its nodes (issue 13,
-  :func:`hold_edges`): an edge whose end nodes are in the channel may still cross a
+* the walls hold the polygon's *edges*, not only its nodes
+  (:func:`hold_edges`): an edge whose end nodes are in the channel may still cross a
   section boundary farther from the axis than the narrower width allows, cutting the
   wall's corner (before this rule up to 6.3 um^2 of the cell lay inside the solid in
   ~35-45% of the frames of ``microtube_snb10.yaml``, seeds 1-4).  Such an edge is put on
@@ -33,7 +33,7 @@ Wall rule (docs/model.md section 2, a decision of the project):
   ``corner``) and, at its end nodes, for the friction of Eq 7.14 (:func:`constrain_step`,
   ``corner``).
 
-Profiles (issue 18): w(x) is piecewise *linear* - segments of constant width or linear
+Profiles: w(x) is piecewise *linear* - segments of constant width or linear
 tapers (:class:`Channel` ``sections``), the SNB device being the shorthand of three of
 them - so a wall may slope.  On a sloped wall the node rule is still the squeeze
 (n_ob = +-e_y, tau = e_x, a node ending inside is clamped vertically onto the wall; the

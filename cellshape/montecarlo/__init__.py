@@ -23,6 +23,18 @@ The Monte Carlo file (YAML)::
         parameters: {motility.V: {uniform: [6, 15]}}
     outputs: [phase3, phase_durations, max_fallback, transit_complete, hertz_load_max_kpa_um]
     tolerances: [0.1, 0.25, 0.5, 1.0, 2.0]   # P(phase 3) against the tolerance (um)
+    sweep:                              # optional: one result per point of the grid
+      cells[0].E_c: [1, 3, 8]           # key path -> values; several keys: their grid
+
+A sweep turns each variant into one variant per point of the grid of the swept values
+(named by its values: ``cells[0].E_c=3``, or ``v10: cells[0].E_c=3`` when the file has
+variants), each with ``samples`` samples and a summary of its own; a swept key is set
+after the variant's ``set`` and may not also be drawn.  Seeds follow the point's name, so
+adding a value to the sweep runs only the new points' samples.  Per-cell outputs
+(``csi_min``, ``csi``, ``area_ratio``, ``area``, ``barriers_passed``,
+``differentiation_weight``: the run summary's ``cells`` entries) are recorded as one value
+per cell and summarised per cell; ``sweep_<quantity>.png`` plots each quantity against one
+swept key (a line per variant, intervals) or two (a heat map per variant).
 
 Distributions (one key each): ``uniform: [low, high]``; ``normal: {mean, sd}``;
 ``lognormal: {mean, sd}`` (of the log); ``fixed: [v0, v1, ...]`` (sample i takes

@@ -15,7 +15,7 @@ from ..output import jsonable, write_json_atomic
 from ..progress import Progress
 from ..warmup import warm_up
 from .plots import write_plots
-from .spec import MAX_SAMPLES, MonteCarlo, Sample
+from .spec import CELL_OUTPUTS, MAX_SAMPLES, MonteCarlo, Sample
 from .store import SAMPLES_FILE, _Appender, _lock, read_samples
 from .summary import summarise
 
@@ -44,12 +44,19 @@ def run_sample(scenario_data: dict, seed: int, outputs: Sequence[str],
                                   progress=False, fields_read=False)
         status = summary["status"]
         error = summary.get("reason") if status != "completed" else None
-        values = {k: jsonable(summary.get(k)) for k in outputs}
+        values = {k: jsonable(_output(summary, k)) for k in outputs}
     except Exception as err:  # noqa: BLE001 - a failed sample is data, the run goes on
         status, error, values = "error", f"{type(err).__name__}: {err}", None
     return {"status": status, "error": error, "outputs": values,
             "wall_time_s": wallclock.perf_counter() - start}
 
+
+
+def _output(summary: dict, key: str):
+    """The run summary's value `key`; for a per-cell value (`CELL_OUTPUTS`), one per cell."""
+    if key in CELL_OUTPUTS:
+        return [cell.get(key) for cell in summary.get("cells") or []]
+    return summary.get(key)
 
 
 #: Dask settings of the local cluster's workers (the same as ``docs/dask/cellshape.yaml``,
@@ -114,11 +121,7 @@ def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
     from every sample in the file, also when interrupted, and returns the summary.
     """
     out = Path(out_dir)
-    names = list(mc.variants) if variants is None else list(variants)
-    for v in names:
-        if v not in mc.variants:
-            raise ScenarioError(mc.source, "variants", f"a variant of the file (one of "
-                                f"{', '.join(mc.variants)})", v)
+    names = mc.select(variants)
     n = mc.samples if samples is None else int(samples)
     if not 1 <= n <= MAX_SAMPLES:
         raise ScenarioError("--samples", "", f"an integer in [1, {MAX_SAMPLES}]", n)

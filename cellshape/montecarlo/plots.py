@@ -143,5 +143,9 @@ def write_plots(mc: MonteCarlo, summary: dict, out: Path, samples: int,
         if durations:
             written.append(plot_durations(durations, out / "phase_durations.png",
                                           f"{mc.name}: phase durations"))
+    if mc.sweep:
+        from .sweep_plots import plot_sweep
+
+        written += plot_sweep(summary, out)
     return written
 

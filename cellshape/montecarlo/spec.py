@@ -9,6 +9,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import hashlib
+import itertools
 import json
 import re
 import types
@@ -32,6 +33,11 @@ CHANNEL_OUTPUTS = ("phase3", "phase_durations", "phase_intervals", "phase_events
                    "phase3_tolerance", "max_fallback", "transit_complete", "hertz_load_max_kpa_um",
                    "wall_stress_max_kpa", "barriers")
 GENERAL_OUTPUTS = ("steps", "t_end", "cells", "sources_on", "wound_area_ratio")
+#: Per-cell values of the run summary's ``cells`` entries: recorded as one value per cell.
+CELL_OUTPUTS = ("csi_min", "csi", "area_ratio", "area", "barriers_passed",
+                "differentiation_weight")
+#: Points of a sweep at most (the grid of every swept key's values, times the variants).
+MAX_POINTS = 1000
 DEFAULT_OUTPUTS = ("phase3", "phase_durations", "max_fallback", "transit_complete",
                    "hertz_load_max_kpa_um", "wall_stress_max_kpa")
 _NAME = re.compile(r"^[A-Za-z0-9_-]+$")
@@ -108,6 +114,9 @@ class _MonteCarloFile:
         "the mechanisms (default: one variant, base)")
     outputs: list[str] | None = sc._f(None, _nonempty("a non-empty list of output names"),
                                       "run summary keys recorded per sample")
+    sweep: dict[str, Any] | None = sc._f(None, _nonempty("a non-empty mapping of key paths "
+                                          "to lists of values"),
+                                          "scenario key path -> values: one point each (grid)")
     tolerances: list[float] = sc._f(list(DEFAULT_TOLERANCES), sc._check(
         "a non-empty list of tolerances >= 0 (um)", lambda v: len(v) > 0 and min(v) >= 0),
         "fall-back tolerances of the P(phase 3) curve (um)")
@@ -131,6 +140,8 @@ class Variant:
     scenario: Scenario                   # the same, built and checked
     distributions: dict                  # canonical key path -> Distribution
     fingerprint: str
+    group: str = ""                      # the file's variant a sweep point belongs to
+    point: dict = dataclasses.field(default_factory=dict)   # swept key path -> value
 
     @property
     def tolerance(self) -> float | None:
@@ -160,6 +171,7 @@ class MonteCarlo:
     variants: dict                      # name -> Variant, in file order
     outputs: tuple
     tolerances: tuple
+    sweep: dict = dataclasses.field(default_factory=dict)   # key path -> values (as given)
 
     @property
     def fingerprints(self) -> dict[str, str]:
@@ -181,6 +193,23 @@ class MonteCarlo:
             drawn[key] = value
         data["seed"] = seed
         return Sample(variant, int(index), seed, drawn, data)
+
+    def select(self, names: Sequence[str] | None) -> list[str]:
+        """The variants (sweep points) `names` asks for: all by default; a name of the
+        file's variants selects every point of it."""
+        if names is None:
+            return list(self.variants)
+        groups = {}
+        for v in self.variants.values():
+            groups.setdefault(v.group or v.name, []).append(v.name)
+        out = []
+        for name in names:
+            chosen = [name] if name in self.variants else groups.get(name)
+            if not chosen:
+                raise ScenarioError(self.source, "variants", "a variant of the file (one of "
+                                    f"{', '.join(groups)})", name)
+            out += [c for c in chosen if c not in out]
+        return out
 
     def plan(self, variants: Sequence[str] | None = None, samples: int | None = None
              ) -> Iterator[tuple[str, int]]:
@@ -293,6 +322,73 @@ def _check_names(source: str, key: str, mapping: dict) -> None:
             raise ScenarioError(source, f"{key}.{name}", "a variant name of letters, digits, _ and -", name)
 
 
+def _check_draws(data: dict, dists: dict, source: str, prefix: str, where: str = "") -> None:
+    """Build the scenario with each value each distribution can take, alone, then with
+    every distribution at its first value: a bad draw fails at load, not in a sample."""
+    for p, (dist, k) in dists.items():
+        for value in dist.candidates():              # each value the draws can take, alone
+            trial = copy.deepcopy(data)
+            keypath.assign(trial, keypath.parse(p, source, k), value, source, merge=True)
+            try:
+                _build(trial, source)
+            except ScenarioError as err:
+                context = None if err.key == p and not where else f"{where}with {p} = {value!r}: "
+                raise _remap(err, source, f"{k}.{dist.kind}", context) from None
+    if dists:                                        # and all together
+        trial = copy.deepcopy(data)
+        for p, (dist, k) in dists.items():
+            keypath.assign(trial, keypath.parse(p, source, k), dist.candidates()[0], source,
+                           merge=True)
+        try:
+            _build(trial, source)
+        except ScenarioError as err:
+            raise _remap(err, source, f"{prefix}parameters",
+                         f"{where}with every distribution at its first value: ") from None
+
+
+def _points(sweep: dict | None, scenario: Scenario, data: dict, dists: dict, source: str,
+            prefix: str) -> Iterator[tuple[dict, dict, Scenario]]:
+    """(point, data, scenario) for each point of the sweep's grid over one variant (one
+    point, {}, without a sweep); each point's scenario is built and checked."""
+    if not sweep:
+        _check_draws(data, dists, source, prefix)
+        yield {}, data, scenario
+        return
+    keys = []
+    for path, values in sweep.items():
+        k = f"sweep.{path}"
+        parts = keypath.parse(path, source, k)
+        _leaf_type(scenario, parts, source, k, section_ok=False)
+        canonical = keypath.format(parts)
+        if canonical in dists:
+            raise ScenarioError(source, k, f"a key that is not drawn ({canonical} has a "
+                                "distribution in parameters)")
+        if not isinstance(values, list) or not values:
+            raise ScenarioError(source, k, "a non-empty list of values", values)
+        if len({json.dumps(v, sort_keys=True) for v in values}) != len(values):
+            raise ScenarioError(source, k, "each value once", values)
+        keys.append((canonical, parts, k, values))
+    for choice in itertools.product(*(range(len(values)) for *_, values in keys)):
+        trial, applied, point = copy.deepcopy(data), [], {}
+        for (canonical, parts, k, values), j in zip(keys, choice):
+            keypath.assign(trial, parts, values[j], source, merge=True)
+            applied.append((parts, f"{k}[{j}]"))
+            point[canonical] = values[j]
+        built = _check_built(trial, applied, source, "sweep")
+        pdata = built.to_dict()
+        _check_draws(pdata, dists, source, prefix, f"at the sweep point {point}: ")
+        yield point, pdata, built
+
+
+def _point_name(variant: str, point: dict, implicit: bool) -> str:
+    """A sweep point's name (its seeds' stream): its values, after its variant's name
+    unless the file has no variants; stable when points are added to the sweep."""
+    if not point:
+        return variant
+    label = ", ".join(f"{k}={json.dumps(v)}" for k, v in point.items())
+    return label if implicit else f"{variant}: {label}"
+
+
 def load(path: str | Path) -> MonteCarlo:
     """Read and check a Monte Carlo file; build one scenario per variant to check it.
 
@@ -330,9 +426,9 @@ def load(path: str | Path) -> MonteCarlo:
     if outputs is None:
         outputs = list(DEFAULT_OUTPUTS) if common.channel is not None else ["steps", "t_end"]
     for i, o in enumerate(outputs):
-        if o not in CHANNEL_OUTPUTS + GENERAL_OUTPUTS:
+        if o not in CHANNEL_OUTPUTS + GENERAL_OUTPUTS + CELL_OUTPUTS:
             raise ScenarioError(source, f"outputs[{i}]", "one of "
-                                + ", ".join(CHANNEL_OUTPUTS + GENERAL_OUTPUTS), o)
+                                + ", ".join(CHANNEL_OUTPUTS + GENERAL_OUTPUTS + CELL_OUTPUTS), o)
         if outputs.index(o) != i:
             raise ScenarioError(source, f"outputs[{i}]", "each output once", o)
     tolerances = tuple(f.tolerances)
@@ -362,38 +458,26 @@ def load(path: str | Path) -> MonteCarlo:
             if shadow:
                 raise ScenarioError(source, k, f"a key that takes effect ({shadow} of the base "
                                     "scenario overrides it; draw that instead)")
-            for value in dist.candidates():          # each value the draws can take, alone
-                trial = copy.deepcopy(data)
-                keypath.assign(trial, keypath.parse(p, source, k), value, source, merge=True)
-                try:
-                    _build(trial, source)
-                except ScenarioError as err:
-                    context = None if err.key == p else f"with {p} = {value!r}: "
-                    raise _remap(err, source, f"{k}.{dist.kind}", context) from None
-        if dists:                                    # and all together
-            trial = copy.deepcopy(data)
-            for p, (dist, k) in dists.items():
-                keypath.assign(trial, keypath.parse(p, source, k), dist.candidates()[0], source,
-                               merge=True)
-            try:
-                _build(trial, source)
-            except ScenarioError as err:
-                raise _remap(err, source, f"{prefix}parameters",
-                             "with every distribution at its first value: ") from None
-        for i, o in enumerate(outputs):
-            if o in CHANNEL_OUTPUTS and scenario.channel is None:
-                raise ScenarioError(source, f"outputs[{i}]", f"an output the scenario gives "
-                                    f"({o} needs a channel; variant {vname} has none)", o)
-        stream = _stream(vname)
-        if stream in streams:  # pragma: no cover - a 1 in 4e9 accident
-            raise ScenarioError(source, f"variants.{vname}", f"a name whose seed stream differs "
-                                f"from variant {streams[stream]}'s (rename one)")
-        streams[stream] = vname
         plain = {p: d for p, (d, _) in dists.items()}
-        variants[vname] = Variant(vname, vf.description, stream, data, scenario, plain,
-                                  _fingerprint(vname, data, plain, seed, outputs))
+        for point, pdata, pscenario in _points(f.sweep, scenario, data, dists, source, prefix):
+            pname = _point_name(vname, point, f.variants is None)
+            for i, o in enumerate(outputs):
+                if o in CHANNEL_OUTPUTS and pscenario.channel is None:
+                    raise ScenarioError(source, f"outputs[{i}]", f"an output the scenario "
+                                        f"gives ({o} needs a channel; variant {pname} has none)", o)
+            stream = _stream(pname)
+            if stream in streams:  # pragma: no cover - a 1 in 4e9 accident
+                raise ScenarioError(source, f"variants.{vname}", f"a name whose seed stream "
+                                    f"differs from variant {streams[stream]}'s (rename one)")
+            streams[stream] = pname
+            variants[pname] = Variant(pname, vf.description, stream, pdata, pscenario, plain,
+                                      _fingerprint(pname, pdata, plain, seed, outputs),
+                                      group=vname, point=point)
+    if len(variants) > MAX_POINTS:
+        raise ScenarioError(source, "sweep", f"at most {MAX_POINTS} points (variants times the "
+                            "grid of the swept values)", len(variants))
     return MonteCarlo(name=name, description=f.description, source=source, base=str(base_path),
                       seed=seed, samples=samples, variants=variants, outputs=tuple(outputs),
-                      tolerances=tolerances)
+                      tolerances=tolerances, sweep=dict(f.sweep or {}))
 
 

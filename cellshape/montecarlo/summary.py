@@ -101,6 +101,7 @@ def summarise(mc: MonteCarlo, records: Iterable[dict], samples: int | None = Non
             p = float(np.mean([bool(r["outputs"]["phase3"]) for r in ok]))
             entry["p_phase3"] = p
             entry["mc_error"] = float(mc_error(p, len(ok)))
+            entry["wilson_95"] = list(wilson_interval(round(p * len(ok)), len(ok)))
         if ok and "transit_complete" in mc.outputs:
             entry["n_transit_complete"] = int(sum(bool(r["outputs"]["transit_complete"]) for r in ok))
         if ok and "max_fallback" in mc.outputs:
@@ -118,20 +119,35 @@ def summarise(mc: MonteCarlo, records: Iterable[dict], samples: int | None = Non
             entry["phase_durations_over"] = f"{over} ({len(chosen)} samples)"
         if ok and "barriers" in mc.outputs:
             entry["barriers"] = _per_barrier(ok)
-        scalars = {}
+        scalars, per_cell = {}, {}
         for o in mc.outputs:
             if o in ("phase3", "phase_durations", "phase_intervals", "phase_events",
                      "transit_complete", "cells", "sources_on", "barriers"):
                 continue
             values = [r["outputs"].get(o) for r in ok]
-            if values and all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
-                              for v in values):
+            if values and all(_number(v) for v in values):
                 scalars[o] = _stats(values)
+            elif values and all(isinstance(v, list) and all(map(_number, v)) for v in values):
+                cells = max(len(v) for v in values)        # a per-cell output: per cell
+                per_cell[o] = [_stats([v[c] if c < len(v) else None for v in values])
+                               for c in range(cells)]
         entry["outputs"] = scalars
+        if per_cell:
+            entry["cell_outputs"] = per_cell
+        if variant.point:
+            entry["point"] = dict(variant.point)
+            entry["group"] = variant.group
         wall = [r["wall_time_s"] for r in recs if r["wall_time_s"] is not None]
         entry["wall_time_s"] = {"total": float(sum(wall)),
                                 "mean": float(np.mean(wall)) if wall else None}
         out["variants"][name] = entry
+    if mc.sweep:
+        out["sweep"] = {"keys": list(mc.sweep), "values": {k: list(v) for k, v in mc.sweep.items()},
+                        "groups": list(dict.fromkeys(v.group for v in mc.variants.values()))}
     return out
+
+
+def _number(v) -> bool:
+    return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
 
 
