@@ -133,8 +133,13 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_status(args) -> int:
+    from .montecarlo.store import is_store, store_status
     from .output import run_status
 
+    if is_store(args.dir):
+        code, line = store_status(args.dir)
+        print(line)
+        return code
     status, summary = run_status(args.dir)
     line = f"{args.dir}: {status}"
     if status == "killed":
@@ -160,6 +165,12 @@ def _not_running(directory: str) -> None:
     try:
         status, summary = run_status(directory)
     except OutputError:
+        from .montecarlo.store import is_store
+
+        if is_store(directory):
+            raise OutputConflictError(directory, "is a Monte Carlo store, not a run directory: "
+                                      "`cellshape montecarlo FILE --out DIR` draws its figures "
+                                      "(`cellshape status DIR` reports its samples)") from None
         return                          # not a run directory: rundata.load says what is missing
     if status == "running":
         raise OutputConflictError(directory, f"a cellshape run (pid {summary.get('pid')}) is "
@@ -223,7 +234,8 @@ def _cmd_montecarlo(args) -> int:
     try:
         summary = montecarlo.run(mc, out, samples=args.samples, workers=args.workers,
                                  scheduler=args.scheduler, variants=variants,
-                                 progress=False if args.quiet else None, plots=not args.no_plots)
+                                 progress=False if args.quiet else None, plots=not args.no_plots,
+                                 repair=args.repair)
     finally:
         signal.signal(signal.SIGTERM, previous)
     for name, entry in summary["variants"].items():
@@ -344,7 +356,8 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help="status of a run directory: completed, failed, "
                                       "interrupted, running, or killed (exit 0 only for "
                                       "completed or running)")
-        p.add_argument("dir", help="a directory written by `cellshape run`")
+        p.add_argument("dir", help="a directory written by `cellshape run` (or a Monte Carlo "
+                                   "store: its samples per variant, verified)")
         p.set_defaults(func=_cmd_status)
 
     p = sub.add_parser("plot", help="draw every figure of a run from its directory's files")
@@ -374,6 +387,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="address of an existing Dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--variants", help="comma-separated variants to run (default: all)")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
+    p.add_argument("--repair", action="store_true",
+                   help="drop the bad records of DIR's samples.jsonl (damaged, changed, "
+                        "duplicated, of a wrong seed) and run their samples again")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_montecarlo)
 

@@ -10,18 +10,17 @@ from pathlib import Path
 from typing import Sequence
 
 from .. import scenario as sc
-from ..errors import MonteCarloError, ScenarioError
-from ..output import jsonable, write_json_atomic
+from ..errors import MonteCarloError, OutputError, ScenarioError
+from ..output import jsonable, output_error, write_json_atomic
 from ..progress import Progress
 from ..warmup import warm_up
 from .plots import write_plots
 from .spec import MAX_SAMPLES, MonteCarlo, Sample
-from .store import SAMPLES_FILE, _Appender, _lock, read_samples
+from .store import (LOCK_FILE, MC_KIND, SAMPLES_FILE, SUMMARY_FILE, _Appender, _lock, check_out,
+                    read_samples, repair as repair_store)
 from .summary import summarise
 
 log = logging.getLogger(__name__)
-
-SUMMARY_FILE = "summary.json"
 IN_FLIGHT_PER_WORKER = 4
 
 
@@ -104,13 +103,16 @@ def _open_client(workers: int | None, scheduler: str | None):
 def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
         workers: int | None = None, scheduler: str | None = None,
         variants: Sequence[str] | None = None, progress: bool | None = None,
-        plots: bool = True, experiment: dict | None = None) -> dict:
+        plots: bool = True, experiment: dict | None = None, repair: bool = False) -> dict:
     """Run (or resume) the Monte Carlo `mc` on Dask, streaming samples to `out_dir`.
 
     samples : samples per variant (default the file's); workers : processes of the local
     cluster (default os.cpu_count()); scheduler : address of an existing Dask scheduler
-    (instead of a local cluster); variants : names to run (default all).  Samples
-    already in ``out_dir/samples.jsonl`` are skipped.  Writes summary.json (and plots)
+    (instead of a local cluster); variants : names to run (default all).  `out_dir` must
+    be absent, empty or a store of this Monte Carlo (`store.check_out`: nothing is
+    written otherwise).  Samples already in ``out_dir/samples.jsonl`` are verified and
+    skipped; a bad record stops the run (`OutputError`) unless ``repair``: then the bad
+    records are dropped and their samples run again.  Writes summary.json (and plots)
     from every sample in the file, also when interrupted, and returns the summary.
     """
     out = Path(out_dir)
@@ -122,11 +124,23 @@ def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
     n = mc.samples if samples is None else int(samples)
     if not 1 <= n <= MAX_SAMPLES:
         raise ScenarioError("--samples", "", f"an integer in [1, {MAX_SAMPLES}]", n)
-    out.mkdir(parents=True, exist_ok=True)
+    source = Path(mc.source)
+    own = (source.name,) if source.parent.resolve() == out.resolve() else ()
+    check_out(out, own)                  # before anything is written: a foreign
+    try:                                 # directory is left as it was
+        out.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise OutputError(str(out), "exists and is not a directory") from None
+    except OSError as err:
+        raise output_error(err, out) from None
     path = out / SAMPLES_FILE
     lock = _lock(out)
     try:
-        records = read_samples(path, repair=True, variants=mc.fingerprints)
+        check_out(out, own + (LOCK_FILE,))                   # and again under the lock
+        if repair:
+            repair_store(path, mc.fingerprints, mc.seed)
+        records = read_samples(path, variants=mc.fingerprints, root_seed=mc.seed,
+                               truncate_torn=True)
         done: set[tuple[str, int]] = set()
         failed = 0
         for r in records:
@@ -141,10 +155,13 @@ def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
             interrupted = _execute(mc, todo, path, workers, scheduler,
                                    Progress(total, progress, unit="samples", done=len(done)),
                                    failed)
-        summary = summarise(mc, read_samples(path, variants=mc.fingerprints), n)
-        write_json_atomic(out / SUMMARY_FILE, summary)
-        if plots:
-            write_plots(mc, summary, out, n, experiment=experiment)
+        summary = summarise(mc, read_samples(path, variants=mc.fingerprints, root_seed=mc.seed), n)
+        try:
+            write_json_atomic(out / SUMMARY_FILE, {"kind": MC_KIND, **summary})
+            if plots:
+                write_plots(mc, summary, out, n, experiment=experiment)
+        except OSError as err:
+            raise output_error(err) from None
     finally:
         os.close(lock)
     if interrupted:

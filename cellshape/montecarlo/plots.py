@@ -130,7 +130,8 @@ def write_plots(mc: MonteCarlo, summary: dict, out: Path, samples: int,
     if any("phase3_vs_tolerance" in e for e in summary["variants"].values()):
         written.append(plot_tolerance(summary, out / "phase3_tolerance.png"))
     if "phase_durations" in mc.outputs:
-        grouped = _by_variant(mc, read_samples(out / SAMPLES_FILE, variants=mc.fingerprints), samples)
+        grouped = _by_variant(mc, read_samples(out / SAMPLES_FILE, variants=mc.fingerprints,
+                                              root_seed=mc.seed), samples)
         durations = {}
         for v, recs in grouped.items():
             ok = [r for r in recs if _ok(r)]

@@ -169,10 +169,8 @@ class MonteCarlo:
     def sample(self, variant: str, index: int) -> Sample:
         """Sample `index` of `variant`: its seed, drawn parameters and scenario data."""
         v = self.variants[variant]
-        ss = np.random.SeedSequence(self.seed, spawn_key=(v.stream, int(index)))
-        draws_ss, run_ss = ss.spawn(2)
+        draws_ss, seed = sample_seeds(self.seed, v.stream, index)
         rng = np.random.default_rng(draws_ss)
-        seed = int(run_ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
         data = copy.deepcopy(v.data)
         drawn = {}
         for key, dist in v.distributions.items():
@@ -192,6 +190,23 @@ class MonteCarlo:
                 yield name, i
 
 
+def sample_seeds(root_seed: int, stream: int, index: int) -> tuple[np.random.SeedSequence, int]:
+    """(the draws' SeedSequence, the run's seed) of sample `index` of the variant `stream`.
+
+    ``SeedSequence(root_seed, spawn_key=(stream, index))`` spawns two children: the first
+    seeds the parameter draws, the second gives the run's seed (its first 64-bit word,
+    shifted right by one: an integer in [0, 2**63)).
+    """
+    ss = np.random.SeedSequence(root_seed, spawn_key=(stream, int(index)))
+    draws_ss, run_ss = ss.spawn(2)
+    return draws_ss, int(run_ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
+def run_seed(root_seed: int, variant: str, index: int) -> int:
+    """The run seed of sample `index` of the variant named `variant` (see `sample_seeds`)."""
+    return sample_seeds(root_seed, variant_stream(variant), index)[1]
+
+
 def _fingerprint(name, data, distributions, seed, outputs) -> str:
     blob = json.dumps({"format": FORMAT, "variant": name, "scenario": data, "seed": seed,
                        "parameters": {k: d.spec() for k, d in distributions.items()},
@@ -199,7 +214,8 @@ def _fingerprint(name, data, distributions, seed, outputs) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def _stream(name: str) -> int:
+def variant_stream(name: str) -> int:
+    """The first spawn_key entry of a variant's seeds: the first 4 bytes of SHA-256 of its name."""
     return int.from_bytes(hashlib.sha256(name.encode()).digest()[:4], "big")
 
 
@@ -384,7 +400,7 @@ def load(path: str | Path) -> MonteCarlo:
             if o in CHANNEL_OUTPUTS and scenario.channel is None:
                 raise ScenarioError(source, f"outputs[{i}]", f"an output the scenario gives "
                                     f"({o} needs a channel; variant {vname} has none)", o)
-        stream = _stream(vname)
+        stream = variant_stream(vname)
         if stream in streams:  # pragma: no cover - a 1 in 4e9 accident
             raise ScenarioError(source, f"variants.{vname}", f"a name whose seed stream differs "
                                 f"from variant {streams[stream]}'s (rename one)")
