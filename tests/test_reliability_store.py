@@ -7,9 +7,11 @@ lines), and ``--repair`` drops them and reruns their samples.  ``--out`` at a ru
 directory or a foreign folder is refused (exit 2) with both left byte-identical; at a
 file, or where the system refuses to write, exit 3 with one line.
 
-One tiny Monte Carlo (3 samples of a short transit, ~0.2 s each; P(phase 3) = 1/3) is run once on a local
-cluster of one worker; the tampering tests read copies of its store (refused before any
-cluster starts); the repair test runs the dropped samples again.
+One tiny Monte Carlo (3 samples of a short transit, ~0.2 s each; P(phase 3) = 1/3) is
+run once; the tampering tests read copies of its store (refused before any cluster
+starts); the repair test runs the dropped samples again.  The samples run on an
+in-process Dask cluster (one worker thread: no worker process to start and warm up);
+tests/test_montecarlo.py shows the samples are the same on any cluster.
 """
 from __future__ import annotations
 
@@ -57,8 +59,23 @@ def tree(folder: Path) -> dict[str, bytes]:
             for p in sorted(folder.rglob("*"))}
 
 
+def _in_process(workers, scheduler):
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                           dashboard_address=None)
+    return Client(cluster), cluster, 1
+
+
+@pytest.fixture(scope="module", autouse=True)
+def in_process_cluster():
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(mcmod.execution, "_open_client", _in_process)
+        yield
+
+
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory):
+def reference(tmp_path_factory, in_process_cluster):
     folder = tmp_path_factory.mktemp("store")
     (folder / "base.yaml").write_text(yaml.safe_dump(BASE))
     path = folder / "mc.yaml"
@@ -183,9 +200,11 @@ def test_repair_drops_the_bad_records_and_completes_with_the_right_p_phase3(refe
 def test_out_at_a_run_directory_or_a_foreign_folder_exit_2_byte_identical(reference, tmp_path,
                                                                           capsys):
     path = reference[0]
-    run = tmp_path / "run"
-    assert main(["run", str(path.parent / "base.yaml"), "--out", str(run), "--no-gif", "-q",
-                 "--set", "time.t_end=0.3"]) == 0
+    from cellshape import runner, scenario
+
+    run = tmp_path / "run"                      # a completed run (without its figures)
+    short = scenario.load(path.parent / "base.yaml", ["time.t_end=0.3"])
+    assert runner.run(short, run, gif=False, plots=False, progress=False)[0]["status"] == "completed"
     foreign = tmp_path / "foreign"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("my notes\n")
