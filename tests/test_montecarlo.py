@@ -66,10 +66,12 @@ def write_mc(folder: Path, mc: dict | None = None, base: dict | None = None, nam
 
 
 def canonical(path: Path) -> list[dict]:
-    """The samples file's records without wall times, sorted by (variant, index)."""
+    """The samples file's records without wall times (nor the checksums, which cover
+    them), sorted by (variant, index)."""
     records = [json.loads(line) for line in path.read_text().splitlines()]
     for r in records:
         r.pop("wall_time_s")
+        r.pop("checksum")
     return sorted(records, key=lambda r: (r["variant"], r["index"]))
 
 

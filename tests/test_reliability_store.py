@@ -160,6 +160,54 @@ def test_a_record_without_checksum_is_refused(reference, tmp_path, capsys):
     _refused(path, out, capsys, "line 3: expected a checksum")
 
 
+def _without_checksum(line: bytes) -> bytes:
+    record = json.loads(line)
+    record.pop("checksum")
+    return (json.dumps(record, separators=(",", ":")) + "\n").encode()
+
+
+def test_a_store_written_before_checksums_is_refused_as_such_and_upgraded(reference, tmp_path,
+                                                                          capsys):
+    path, ref_out, _, _ = reference
+    lines = (ref_out / "samples.jsonl").read_bytes().splitlines(keepends=True)   # file order
+    old = [_without_checksum(line) for line in lines]
+    out = tmp_path / "old"
+    out.mkdir()
+    shutil.copy(ref_out / "summary.json", out)
+    samples = out / "samples.jsonl"
+    text = "records): a store written before records were checksummed"
+    samples.write_bytes(b"".join(old))
+    assert main(["status", str(out)]) == 3
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"no record has a checksum ({SAMPLES} {text}" in err, err
+    assert "docs/usage.md" in err and "Traceback" not in err, err
+    for bad, where in ((old[:1] + [_without_checksum(_wrong_seed(lines[1]))] + old[2:],
+                        "line 2: the seed of sample"),
+                       (old + old[:1],
+                        f"line {SAMPLES + 1}: one record each (lines 1 and {SAMPLES + 1} are")):
+        samples.write_bytes(b"".join(bad))
+        with pytest.raises(store.OutputError) as info:
+            store.add_checksums(samples)
+        assert where in str(info.value) and "the file is not changed" in str(info.value)
+        assert samples.read_bytes() == b"".join(bad)
+        _refused(path, out, capsys, text)       # still refused as an old store, not changed
+        (out / store.LOCK_FILE).unlink()
+    samples.write_bytes(b"".join(old))
+    _refused(path, out, capsys, text)
+    assert store.add_checksums(samples) == SAMPLES                   # root seed of summary.json
+    assert samples.read_bytes() == b"".join(lines)                   # the records as written
+    assert store.add_checksums(samples) == 0
+    assert main(["status", str(out)]) == 0
+    assert f"slow {SAMPLES}/{SAMPLES}" in capsys.readouterr().out
+
+
+def _wrong_seed(line: bytes) -> bytes:
+    record = json.loads(line)
+    record["seed"] += 1
+    record.pop("checksum")
+    return store.encode(record)
+
+
 def test_repair_drops_the_bad_records_and_completes_with_the_right_p_phase3(reference, tmp_path,
                                                                            capsys):
     path, ref_out, lines, p = reference
@@ -204,7 +252,8 @@ def test_out_at_a_run_directory_or_a_foreign_folder_exit_2_byte_identical(refere
 
     run = tmp_path / "run"                      # a completed run (without its figures)
     short = scenario.load(path.parent / "base.yaml", ["time.t_end=0.3"])
-    assert runner.run(short, run, gif=False, plots=False, progress=False)[0]["status"] == "completed"
+    summary = runner.run(short, run, gif=False, plots=False, progress=False)[0]
+    assert summary["status"] == "completed"
     foreign = tmp_path / "foreign"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("my notes\n")

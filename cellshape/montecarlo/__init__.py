@@ -53,9 +53,13 @@ Results (in the output directory):
   ``os.write`` on an ``O_APPEND`` descriptor and ``fsync``: ``variant, index, seed,
   definition`` (fingerprint of the variant's definition), ``parameters`` (drawn values by
   key path), ``status`` (``completed`` | ``failed`` (the run's status) | ``error`` (an
-  exception)), ``error``, ``outputs`` and ``wall_time_s``.  Re-running resumes: samples
-  already in the file are skipped, a torn (unterminated or unparsable) last line is cut
-  away and redone; samples from a changed definition are refused.
+  exception)), ``error``, ``outputs``, ``wall_time_s`` and ``checksum`` (``sha256:`` of
+  the other fields as canonical JSON).  Re-running resumes: samples already in the file
+  are skipped, a torn (unterminated or unparsable) last line is cut away and redone;
+  samples from a changed definition are refused.  Every read verifies every record (its
+  checksum, its seed re-derived from the root seed, one record per sample): a bad one
+  stops with one line naming its lines, and ``repair`` drops them so that their samples
+  are run again (`store`).
 * ``summary.json`` per variant: n, P(phase 3) and its Monte Carlo error
   ``sqrt(p (1 - p) / n)`` at the scenario's tolerance, P(phase 3) against the tolerances
   recomputed from each sample's ``max_fallback`` (`phases.phase3_probability`),

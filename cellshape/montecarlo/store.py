@@ -9,7 +9,9 @@ of one sample a conflict); `read_samples` refuses a file with any bad record in 
 line naming the line numbers, and `repair` rewrites the file without them (atomically),
 so that their samples are run again.  The checksum finds records changed after they were
 written (a flipped ``phase3``, a bit error, an edit); it is not a signature: who rewrites
-a record and its checksum together is not detected (the seed still is).
+a record and its checksum together is not detected (the seed still is).  A store
+written before records were checksummed is refused as such, and `add_checksums` upgrades
+it for an owner who trusts it.
 """
 from __future__ import annotations
 
@@ -36,6 +38,9 @@ MC_KIND = "cellshape montecarlo"
 #: The figures `cellshape montecarlo` draws into its directory.
 PLOT_FILES = ("phase3_probability.png", "phase_durations.png", "phase3_tolerance.png")
 CHECKSUM = "checksum"
+PRE_CHECKSUM = ("no record has a checksum ({n} records): a store written before records "
+                "were checksummed; to keep its samples, give them their checksums (docs/"
+                "usage.md, \"Monte Carlo stores\"); --repair would run every sample again")
 REPAIR_HINT = ("run the same `cellshape montecarlo` command with --repair to drop them "
                "and rerun their samples")
 
@@ -146,6 +151,14 @@ class Scan:
     problems: list                 # (line numbers, what is wrong): the lines to drop
     lines: list                    # the raw lines (bytes), for `repair`
     torn: bool = False
+    unchecked: int = 0             # well-formed records without a checksum
+
+    @property
+    def pre_checksum(self) -> bool:
+        """True if no record has a checksum and that is all that is wrong: a store
+        written before records were checksummed (`add_checksums` upgrades it)."""
+        n = len(self.lines) - self.torn
+        return n > 0 and self.unchecked == n == len(self.problems)
 
     @property
     def bad_lines(self) -> set[int]:
@@ -179,10 +192,17 @@ def scan(path: str | Path, variants: dict | None = None, root_seed: int | None =
             lines = fh.readlines()
     except OSError as err:
         raise output_error(err, path) from None
+    return _check(path, lines, variants, root_seed, limit)
+
+
+def _check(path: Path, lines: list[bytes], variants: dict | None, root_seed: int | None,
+           limit: int) -> Scan:
+    """`scan` of the lines of the file at `path`."""
     problems: list[tuple[tuple[int, ...], str]] = []
     good: dict[tuple[str, int], list[tuple[int, dict, str]]] = {}
     definitions: dict[str, str] = {}
     torn = False
+    unchecked = 0
     for no, line in enumerate(lines, start=1):
         try:
             if not line.endswith(b"\n"):
@@ -204,6 +224,7 @@ def scan(path: str | Path, variants: dict | None = None, root_seed: int | None =
         if CHECKSUM not in record:
             problems.append(((no,), "expected a checksum (a record written without one, "
                                     "or edited)"))
+            unchecked += 1
             continue
         try:
             ok = record[CHECKSUM] == checksum(record)
@@ -249,11 +270,17 @@ def scan(path: str | Path, variants: dict | None = None, root_seed: int | None =
         keep.append(entries[0][:2])
     keep.sort(key=lambda e: e[0])
     problems.sort(key=lambda p: p[0][0])
-    return Scan([r for _, r in keep], [no for no, _ in keep], problems, lines, torn)
+    return Scan([r for _, r in keep], [no for no, _ in keep], problems, lines, torn, unchecked)
 
 
 def describe(path: str | Path, problems: list, limit: int = 4) -> str:
     """One line: the bad lines and what is wrong with them, and the repair hint."""
+    bad = len({no for lines, _ in problems for no in lines})
+    return (f"{_problems_text(problems, limit)} ({bad} bad record{'s' if bad > 1 else ''}, "
+            f"nothing of the file is counted: {REPAIR_HINT})")
+
+
+def _problems_text(problems: list, limit: int = 4) -> str:
     parts = []
     for lines, what in problems[:limit]:
         parts.append(f"{_lines_text(lines)}: {what}")
@@ -262,9 +289,7 @@ def describe(path: str | Path, problems: list, limit: int = 4) -> str:
         n = sum(len(lines) for lines, _ in problems[limit:])
         parts.append(f"and {more} more problem{'s' if more > 1 else ''} ({n} line"
                      f"{'s' if n > 1 else ''})")
-    bad = len({no for lines, _ in problems for no in lines})
-    return (f"{'; '.join(parts)} ({bad} bad record{'s' if bad > 1 else ''}, nothing of "
-            f"the file is counted: {REPAIR_HINT})")
+    return "; ".join(parts)
 
 
 def read_samples(path: str | Path, variants: dict | None = None, max_index: int | None = None,
@@ -278,6 +303,8 @@ def read_samples(path: str | Path, variants: dict | None = None, max_index: int 
     """
     path = Path(path)
     found = scan(path, variants, root_seed, max_index)
+    if found.pre_checksum:
+        raise OutputError(str(path), PRE_CHECKSUM.format(n=found.unchecked))
     if found.problems:
         raise OutputError(str(path), describe(path, found.problems))
     if found.torn:
@@ -306,10 +333,62 @@ def repair(path: str | Path, variants: dict | None = None, root_seed: int | None
     except OSError as err:
         raise output_error(err, path) from None
     if found.problems:
-        log.warning("%s: dropped %d bad records (%s); their samples are run again", path,
-                    len(bad), "; ".join(f"{_lines_text(lines)}: {what}"
-                                        for lines, what in found.problems))
+        log.warning("%s: dropped %d bad record%s (%s); their samples are run again", path,
+                    len(bad), "s" if len(bad) > 1 else "",
+                    "; ".join(f"{_lines_text(lines)}: {what}" for lines, what in found.problems))
     return found
+
+
+def add_checksums(path: str | Path, root_seed: int | None = None) -> int:
+    """Give every record of a samples file written before records were checksummed its
+    checksum; returns how many were given one.
+
+    The upgrade of an old store, for its owner who trusts it: a record without a checksum
+    cannot show that it was not changed.  Everything else is checked first, as `scan`
+    does with the records checksummed: JSON, types, one record per sample and, with the
+    root seed (default: that of the Monte Carlo summary.json beside the file), each
+    sample's seed.  A problem is an `OutputError` naming the lines, the file unchanged
+    (a store being written, an `OutputConflictError`).
+    Otherwise ``,"checksum":"sha256:..."`` goes before each such line's closing brace
+    (every other byte is kept; a torn last line is dropped) and the file is replaced
+    atomically.
+    """
+    path = Path(path)
+    if locked(path.parent):
+        raise OutputConflictError(str(path.parent), "a `cellshape montecarlo` is writing to "
+                                  "this store; add the checksums when it has finished")
+    if root_seed is None:
+        summary = read_json_nofollow(path.parent / SUMMARY_FILE)
+        if is_mc_summary(summary) and _int(summary.get("root_seed")):
+            root_seed = summary["root_seed"]
+    found = scan(path)
+    lines = found.lines[:len(found.lines) - found.torn]
+    new, added = [], 0
+    for line in lines:
+        try:
+            record = json.loads(line)
+        except ValueError:          # a bad line: `_check` below names it
+            record = None
+        if (isinstance(record, dict) and CHECKSUM not in record and line.endswith(b"}\n")
+                and all(k in record for k in RECORD_KEYS)):
+            try:
+                tag = f',"{CHECKSUM}":"{checksum(record)}"}}\n'.encode()
+            except (TypeError, ValueError):
+                tag = None
+            if tag is not None:
+                line = line[:-2] + tag
+                added += 1
+        new.append(line)
+    checked = _check(path, new, None, root_seed, MAX_SAMPLES)
+    if checked.problems:
+        raise OutputError(str(path), f"{_problems_text(checked.problems)} (the file is not "
+                                     "changed)")
+    if added or found.torn:
+        try:
+            write_atomic(path, lambda fh: fh.write(b"".join(new)))
+        except OSError as err:
+            raise output_error(err, path) from None
+    return added
 
 
 # ---------------------------------------------------------------------------------------
@@ -424,13 +503,14 @@ def store_status(directory: str | Path) -> tuple[int, str]:
         c[0] += 1
         c[1] += r["status"] != "completed"
     planned = summary.get("samples") if summary else None
-    names = list((summary or {}).get("variants") or {}) + [v for v in counts
-                                                          if v not in ((summary or {}).get("variants") or {})]
+    listed = list((summary or {}).get("variants") or {})
+    names = listed + [v for v in counts if v not in listed]
     parts = []
     complete = bool(names) and _int(planned)
     for v in names:
         n, failed = counts.get(v, [0, 0])
-        parts.append(f"{v} {n}/{planned if _int(planned) else '?'}" + (f" ({failed} failed)" if failed else ""))
+        parts.append(f"{v} {n}/{planned if _int(planned) else '?'}"
+                     + (f" ({failed} failed)" if failed else ""))
         complete = complete and n >= planned
     running = locked(d)
     state = "running" if running else ("complete" if complete else "incomplete")
