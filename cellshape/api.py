@@ -250,7 +250,8 @@ class MonteCarloResult:
         from .montecarlo.store import read_samples
 
         rows = []
-        for rec in read_samples(self.path / "samples.jsonl"):
+        root_seed = self.summary.get("root_seed")       # the seeds are checked against it
+        for rec in read_samples(self.path / "samples.jsonl", root_seed=root_seed):
             row = {k: rec.get(k) for k in ("variant", "index", "seed", "status", "error")}
             row.update(rec.get("parameters") or {})
             for key, value in (rec.get("outputs") or {}).items():
