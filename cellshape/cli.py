@@ -250,6 +250,40 @@ def _cmd_montecarlo(args) -> int:
     return 0
 
 
+def _cmd_sensitivity(args) -> int:
+    import signal
+
+    from .montecarlo import sensitivity
+
+    study = sensitivity.load(args.file)
+    if args.workers is not None and args.workers < 1:
+        raise ScenarioError("--workers", "", "an integer >= 1", args.workers)
+    if not args.verbose:
+        import distributed  # noqa: F401 - importing it sets its loggers up; quieten them after
+
+        logging.getLogger("distributed").setLevel(logging.ERROR)
+    from .output import safe_name
+
+    out = args.out or f"results/{safe_name(study.mc.name)}"
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    try:
+        results = sensitivity.run(study, out, workers=args.workers, scheduler=args.scheduler,
+                                  progress=False if args.quiet else None,
+                                  plots=not args.no_plots)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    print(f"{study.method}: {results['runs']} runs over {len(study.problem['names'])} "
+          f"parameters ({results['confidence']:.0%} bootstrap intervals)")
+    for line in sensitivity.describe(results):
+        print(line)
+    print(f"results in {out}/")
+    return 0
+
+
 def _cmd_validate(args) -> int:
     if args.what == "fe-convergence":
         from .verification import fe_convergence
@@ -389,6 +423,20 @@ def build_parser() -> argparse.ArgumentParser:
                         "duplicated, of a wrong seed) and run their samples again")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_montecarlo)
+
+    p = sub.add_parser("sensitivity", help="Sobol indices or Morris screening of a study's "
+                       "outputs over parameter ranges (SALib), on Dask")
+    p.add_argument("file", help="sensitivity YAML file (a Monte Carlo file with method: and "
+                   "uniform parameter ranges)")
+    p.add_argument("--out", help="output directory (default results/<name>); re-running resumes")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int,
+                       help="worker processes of a local Dask cluster (default: CPU count)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="address of an existing Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--no-plots", action="store_true", help="do not write the bar charts")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=_cmd_sensitivity)
 
     p = sub.add_parser("validate", help="run a verification or validation study")
     p.add_argument("what", choices=["fe-convergence"],

@@ -412,8 +412,13 @@ def load(path: str | Path) -> MonteCarlo:
     exists (:mod:`cellshape.shipped`).
     """
     path = shipped.resolve(path)
+    return from_data(yamlfile.read(path), path)
+
+
+def from_data(raw: Any, path: Path) -> MonteCarlo:
+    """As `load`, from the file's plain data (`path` names it and anchors ``base``)."""
+    path = Path(path)
     source = str(path)
-    raw = yamlfile.read(path)
     if not isinstance(raw, dict):
         raise ScenarioError(source, "(top level)", "a YAML mapping of Monte Carlo keys", raw)
     f = sc._Builder(source).build(_MonteCarloFile, raw)
