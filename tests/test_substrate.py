@@ -371,21 +371,24 @@ def test_grid_kernels_equal_the_reference_operators():
 
 def test_fill_reducing_order_shrinks_the_factorisation():
     """The vertex-block minimum-degree order of the free DOFs: fewer L+U nonzeros than
-    SuperLU's own MMD on the DOF matrix, and the same solution (the implicit scheme's LU;
-    the lagged scheme's Cholesky factor orders itself, tests/test_cholesky.py)."""
+    SuperLU's own MMD on the DOF matrix (K0, which pruned of its exact-zero entries MMD
+    orders worse), and the same solution (the LU the implicit scheme uses after a slow
+    solve; at rest its preconditioner is K0's L D L^T, which keeps this order)."""
     import scipy.sparse.linalg as spla
 
     mesh = graded_grid(120.0, 120.0, 2.0, 20.0, x_band=(40, 80), y_band=(50, 70))
     s = Substrate(mesh, SubstrateParams(), 0.1, scheme="implicit")
+    lu = spla.splu(s._assemble(s._e).tocsc(), permc_spec="NATURAL")   # as `_factorise`'s LU
     K = s.operator()                               # increasing DOF order
     own = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A")
-    assert s._factor.L.nnz + s._factor.U.nnz < 0.95 * (own.L.nnz + own.U.nnz)
+    assert lu.L.nnz + lu.U.nnz < 0.95 * (own.L.nnz + own.U.nnz)
     b = np.random.default_rng(6).standard_normal(K.shape[0])
     natural = np.argsort(s._free_idx)       # internal position of each DOF in increasing order
     b_internal = np.empty_like(b)
     b_internal[natural] = b
-    x = s._factor.solve(b_internal)[natural]
+    x = lu.solve(b_internal)[natural]
     assert rel(x, own.solve(b)) < 1e-10
+    assert rel(s._factor.solve(b_internal)[natural], x) < 1e-10     # K0's L D L^T
 
 
 @pytest.mark.parametrize("scheme", ["implicit", "lagged"])
@@ -424,3 +427,46 @@ def test_lazy_residual_and_pickling(small):
     assert t.stats.residual == s.stats.residual
     F = ring_load(small, (11.0, 10.0))
     assert np.array_equal(s.step(F), t.step(F))
+
+
+def test_implicit_preconditioner_is_the_factor_of_K0_and_fresh_copies_share_it(small):
+    """At rest the implicit scheme preconditions with K0's L D L^T (K(0) = K0), the
+    lagged scheme's factor; a slow solve refactorises a strained operator by LU; a
+    `fresh` copy of a strained substrate starts again from K0's factor."""
+    from cellshape.cholesky import BlockLDL
+
+    s = Substrate(small, SubstrateParams(), 0.1, refactor_after=2)
+    assert isinstance(s._factor, BlockLDL) and s._factor is s._k0_factor()
+    x = np.random.default_rng(2).standard_normal(s._nf)
+    assert rel(s._factor.solve(s._K0 @ x), x) < 1e-12
+    s.eps = 0.3 * np.random.default_rng(3).standard_normal((small.n_elements, 2, 2))
+    s.step(ring_load(small, (10.0, 10.0)))          # > 2 iterations: refactorises
+    assert s.stats.refactorisations >= 1 and not isinstance(s._factor, BlockLDL)
+    new = s.fresh()
+    assert new._factor is s._k0_factor() and new.stats.refactorisations == 0
+
+
+def test_matrix_free_operator_is_the_assembled_one(small):
+    """K(eps) x by the one compiled pass (stress of K0 and the eps part together) equals
+    the assembled K0 + K_eps, with and without the mass term."""
+    rng = np.random.default_rng(8)
+    for rho in (0.0, 2.0):
+        s = Substrate(small, SubstrateParams(rho=rho), 0.1)
+        ec = _components(0.02 * rng.standard_normal((small.n_elements, 2, 2)))
+        x = rng.standard_normal(s._nf)
+        assert rel(s._apply(x, ec), s._assemble(ec) @ x) < 1e-13
+
+
+@pytest.mark.parametrize("guess", ["previous", "extrapolate"])
+def test_initial_guesses_give_the_same_solution(small, guess):
+    """Every starting point of the iteration converges to the same v (within rtol)."""
+    a = Substrate(small, SubstrateParams(), 0.1)
+    b = Substrate(small, SubstrateParams(), 0.1, initial_guess=guess)
+    for k in range(4):
+        F = ring_load(small, (9.0 + 0.5 * k, 10.0))
+        a.step(F)
+        b.step(F)
+        assert a.stats.residual <= 1e-10 and b.stats.residual <= 1e-10
+    assert rel(a.v, b.v) < 1e-8 and rel(a.eps, b.eps) < 1e-8
+    with pytest.raises(ValueError, match="initial_guess"):
+        Substrate(small, SubstrateParams(), 0.1, initial_guess="last")

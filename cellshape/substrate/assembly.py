@@ -126,8 +126,8 @@ class _Assembly:
 
     def _const_stress_flat(self, Lc: np.ndarray) -> np.ndarray:
         """eps-independent part of sigma^{n+1}(L): (c dt 2 mu + mu_1) sym L + (c dt lam + mu_2) tr L I."""
-        a = self._k2mu + self.params.mu_1
-        b = (self._klam + self.params.mu_2) * (Lc[0] + Lc[3])
+        a = self._a0
+        b = self._b0 * (Lc[0] + Lc[3])
         off = 0.5 * a * (Lc[1] + Lc[2])
         return np.stack([a * Lc[0] + b, off, off, a * Lc[3] + b])
 
@@ -192,9 +192,8 @@ class _Assembly:
         self._pat_inv = inv.ravel()
         self._pat_nnz = ukey.size
         K0 = self._csr(self._scatter(self._element_matrices(self._const_stress_flat)))
-        if self._mass is not None:
-            fi = self._free_idx
-            K0 = (K0 + (self.params.rho / self.dt) * self._mass[fi][:, fi]).tocsr()
+        if self._mass_free is not None:
+            K0 = (K0 + self._mass_free).tocsr()
         K0.sort_indices()
         self._K0 = K0
         self._factorise(self._e)
@@ -227,16 +226,26 @@ class _Assembly:
         return (self._K0 + self._csr(self._scatter(Ke))).tocsr()
 
     def _factorise(self, ec: np.ndarray) -> None:
-        """Factorise K(eps).  The free DOFs are already in a fill-reducing order, a vertex's
-        two together (:func:`_fill_reducing_order`), which both factorisations keep.
-        Lagged scheme: K0, symmetric positive definite, as L D L^T in the 2x2 blocks of
-        the vertices (:class:`cellshape.cholesky.BlockLDL`).  Implicit scheme: K(eps),
-        not symmetric, by sparse LU."""
-        if self.scheme == "lagged":
-            self._factor = BlockLDL(self._K0, ordered=True)
+        """Factorise K(eps), the preconditioner of the solves that follow.
+
+        The free DOFs are already in a fill-reducing order, a vertex's two together
+        (:func:`_fill_reducing_order`), which both factorisations keep.  Lagged scheme,
+        and the implicit scheme at zero strain (where K(0) = K0): K0, symmetric positive
+        definite, as L D L^T in the 2x2 blocks of the vertices
+        (:class:`cellshape.cholesky.BlockLDL`; :meth:`_k0_factor`, factorised once).
+        Implicit scheme at a nonzero strain: K(eps), not symmetric, by sparse LU."""
+        if self.scheme == "lagged" or not ec.any():
+            self._factor = self._k0_factor()
         else:
             self._factor = spla.splu(self._assemble(ec).tocsc(), permc_spec="NATURAL")
         self.stats.refactorisations += 1
+
+    def _k0_factor(self) -> BlockLDL:
+        """The L D L^T factor of K0 (built on first use, then shared with `fresh` copies)."""
+        f = self.__dict__.get("_factor0")
+        if f is None:
+            f = self._factor0 = BlockLDL(self._K0, ordered=True)
+        return f
 
     def _inertia_load(self, v: np.ndarray) -> np.ndarray:
         """int [(v . grad) v + v div v] . w, one-point quadrature (centroid), flattened."""

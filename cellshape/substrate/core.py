@@ -32,8 +32,8 @@ class Substrate(_Assembly, _Solver):
         Time step (min), fixed for the lifetime of the object (the constant part of the
         operator is assembled and factorised with it).
     fast : bool
-        True: matrix-free eps-dependent operator, LU-preconditioned GMRES with
-        factorisation reuse.  False: the reference implementation
+        True: matrix-free operator, GMRES preconditioned by the factor of K0 (of a
+        strained operator after a slow solve).  False: the reference implementation
         (:class:`cellshape.reference.SubstrateReference`: scikit-fem assembly and spsolve
         every step), the oracle of the tests.
     rtol : float
@@ -45,8 +45,12 @@ class Substrate(_Assembly, _Solver):
         Refactorise the preconditioner once a solve needs this many iterations.
     max_iterations : int
         Iterations after which an unconverged solve refactorises and restarts.
-    extrapolate : bool
-        Start the iteration from the linear extrapolation 2 v^n - v^{n-1} (else v^n).
+    initial_guess : {"zero", "previous", "extrapolate"}
+        Where the implicit scheme's iteration starts: 0 (default), v^n, or the linear
+        extrapolation 2 v^n - v^{n-1}.  The point loads move with the cells' noisy nodes,
+        so v^n predicts v^{n+1} poorly: on the migration scenario the initial residual is
+        ||b|| from 0, a median 1.26 ||b|| from v^n and 2.1 ||b|| from the extrapolation
+        (the same ~4 iterations), and 0 saves the first operator product.
     scheme : {"implicit", "lagged"}
         "implicit" (default, docs/model.md): L = grad v^{n+1} everywhere in the strain update.
         "lagged": the products of eps with L (``skw(L) eps - eps skw(L) - tr(eps) sym(L)``)
@@ -62,13 +66,16 @@ class Substrate(_Assembly, _Solver):
     def __init__(self, mesh, params: SubstrateParams | None = None, dt: float = 0.1, *,
                  fast: bool = True, rtol: float = _schema("rtol"), convection: bool = True,
                  refactor_after: int = 6, max_iterations: int = 30,
-                 extrapolate: bool = True, scheme: str = _schema("scheme")) -> None:
+                 initial_guess: str = "zero", scheme: str = _schema("scheme")) -> None:
         if not dt > 0:
             raise ValueError(f"Substrate dt must be > 0 (min), got {dt}")
         if not 0 < rtol < 1:
             raise ValueError(f"Substrate rtol must lie in (0, 1), got {rtol}")
         if scheme not in ("implicit", "lagged"):
             raise ValueError(f"Substrate scheme must be 'implicit' or 'lagged', got {scheme!r}")
+        if initial_guess not in ("zero", "previous", "extrapolate"):
+            raise ValueError("Substrate initial_guess must be 'zero', 'previous' or "
+                             f"'extrapolate', got {initial_guess!r}")
         if refactor_after < 1 or max_iterations < refactor_after:
             raise ValueError("Substrate needs 1 <= refactor_after <= max_iterations, got "
                              f"{refactor_after}, {max_iterations}")
@@ -80,7 +87,7 @@ class Substrate(_Assembly, _Solver):
         self.convection = bool(convection)
         self.refactor_after = int(refactor_after)
         self.max_iterations = int(max_iterations)
-        self.extrapolate = bool(extrapolate)
+        self.initial_guess = initial_guess
         self.scheme = scheme
 
         if not isinstance(mesh, GridMesh):
@@ -100,6 +107,8 @@ class Substrate(_Assembly, _Solver):
         self._klam = self._c * self.dt * lam  # c dt lambda
         self._c2mu = self._c * 2.0 * mu  # c 2 mu
         self._clam = self._c * lam  # c lambda
+        self._a0 = self._k2mu + self.params.mu_1  # the eps-independent stress of L^{n+1}:
+        self._b0 = self._klam + self.params.mu_2  # a0 sym(L) + b0 tr(L) I
 
         free = np.ones(self.n_dofs, dtype=bool)
         free[2 * bnd] = False
@@ -115,6 +124,8 @@ class Substrate(_Assembly, _Solver):
         self._dt_area_max = float(self._dt_area.max())
         self._grid = _GridKernels(mesh)
         self._mass = self._mass_matrix() if self.params.rho > 0 else None
+        self._mass_free = None if self._mass is None else \
+            ((self.params.rho / self.dt) * self._mass[self._free_idx][:, self._free_idx]).tocsr()
 
         # state
         self.v = np.zeros((nv, 2))
@@ -137,6 +148,8 @@ class Substrate(_Assembly, _Solver):
         """Picklable state: the factorisation is dropped and rebuilt on load."""
         state = self.__dict__.copy()
         state.pop("_factor", None)
+        state.pop("_factor0", None)
+        state.pop("_krylov", None)
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -162,9 +175,8 @@ class Substrate(_Assembly, _Solver):
         new._Lc = np.zeros((4, ne))
         new.time = 0.0
         new.stats = SolveStats(refactorisations=0)
-        if self.fast and (self.scheme == "implicit" and self._e.any()):
-            new._factorise(new._e)          # the preconditioner of a strained original
-            new.stats.refactorisations = 0
+        if self.fast:                       # at rest: K0's factor (a strained original's LU is not)
+            new._factor = self._k0_factor()
         return new
 
     # ---------------------------------------------------------------- state access

@@ -64,9 +64,16 @@ class _GridKernels:
                  klam: float) -> np.ndarray:
         """``(B^T (|e| S_eps(B x)))[free]`` for x on the free DOFs: the eps-dependent part
         of the implicit operator (:func:`_grid_eps_load`)."""
+        return self.stress_load(x, free, ec, k2mu, klam, 0.0, 0.0)
+
+    def stress_load(self, x: np.ndarray, free: np.ndarray, ec: np.ndarray, k2mu: float,
+                    klam: float, a0: float, b0: float) -> np.ndarray:
+        """``(B^T (|e| S(B x)))[free]`` with ``S = S_eps + a0 sym(L) + b0 tr(L) I``
+        (:func:`_grid_eps_load`): with the viscous and elastic constants a0, b0 the
+        implicit operator K(eps) x without its mass term, in one pass."""
         out = np.empty(free.size)
-        _grid_eps_load(x, free, ec, k2mu, klam, self.nx, self.ny, self.inv_hx, self.inv_hy,
-                       self.dhx, self.dhy, self._vscratch, self._scratch, out)
+        _grid_eps_load(x, free, ec, k2mu, klam, a0, b0, self.nx, self.ny, self.inv_hx,
+                       self.inv_hy, self.dhx, self.dhy, self._vscratch, self._scratch, out)
         return out
 
     def grad(self, v: np.ndarray) -> np.ndarray:
@@ -194,14 +201,26 @@ def _eps_stress_at(L00, L01, L10, L11, e00, e01, e11, k2mu, klam):
             -diag - k2mu * tre * L11 - vol)
 
 
+@kernel(inline=True)
+def _stress_at(L00, L01, L10, L11, e00, e01, e11, k2mu, klam, a0, b0):
+    """(xx, xy, yy) of ``S_eps(L) + a0 sym(L) + b0 tr(L) I`` of one element
+    (:func:`_eps_stress_at` plus the eps-independent viscous and elastic part)."""
+    xx, xy, yy = _eps_stress_at(L00, L01, L10, L11, e00, e01, e11, k2mu, klam)
+    vol = b0 * (L00 + L11)
+    return xx + (a0 * L00 + vol), xy + (0.5 * a0) * (L01 + L10), yy + (a0 * L11 + vol)
+
+
 @kernel
-def _grid_eps_load(x, free, ec, k2mu, klam, nx, ny, inv_hx, inv_hy, hxh, hyh, V, F, out):
-    """out = (B^T (|e| S_eps(L)))[free] for L = B x: the eps-dependent part of the implicit
-    operator applied to x (free DOFs), as ``Substrate._apply``'s sparse products.
+def _grid_eps_load(x, free, ec, k2mu, klam, a0, b0, nx, ny, inv_hx, inv_hy, hxh, hyh, V, F,
+                   out):
+    """out = (B^T (|e| S(L)))[free] for L = B x, x on the free DOFs, with the stress
+    ``S(L) = S_eps(L) + a0 sym(L) + b0 tr(L) I``: a0 = b0 = 0 is the eps-dependent part
+    of the implicit operator, a0 = c dt 2 mu + mu_1 and b0 = c dt lambda + mu_2 the whole
+    operator K(eps) without the mass term (``K0`` is the second part, assembled).
 
     V (2 nv) and F (2 nv) are scratch.  Per grid triangle the gradient of
-    :func:`_grid_gradient`, the stress of :func:`_eps_stress_at` (symmetric) and
-    the scatter of :func:`_scatter_stress`.
+    :func:`_grid_gradient`, the stress of :func:`_eps_stress_at` (symmetric) plus the
+    constant part, and the scatter of :func:`_scatter_stress`.
     """
     V[:] = 0.0
     for r in range(free.size):
@@ -214,14 +233,14 @@ def _grid_eps_load(x, free, ec, k2mu, klam, nx, ny, inv_hx, inv_hy, hxh, hyh, V,
             e = 2 * (i + nx * j)
             ihx, ihy = inv_hx[i], inv_hy[j]
             b, c, d = a + 1, a + row + 1, a + row        # v10, v11, v01
-            lxx, lxy, lyy = _eps_stress_at(                  # lower (v00, v10, v11)
+            lxx, lxy, lyy = _stress_at(                      # lower (v00, v10, v11)
                 (V[2 * b] - V[2 * a]) * ihx, (V[2 * c] - V[2 * b]) * ihy,
                 (V[2 * b + 1] - V[2 * a + 1]) * ihx, (V[2 * c + 1] - V[2 * b + 1]) * ihy,
-                ec[0, e], ec[1, e], ec[2, e], k2mu, klam)
-            uxx, uxy, uyy = _eps_stress_at(                  # upper (v00, v11, v01)
+                ec[0, e], ec[1, e], ec[2, e], k2mu, klam, a0, b0)
+            uxx, uxy, uyy = _stress_at(                      # upper (v00, v11, v01)
                 (V[2 * c] - V[2 * d]) * ihx, (V[2 * d] - V[2 * a]) * ihy,
                 (V[2 * c + 1] - V[2 * d + 1]) * ihx, (V[2 * d + 1] - V[2 * a + 1]) * ihy,
-                ec[0, e + 1], ec[1, e + 1], ec[2, e + 1], k2mu, klam)
+                ec[0, e + 1], ec[1, e + 1], ec[2, e + 1], k2mu, klam, a0, b0)
             _scatter_stress(F, a, row, hxh[i], hyh[j], lxx, lxy, lyy, uxx, uxy, uyy)
     for r in range(free.size):
         out[r] = F[free[r]]

@@ -32,9 +32,14 @@ class _Solver:
     """The solve methods of :class:`cellshape.substrate.Substrate`."""
 
     def _apply(self, x: np.ndarray, ec: np.ndarray) -> np.ndarray:
-        """K(eps) x over the free DOFs; the eps-dependent part matrix-free (grid stencil)."""
-        return self._K0 @ x + self._grid.eps_load(x, self._free_idx, ec, self._k2mu,
-                                                  self._klam)
+        """K(eps) x over the free DOFs, matrix-free: one compiled pass over the grid
+        rectangles for the stress of the gradient of x (:meth:`_GridKernels.stress_load`),
+        plus ``rho/dt M x`` when rho > 0."""
+        out = self._grid.stress_load(x, self._free_idx, ec, self._k2mu, self._klam,
+                                     self._a0, self._b0)
+        if self._mass_free is not None:
+            out += self._mass_free @ x
+        return out
 
     def _solve_constant(self, b: np.ndarray) -> np.ndarray:
         """K0 v = b with the stored factorisation of the constant operator (lagged scheme)."""
@@ -52,7 +57,7 @@ class _Solver:
         return x
 
     def _solve_fast(self, b: np.ndarray, ec: np.ndarray) -> np.ndarray:
-        """K(eps*) v = b by LU-preconditioned GMRES from the extrapolated v; refactorises as needed.
+        """K(eps*) v = b by preconditioned GMRES (:attr:`initial_guess`); refactorises as needed.
 
         A cycle of at most ``max_iterations`` iterations; if it does not converge the
         operator is refactorised at the current strain and one more cycle runs from the
@@ -68,9 +73,12 @@ class _Solver:
             st.iterations, st.residual = 0, math.nan
             return np.full_like(b, math.nan)
         tol = self.rtol * nb
-        x = self.v.reshape(-1)[self._free_idx]
-        if self.extrapolate:
-            x = 2.0 * x - self._v_prev.reshape(-1)[self._free_idx]
+        if self.initial_guess == "zero":
+            x = None                  # r = b: the initial residual costs no operator product
+        else:
+            x = self.v.reshape(-1)[self._free_idx]
+            if self.initial_guess == "extrapolate":
+                x = 2.0 * x - self._v_prev.reshape(-1)[self._free_idx]
         total = 0
         refreshed = False
         while True:
@@ -93,23 +101,38 @@ class _Solver:
             self._factorise(ec)  # the next steps start from an up-to-date preconditioner
         return x
 
-    def _gmres(self, b: np.ndarray, x0: np.ndarray, ec: np.ndarray, tol: float):
-        """One cycle of right-preconditioned GMRES (preconditioner: the stored LU).
+    def _krylov_space(self, m: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The GMRES basis arrays V (m + 1, n) and Z (m, n), allocated once and shared
+        with `fresh` copies (one solve at a time per process, as the grid kernels'
+        scratch): a new 3.4 MB pair a solve cost ~0.25 ms of page faults on the
+        migration mesh."""
+        space = self.__dict__.get("_krylov")
+        if space is None or space[1].shape != (m, n):
+            space = self._krylov = (np.empty((m + 1, n)), np.empty((m, n)))
+        return space
 
-        Minimises the true residual ``||b - K x||`` over ``x0 + LU^{-1} Krylov``; returns
-        (x, residual norm, iterations).  Classical Gram-Schmidt with one
-        reorthogonalisation, least squares on the small Hessenberg matrix.
+    def _gmres(self, b: np.ndarray, x0, ec: np.ndarray, tol: float):
+        """One cycle of right-preconditioned GMRES (preconditioner: the stored factor).
+
+        Minimises the true residual ``||b - K x||`` over ``x0 + P^{-1} Krylov`` (x0 None:
+        zero); returns (x, residual norm, iterations).  Classical Gram-Schmidt with one
+        reorthogonalisation; the small Hessenberg least-squares problem by Givens
+        rotations, updated column by column (its residual is |g_{j+1}|).
         """
         m = self.max_iterations
-        r = b - self._apply(x0, ec)
+        if x0 is None:
+            r = b
+            x0 = np.zeros_like(b)
+        else:
+            r = b - self._apply(x0, ec)
         beta = _norm(r)
         if beta <= tol:
             return x0, beta, 0
-        V = np.empty((m + 1, b.size))
-        Z = np.empty((m, b.size))
-        H = np.zeros((m + 1, m))
+        V, Z = self._krylov_space(m, b.size)
+        R = np.zeros((m, m))                 # the rotated Hessenberg matrix (upper triangular)
+        cs, sn, g = [], [], [beta]
         V[0] = r / beta
-        res, y, j = beta, None, 0
+        res, j = beta, 0
         for j in range(m):  # Krylov iterations
             Z[j] = self._factor.solve(V[j])
             w = self._apply(Z[j], ec)
@@ -118,16 +141,31 @@ class _Solver:
             w -= np.einsum("i,ij->j", h, Vj)
             h2 = np.einsum("ij,j->i", Vj, w)
             w -= np.einsum("i,ij->j", h2, Vj)
-            H[: j + 1, j] = h + h2
-            H[j + 1, j] = _norm(w)
-            rhs = np.zeros(j + 2)
-            rhs[0] = beta
-            y = np.linalg.lstsq(H[: j + 2, : j + 1], rhs, rcond=None)[0]
-            res = float(np.linalg.norm(rhs - H[: j + 2, : j + 1] @ y))
-            if res <= tol or H[j + 1, j] <= 1e-14 * beta:
+            col = (h + h2).tolist()
+            hn = _norm(w)
+            for i in range(j):                # the rotations of the earlier columns
+                a, c = col[i], col[i + 1]
+                col[i], col[i + 1] = cs[i] * a + sn[i] * c, cs[i] * c - sn[i] * a
+            a = col[j]
+            rr = math.hypot(a, hn)
+            cs.append(a / rr)
+            sn.append(hn / rr)
+            col[j] = rr
+            R[: j + 1, j] = col
+            g.append(-sn[j] * g[j])
+            g[j] = cs[j] * g[j]
+            res = abs(g[j + 1])
+            if res <= tol or hn <= 1e-14 * beta:
                 break
-            V[j + 1] = w / H[j + 1, j]
-        return x0 + np.einsum("i,ij->j", y, Z[: j + 1]), res, j + 1
+            V[j + 1] = w / hn
+        k = j + 1
+        y = [0.0] * k                         # back substitution R y = g
+        for i in range(k - 1, -1, -1):
+            acc = g[i]
+            for q in range(i + 1, k):
+                acc -= R[i, q] * y[q]
+            y[i] = acc / R[i, i]
+        return x0 + np.einsum("i,ij->j", np.asarray(y), Z[:k]), res, k
 
     def solve_floor(self) -> np.ndarray:
         """One triangular solve with the stored factorisation (benchmark 'floor'), free DOFs."""
