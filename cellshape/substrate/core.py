@@ -12,7 +12,8 @@ from ..coupling import GradientRecovery, interpolate
 from ..mesh import GridMesh
 from .assembly import (_Assembly, _components, _fill_reducing_order, _gradient_tensor,
                        _to_tensor, p1_gradients)
-from .kernels import _displace, _GridKernels, _lagged_strain, _on_all_dofs
+from .kernels import (_displace, _GridKernels, _implicit_strain, _lagged_strain,
+                      _on_all_dofs)
 from .params import SolveStats, SubstrateParams, _schema
 from .solver import _Solver
 
@@ -233,26 +234,32 @@ class Substrate(_Assembly, _Solver):
         ec = self._convect(self._e, self.v) if self.convection else self._e
         if self.scheme == "lagged":
             return self._lagged_step(load, ec)
-        known = self._c * self._elastic_flat(ec)  # stress terms known before the solve
-        b = load.reshape(-1) - self._load_of_stress(known)
+        return self._implicit_step(load, ec)
+
+    def _implicit_step(self, load: np.ndarray, ec: np.ndarray) -> np.ndarray:
+        """The rest of an implicit step after the transport: K(eps*) v = b by GMRES, then
+        eps^{n+1} = c (eps* + dt [skw(L) eps* - eps* skw(L) - tr(eps*) sym(L) + sym(L)])
+        with L = L^{n+1}.
+
+        The stress known before the solve is c C : eps*, and b = load - its load
+        (:meth:`_GridKernels.strain_load`); L^{n+1} and eps^{n+1} by compiled passes
+        (:func:`kernels._implicit_strain`).
+        """
+        ec = np.ascontiguousarray(ec)
+        b = self._grid.strain_load(ec, self._c2mu, self._clam,
+                                   np.ascontiguousarray(load, dtype=float).reshape(-1),
+                                   self._free_idx)
         if self._mass is not None:
             rho = self.params.rho
-            b += (rho / self.dt) * (self._mass @ self.v.reshape(-1)) - rho * self._inertia_load(self.v)
-        vf = self._solve_fast(b[self._free_idx], ec)
-        vflat = np.zeros(self.n_dofs)
-        vflat[self._free_idx] = vf
-        Lc = (self._Bf @ vf).reshape(4, -1)
-        # eps^{n+1} = c (eps* + dt [skw(L) eps* - eps* skw(L) - tr(eps*) sym(L) + sym(L)]),
-        # L = L^{n+1}
-        Lp = Lc
-        w = 0.5 * (Lp[1] - Lp[2])
-        tre = ec[0] + ec[2]
-        dt = self.dt
-        self._e = self._c * np.stack([
-            ec[0] + dt * (2.0 * w * ec[1] - tre * Lp[0] + Lc[0]),
-            ec[1] + dt * (w * (ec[2] - ec[0]) + 0.5 * (Lc[1] + Lc[2] - tre * (Lp[1] + Lp[2]))),
-            ec[2] + dt * (-2.0 * w * ec[1] - tre * Lp[3] + Lc[3]),
-        ])
+            b += ((rho / self.dt) * (self._mass @ self.v.reshape(-1))
+                  - rho * self._inertia_load(self.v))[self._free_idx]
+        vf = self._solve_fast(b, ec)
+        vflat = np.empty(self.n_dofs)
+        _on_all_dofs(vf, self._free_idx, vflat)
+        Lc = self._grid.grad(vflat)
+        e = np.empty_like(ec)
+        _implicit_strain(ec, Lc, self._c, self.dt, e)
+        self._e = e
         return self._advance(vflat, Lc)
 
     def _lagged_step(self, load: np.ndarray, ec: np.ndarray) -> np.ndarray:

@@ -49,6 +49,8 @@ class _GridKernels:
         self._scratch = np.empty(2 * (self.nx + 1) * (self.ny + 1))
         self._stress = np.empty((3, 2 * self.nx * self.ny))    # known_load's S
         self._vscratch = np.empty(2 * (self.nx + 1) * (self.ny + 1))  # eps_load's v
+        self._zero_grad = np.zeros((4, 2 * self.nx * self.ny))  # strain_load's L (stays 0)
+        self._strain = np.empty((3, 2 * self.nx * self.ny))     # strain_load's unused Y
 
     def known_load(self, ec: np.ndarray, Lc: np.ndarray, dt: float, c2mu: float, clam: float,
                    load: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -59,6 +61,16 @@ class _GridKernels:
         _grid_known_load(ec, Lc, dt, c2mu, clam, self.nx, self.ny, self.dhx, self.dhy, load,
                          free, self._scratch, Y, self._stress, b)
         return Y, b
+
+    def strain_load(self, ec: np.ndarray, c2mu: float, clam: float, load: np.ndarray,
+                    free: np.ndarray) -> np.ndarray:
+        """``b = load[free] - (int c C : eps : grad w)[free]``: the implicit step's known
+        load, :func:`_grid_known_load` with a zero lagged gradient and dt = 0 (so its Y is
+        eps, unused)."""
+        b = np.empty(free.size)
+        _grid_known_load(ec, self._zero_grad, 0.0, c2mu, clam, self.nx, self.ny, self.dhx,
+                         self.dhy, load, free, self._scratch, self._strain, self._stress, b)
+        return b
 
     def eps_load(self, x: np.ndarray, free: np.ndarray, ec: np.ndarray, k2mu: float,
                  klam: float) -> np.ndarray:
@@ -282,6 +294,21 @@ def _lagged_strain(Y, Lc, c, cdt):
         Y[0, k] = Y[0, k] * c + cdt * Lc[0, k]
         Y[1, k] = Y[1, k] * c + (0.5 * cdt) * (Lc[1, k] + Lc[2, k])
         Y[2, k] = Y[2, k] * c + cdt * Lc[3, k]
+
+
+@kernel
+def _implicit_strain(ec, Lc, c, dt, out):
+    """out = eps^{n+1} = c (eps* + dt [skw(L) eps* - eps* skw(L) - tr(eps*) sym(L) + sym(L)])
+    of the implicit scheme, L = L^{n+1} (components 00, 01, 10, 11), eps* = ec and out
+    (xx, xy, yy)."""
+    for k in range(ec.shape[1]):
+        e0, e1, e2 = ec[0, k], ec[1, k], ec[2, k]
+        L0, L1, L2, L3 = Lc[0, k], Lc[1, k], Lc[2, k], Lc[3, k]
+        w = 0.5 * (L1 - L2)
+        tre = e0 + e2
+        out[0, k] = c * (e0 + dt * (2.0 * w * e1 - tre * L0 + L0))
+        out[1, k] = c * (e1 + dt * (w * (e2 - e0) + 0.5 * (L1 + L2 - tre * (L1 + L2))))
+        out[2, k] = c * (e2 + dt * (-2.0 * w * e1 - tre * L3 + L3))
 
 
 @kernel

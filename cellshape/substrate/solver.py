@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from .._jit import kernel
 from ..errors import SolverError
 
 __all__: list[str] = []
@@ -120,29 +121,21 @@ class _Solver:
         rotations, updated column by column (its residual is |g_{j+1}|).
         """
         m = self.max_iterations
-        if x0 is None:
-            r = b
-            x0 = np.zeros_like(b)
-        else:
-            r = b - self._apply(x0, ec)
+        r = b if x0 is None else b - self._apply(x0, ec)
         beta = _norm(r)
         if beta <= tol:
-            return x0, beta, 0
+            return (np.zeros_like(b) if x0 is None else x0), beta, 0
         V, Z = self._krylov_space(m, b.size)
         R = np.zeros((m, m))                 # the rotated Hessenberg matrix (upper triangular)
+        h = np.empty(m + 1)
         cs, sn, g = [], [], [beta]
-        V[0] = r / beta
+        _scaled(r, 1.0 / beta, V[0])
         res, j = beta, 0
         for j in range(m):  # Krylov iterations
             Z[j] = self._factor.solve(V[j])
             w = self._apply(Z[j], ec)
-            Vj = V[: j + 1]
-            h = np.einsum("ij,j->i", Vj, w)  # einsum, not BLAS: see _norm
-            w -= np.einsum("i,ij->j", h, Vj)
-            h2 = np.einsum("ij,j->i", Vj, w)
-            w -= np.einsum("i,ij->j", h2, Vj)
-            col = (h + h2).tolist()
-            hn = _norm(w)
+            hn = _orthogonalise(V, j, w, h)   # w -> V[j + 1] unless it vanishes
+            col = h[: j + 1].tolist()
             for i in range(j):                # the rotations of the earlier columns
                 a, c = col[i], col[i + 1]
                 col[i], col[i + 1] = cs[i] * a + sn[i] * c, cs[i] * c - sn[i] * a
@@ -157,15 +150,16 @@ class _Solver:
             res = abs(g[j + 1])
             if res <= tol or hn <= 1e-14 * beta:
                 break
-            V[j + 1] = w / hn
         k = j + 1
-        y = [0.0] * k                         # back substitution R y = g
+        y = np.empty(k)                       # back substitution R y = g
         for i in range(k - 1, -1, -1):
             acc = g[i]
             for q in range(i + 1, k):
                 acc -= R[i, q] * y[q]
             y[i] = acc / R[i, i]
-        return x0 + np.einsum("i,ij->j", np.asarray(y), Z[:k]), res, k
+        x = np.array(x0) if x0 is not None else np.zeros_like(b)
+        _add_combination(x, y, Z)
+        return x, res, k
 
     def solve_floor(self) -> np.ndarray:
         """One triangular solve with the stored factorisation (benchmark 'floor'), free DOFs."""
@@ -173,3 +167,63 @@ class _Solver:
             raise RuntimeError("Substrate.solve_floor needs the fast path (fast=True)")
         return self._factor.solve(np.ones(self._nf))
 
+
+
+@kernel(inline=True)
+def _dot(a, b, n):
+    """sum_k a[k] b[k] over k < n in four interleaved partial sums (a float sum in one
+    accumulator waits on the latency of every add; numba does not reorder it)."""
+    s0 = s1 = s2 = s3 = 0.0
+    m = n - n % 4
+    for k in range(0, m, 4):
+        s0 += a[k] * b[k]
+        s1 += a[k + 1] * b[k + 1]
+        s2 += a[k + 2] * b[k + 2]
+        s3 += a[k + 3] * b[k + 3]
+    for k in range(m, n):
+        s0 += a[k] * b[k]
+    return (s0 + s1) + (s2 + s3)
+
+
+@kernel
+def _orthogonalise(V, j, w, h):
+    """Classical Gram-Schmidt of w against the rows V[:j+1], twice (h[:j+1] = the sum of
+    the two passes' coefficients); returns ||w|| and, unless it is 0, stores w / ||w||
+    in V[j+1].  Compiled: as numpy calls (einsum, to stay off BLAS threads: `_norm`) the
+    Arnoldi steps of a migration solve cost ~0.5 ms of dispatch and temporaries."""
+    n = w.size
+    for i in range(j + 1):
+        h[i] = 0.0
+    c = np.empty(j + 1)
+    for _ in range(2):
+        for i in range(j + 1):
+            c[i] = _dot(V[i], w, n)
+        for i in range(j + 1):
+            ci = c[i]
+            Vi = V[i]
+            for k in range(n):
+                w[k] -= ci * Vi[k]
+            h[i] += ci
+    hn = np.sqrt(_dot(w, w, n))
+    if hn > 0.0:
+        inv = 1.0 / hn
+        Vn = V[j + 1]
+        for k in range(n):
+            Vn[k] = w[k] * inv
+    return hn
+
+
+@kernel
+def _scaled(x, a, out):
+    """out = a x."""
+    for k in range(x.size):
+        out[k] = a * x[k]
+
+
+@kernel
+def _add_combination(x, y, Z):
+    """x += sum_i y[i] Z[i] over the first y.size rows of Z, in place."""
+    for i in range(y.size):
+        yi = y[i]
+        for k in range(x.size):
+            x[k] += yi * Z[i, k]
