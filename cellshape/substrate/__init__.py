@@ -52,20 +52,37 @@ Discretisation (decisions; the README's model section repeats them)
 Fast path (``fast=True``, default)
 ----------------------------------
 The eps-independent part of the operator K0 (viscosity, the ``c dt C : sym(L)`` part of
-the elastic update, ``rho/dt M``; c = 1/(1 + alpha dt)) is assembled once.  The
-eps-dependent part is applied matrix-free inside the iteration, as one compiled pass
+the elastic update, ``rho/dt M``; c = 1/(1 + alpha dt)) is assembled once and factorised
+as L D L^T in the 2x2 blocks of the vertices (:class:`cellshape.cholesky.BlockLDL`, the
+factor the lagged scheme solves with).  The implicit system K(eps*) v = b is solved by
+right-preconditioned GMRES (:mod:`.solver`) with that factor as the preconditioner
+(K(0) = K0), from v = 0, until ``||b - K v||_2 <= rtol ||b||_2`` (free DOFs).  K(eps) is
+applied matrix-free, K0's part and the eps-dependent part together, as one compiled pass
 over the grid rectangles (gradient, 2x2 algebra, scatter of the load;
-:func:`kernels._grid_eps_load`).  The linear system is solved by right-preconditioned
-GMRES whose preconditioner is a stored sparse LU factorisation (``splu``) of the full
-operator at a reference strain, starting from the extrapolation ``2 v^n - v^{n-1}``,
-until ``||b - K v||_2 <= rtol ||b||_2`` (free DOFs).  Each iteration costs one
-triangular solve and one operator application; the contraction per iteration is about
-``0.2 max|eps|`` (the eps-dependent part is that small relative to K0), so rtol = 1e-10
-takes ~4 iterations at strains ~1e-2.  The full operator (for the preconditioner) is assembled
-by vectorised numpy into a fixed CSR pattern (COO->CSR map precomputed) and refactorised when a solve needs
-``refactor_after`` iterations or fails to converge.  The reference path (``fast=False``,
+:func:`kernels._grid_eps_load`), plus ``rho/dt M x`` when rho > 0; the Gram-Schmidt of
+the Arnoldi step is compiled too (:func:`solver._orthogonalise`).  An iteration costs one
+triangular solve with the factor and one operator application; each gains a factor of
+about ``0.2 max|eps|`` (the eps-dependent part is that small relative to K0), so
+rtol = 1e-10 takes ~4 iterations at the migration scenario's peak strain 9e-3.  A solve
+that needs ``refactor_after`` iterations, or fails to converge, refactorises K(eps) at
+the current strain by sparse LU (assembled by vectorised numpy into a fixed CSR pattern)
+for the steps that follow; a `fresh` copy starts again from K0's factor.  The known load
+``b = f - int c C : eps* : grad w``, the gradient L^{n+1} and the strain update are
+compiled passes as in the lagged step.  The reference path (``fast=False``,
 :mod:`cellshape.reference`) assembles the whole operator with scikit-fem forms every
 step, calls ``spsolve`` and updates the strain in tensor form, convection edge by edge.
+
+Measured cost of an implicit step (the migration scenario, 3721 vertices, 6962 free
+DOFs; CPU time of ``Substrate.step`` in the scenario's run, median over 300 steps, 3
+rounds alternated with the LU-preconditioned solver this replaced, on a loaded 2-core
+machine; docs/performance.md): 2.35-2.48 ms against 7.98-8.11 ms (0.30x), of which 4
+triangular solves ~1.2 ms, 4 operator applications ~0.33 ms, the Arnoldi steps ~0.3 ms
+and the passes before and after the solve ~0.3 ms; the lagged scheme's step on the same
+mesh 0.48-0.52 ms.  From 0 the first residual is ||b||; v^n starts at a median
+1.26 ||b|| (the point loads move with the cells' noisy nodes and b is the small
+imbalance of load and elastic stress), and no combination of the last 4 solutions
+starts below 0.8 ||b||, so no initial guess saves an iteration.  rtol = 1e-6 takes 3.0
+iterations (1.4 ms) and changes v by 1.4e-8 relative.
 
 Cost of a step (issue 7): the free DOFs are
 numbered in a fill-reducing order (minimum degree on the vertex graph, both DOFs of a

@@ -28,7 +28,9 @@ class _GridKernels:
       taken per edge family (the rectangle diagonals, the vertical and the horizontal grid
       edges), in one compiled pass per sub-step (:func:`_grid_convect`);
     * ``known_load``: the lagged step's known strain parts and the load B^T (|e| S) of
-      their stress, scattered per rectangle (:func:`_grid_known_load`).
+      their stress, scattered per rectangle (:func:`_grid_known_load`); ``strain_load``
+      the same with a zero gradient, the implicit step's known load;
+    * ``stress_load``: K(eps) x without the mass term (:func:`_grid_eps_load`).
 
     Same arithmetic as the sparse operators up to rounding (the tests compare them); no
     index arrays are streamed and no temporaries made.  The scratch arrays are shared by

@@ -1,10 +1,11 @@
-"""The substrate's linear solves: LU-preconditioned GMRES (implicit scheme), one triangular
-solve with the factorised constant operator (lagged scheme).
+"""The substrate's linear solves: GMRES preconditioned by the factor of the constant
+operator K0 (implicit scheme), one triangular solve with that factor (lagged scheme).
 
 The GMRES is written out (not ``scipy.sparse.linalg.gmres``): right-preconditioned, so
 that the stopping test is on the true residual ``||b - K v|| <= rtol ||b||`` of the free
-DOFs, with reorthogonalised classical Gram-Schmidt on einsum (no BLAS threads: see
-:func:`_norm`); see the commit that split this module for the comparison with scipy's.
+DOFs; classical Gram-Schmidt with one reorthogonalisation, compiled
+(:func:`_orthogonalise`, no BLAS threads: see :func:`_norm`); the small least-squares
+problem by Givens rotations updated column by column.
 """
 from __future__ import annotations
 
@@ -189,8 +190,8 @@ def _dot(a, b, n):
 def _orthogonalise(V, j, w, h):
     """Classical Gram-Schmidt of w against the rows V[:j+1], twice (h[:j+1] = the sum of
     the two passes' coefficients); returns ||w|| and, unless it is 0, stores w / ||w||
-    in V[j+1].  Compiled: as numpy calls (einsum, to stay off BLAS threads: `_norm`) the
-    Arnoldi steps of a migration solve cost ~0.5 ms of dispatch and temporaries."""
+    in V[j+1].  Compiled: with einsum calls instead, the GMRES of a migration step spent
+    ~0.5 ms (CPU) outside its solves and operator products, compiled ~0.3 ms."""
     n = w.size
     for i in range(j + 1):
         h[i] = 0.0
