@@ -39,6 +39,8 @@ def test_warm_up_loads_the_kernels_of_every_step():
     # (kernels called only from other kernels are compiled into their callers)
     for name in ("substrate.transport._grid_convect", "substrate.kernels._grid_gradient",
                  "substrate.kernels._grid_known_load", "substrate.kernels._grid_eps_load",
-                 "substrate.kernels._lagged_strain", "substrate.kernels._eps_stress", "signal._grid_step_load", "coupling._locate",
+                 "substrate.kernels._lagged_strain", "substrate.kernels._implicit_strain",
+                 "substrate.solver._orthogonalise", "substrate.solver._add_combination",
+                 "signal._grid_step_load", "coupling._locate",
                  "coupling._interpolate", "coupling._point_load", "coupling._recovered_at"):
         assert after[name], f"{name} was not used by the steps"
