@@ -116,7 +116,6 @@ class _Assembly:
                           shape=(4 * ne, self.n_dofs))
         self._B = B
         self._BT = B.T.tocsr()
-        self._Bf = B[:, self._free_idx].tocsr()
 
     def _elastic_flat(self, ec: np.ndarray) -> np.ndarray:
         """C : eps = 2 mu eps + lambda tr(eps) I, as (4, ne) components from (3, ne)."""
