@@ -12,7 +12,8 @@ from ..coupling import GradientRecovery, interpolate
 from ..mesh import GridMesh
 from .assembly import (_Assembly, _components, _fill_reducing_order, _gradient_tensor,
                        _to_tensor, p1_gradients)
-from .kernels import _displace, _GridKernels, _lagged_strain, _on_all_dofs
+from .kernels import (_displace, _GridKernels, _implicit_strain, _lagged_strain,
+                      _on_all_dofs)
 from .params import SolveStats, SubstrateParams, _schema
 from .solver import _Solver
 
@@ -32,8 +33,8 @@ class Substrate(_Assembly, _Solver):
         Time step (min), fixed for the lifetime of the object (the constant part of the
         operator is assembled and factorised with it).
     fast : bool
-        True: matrix-free eps-dependent operator, LU-preconditioned GMRES with
-        factorisation reuse.  False: the reference implementation
+        True: matrix-free operator, GMRES preconditioned by the factor of K0 (of a
+        strained operator after a slow solve).  False: the reference implementation
         (:class:`cellshape.reference.SubstrateReference`: scikit-fem assembly and spsolve
         every step), the oracle of the tests.
     rtol : float
@@ -45,8 +46,12 @@ class Substrate(_Assembly, _Solver):
         Refactorise the preconditioner once a solve needs this many iterations.
     max_iterations : int
         Iterations after which an unconverged solve refactorises and restarts.
-    extrapolate : bool
-        Start the iteration from the linear extrapolation 2 v^n - v^{n-1} (else v^n).
+    initial_guess : {"zero", "previous", "extrapolate"}
+        Where the implicit scheme's iteration starts: 0 (default), v^n, or the linear
+        extrapolation 2 v^n - v^{n-1}.  The point loads move with the cells' noisy nodes,
+        so v^n predicts v^{n+1} poorly: on the migration scenario the initial residual is
+        ||b|| from 0, a median 1.26 ||b|| from v^n and 2.1 ||b|| from the extrapolation
+        (the same ~4 iterations), and 0 saves the first operator product.
     scheme : {"implicit", "lagged"}
         "implicit" (default, docs/model.md): L = grad v^{n+1} everywhere in the strain update.
         "lagged": the products of eps with L (``skw(L) eps - eps skw(L) - tr(eps) sym(L)``)
@@ -62,13 +67,16 @@ class Substrate(_Assembly, _Solver):
     def __init__(self, mesh, params: SubstrateParams | None = None, dt: float = 0.1, *,
                  fast: bool = True, rtol: float = _schema("rtol"), convection: bool = True,
                  refactor_after: int = 6, max_iterations: int = 30,
-                 extrapolate: bool = True, scheme: str = _schema("scheme")) -> None:
+                 initial_guess: str = "zero", scheme: str = _schema("scheme")) -> None:
         if not dt > 0:
             raise ValueError(f"Substrate dt must be > 0 (min), got {dt}")
         if not 0 < rtol < 1:
             raise ValueError(f"Substrate rtol must lie in (0, 1), got {rtol}")
         if scheme not in ("implicit", "lagged"):
             raise ValueError(f"Substrate scheme must be 'implicit' or 'lagged', got {scheme!r}")
+        if initial_guess not in ("zero", "previous", "extrapolate"):
+            raise ValueError("Substrate initial_guess must be 'zero', 'previous' or "
+                             f"'extrapolate', got {initial_guess!r}")
         if refactor_after < 1 or max_iterations < refactor_after:
             raise ValueError("Substrate needs 1 <= refactor_after <= max_iterations, got "
                              f"{refactor_after}, {max_iterations}")
@@ -80,7 +88,7 @@ class Substrate(_Assembly, _Solver):
         self.convection = bool(convection)
         self.refactor_after = int(refactor_after)
         self.max_iterations = int(max_iterations)
-        self.extrapolate = bool(extrapolate)
+        self.initial_guess = initial_guess
         self.scheme = scheme
 
         if not isinstance(mesh, GridMesh):
@@ -100,6 +108,8 @@ class Substrate(_Assembly, _Solver):
         self._klam = self._c * self.dt * lam  # c dt lambda
         self._c2mu = self._c * 2.0 * mu  # c 2 mu
         self._clam = self._c * lam  # c lambda
+        self._a0 = self._k2mu + self.params.mu_1  # the eps-independent stress of L^{n+1}:
+        self._b0 = self._klam + self.params.mu_2  # a0 sym(L) + b0 tr(L) I
 
         free = np.ones(self.n_dofs, dtype=bool)
         free[2 * bnd] = False
@@ -115,6 +125,8 @@ class Substrate(_Assembly, _Solver):
         self._dt_area_max = float(self._dt_area.max())
         self._grid = _GridKernels(mesh)
         self._mass = self._mass_matrix() if self.params.rho > 0 else None
+        self._mass_free = None if self._mass is None else \
+            ((self.params.rho / self.dt) * self._mass[self._free_idx][:, self._free_idx]).tocsr()
 
         # state
         self.v = np.zeros((nv, 2))
@@ -137,6 +149,8 @@ class Substrate(_Assembly, _Solver):
         """Picklable state: the factorisation is dropped and rebuilt on load."""
         state = self.__dict__.copy()
         state.pop("_factor", None)
+        state.pop("_factor0", None)
+        state.pop("_krylov", None)
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -162,9 +176,8 @@ class Substrate(_Assembly, _Solver):
         new._Lc = np.zeros((4, ne))
         new.time = 0.0
         new.stats = SolveStats(refactorisations=0)
-        if self.fast and (self.scheme == "implicit" and self._e.any()):
-            new._factorise(new._e)          # the preconditioner of a strained original
-            new.stats.refactorisations = 0
+        if self.fast:                       # at rest: K0's factor (a strained original's LU is not)
+            new._factor = self._k0_factor()
         return new
 
     # ---------------------------------------------------------------- state access
@@ -221,26 +234,32 @@ class Substrate(_Assembly, _Solver):
         ec = self._convect(self._e, self.v) if self.convection else self._e
         if self.scheme == "lagged":
             return self._lagged_step(load, ec)
-        known = self._c * self._elastic_flat(ec)  # stress terms known before the solve
-        b = load.reshape(-1) - self._load_of_stress(known)
+        return self._implicit_step(load, ec)
+
+    def _implicit_step(self, load: np.ndarray, ec: np.ndarray) -> np.ndarray:
+        """The rest of an implicit step after the transport: K(eps*) v = b by GMRES, then
+        eps^{n+1} = c (eps* + dt [skw(L) eps* - eps* skw(L) - tr(eps*) sym(L) + sym(L)])
+        with L = L^{n+1}.
+
+        The stress known before the solve is c C : eps*, and b = load - its load
+        (:meth:`_GridKernels.strain_load`); L^{n+1} and eps^{n+1} by compiled passes
+        (:func:`kernels._implicit_strain`).
+        """
+        ec = np.ascontiguousarray(ec)
+        b = self._grid.strain_load(ec, self._c2mu, self._clam,
+                                   np.ascontiguousarray(load, dtype=float).reshape(-1),
+                                   self._free_idx)
         if self._mass is not None:
             rho = self.params.rho
-            b += (rho / self.dt) * (self._mass @ self.v.reshape(-1)) - rho * self._inertia_load(self.v)
-        vf = self._solve_fast(b[self._free_idx], ec)
-        vflat = np.zeros(self.n_dofs)
-        vflat[self._free_idx] = vf
-        Lc = (self._Bf @ vf).reshape(4, -1)
-        # eps^{n+1} = c (eps* + dt [skw(L) eps* - eps* skw(L) - tr(eps*) sym(L) + sym(L)]),
-        # L = L^{n+1}
-        Lp = Lc
-        w = 0.5 * (Lp[1] - Lp[2])
-        tre = ec[0] + ec[2]
-        dt = self.dt
-        self._e = self._c * np.stack([
-            ec[0] + dt * (2.0 * w * ec[1] - tre * Lp[0] + Lc[0]),
-            ec[1] + dt * (w * (ec[2] - ec[0]) + 0.5 * (Lc[1] + Lc[2] - tre * (Lp[1] + Lp[2]))),
-            ec[2] + dt * (-2.0 * w * ec[1] - tre * Lp[3] + Lc[3]),
-        ])
+            b += ((rho / self.dt) * (self._mass @ self.v.reshape(-1))
+                  - rho * self._inertia_load(self.v))[self._free_idx]
+        vf = self._solve_fast(b, ec)
+        vflat = np.empty(self.n_dofs)
+        _on_all_dofs(vf, self._free_idx, vflat)
+        Lc = self._grid.grad(vflat)
+        e = np.empty_like(ec)
+        _implicit_strain(ec, Lc, self._c, self.dt, e)
+        self._e = e
         return self._advance(vflat, Lc)
 
     def _lagged_step(self, load: np.ndarray, ec: np.ndarray) -> np.ndarray:

@@ -28,7 +28,9 @@ class _GridKernels:
       taken per edge family (the rectangle diagonals, the vertical and the horizontal grid
       edges), in one compiled pass per sub-step (:func:`_grid_convect`);
     * ``known_load``: the lagged step's known strain parts and the load B^T (|e| S) of
-      their stress, scattered per rectangle (:func:`_grid_known_load`).
+      their stress, scattered per rectangle (:func:`_grid_known_load`); ``strain_load``
+      the same with a zero gradient, the implicit step's known load;
+    * ``stress_load``: K(eps) x without the mass term (:func:`_grid_eps_load`).
 
     Same arithmetic as the sparse operators up to rounding (the tests compare them); no
     index arrays are streamed and no temporaries made.  The scratch arrays are shared by
@@ -49,6 +51,8 @@ class _GridKernels:
         self._scratch = np.empty(2 * (self.nx + 1) * (self.ny + 1))
         self._stress = np.empty((3, 2 * self.nx * self.ny))    # known_load's S
         self._vscratch = np.empty(2 * (self.nx + 1) * (self.ny + 1))  # eps_load's v
+        self._zero_grad = np.zeros((4, 2 * self.nx * self.ny))  # strain_load's L (stays 0)
+        self._strain = np.empty((3, 2 * self.nx * self.ny))     # strain_load's unused Y
 
     def known_load(self, ec: np.ndarray, Lc: np.ndarray, dt: float, c2mu: float, clam: float,
                    load: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -60,13 +64,30 @@ class _GridKernels:
                          free, self._scratch, Y, self._stress, b)
         return Y, b
 
+    def strain_load(self, ec: np.ndarray, c2mu: float, clam: float, load: np.ndarray,
+                    free: np.ndarray) -> np.ndarray:
+        """``b = load[free] - (int c C : eps : grad w)[free]``: the implicit step's known
+        load, :func:`_grid_known_load` with a zero lagged gradient and dt = 0 (so its Y is
+        eps, unused)."""
+        b = np.empty(free.size)
+        _grid_known_load(ec, self._zero_grad, 0.0, c2mu, clam, self.nx, self.ny, self.dhx,
+                         self.dhy, load, free, self._scratch, self._strain, self._stress, b)
+        return b
+
     def eps_load(self, x: np.ndarray, free: np.ndarray, ec: np.ndarray, k2mu: float,
                  klam: float) -> np.ndarray:
         """``(B^T (|e| S_eps(B x)))[free]`` for x on the free DOFs: the eps-dependent part
         of the implicit operator (:func:`_grid_eps_load`)."""
+        return self.stress_load(x, free, ec, k2mu, klam, 0.0, 0.0)
+
+    def stress_load(self, x: np.ndarray, free: np.ndarray, ec: np.ndarray, k2mu: float,
+                    klam: float, a0: float, b0: float) -> np.ndarray:
+        """``(B^T (|e| S(B x)))[free]`` with ``S = S_eps + a0 sym(L) + b0 tr(L) I``
+        (:func:`_grid_eps_load`): with the viscous and elastic constants a0, b0 the
+        implicit operator K(eps) x without its mass term, in one pass."""
         out = np.empty(free.size)
-        _grid_eps_load(x, free, ec, k2mu, klam, self.nx, self.ny, self.inv_hx, self.inv_hy,
-                       self.dhx, self.dhy, self._vscratch, self._scratch, out)
+        _grid_eps_load(x, free, ec, k2mu, klam, a0, b0, self.nx, self.ny, self.inv_hx,
+                       self.inv_hy, self.dhx, self.dhy, self._vscratch, self._scratch, out)
         return out
 
     def grad(self, v: np.ndarray) -> np.ndarray:
@@ -194,14 +215,26 @@ def _eps_stress_at(L00, L01, L10, L11, e00, e01, e11, k2mu, klam):
             -diag - k2mu * tre * L11 - vol)
 
 
+@kernel(inline=True)
+def _stress_at(L00, L01, L10, L11, e00, e01, e11, k2mu, klam, a0, b0):
+    """(xx, xy, yy) of ``S_eps(L) + a0 sym(L) + b0 tr(L) I`` of one element
+    (:func:`_eps_stress_at` plus the eps-independent viscous and elastic part)."""
+    xx, xy, yy = _eps_stress_at(L00, L01, L10, L11, e00, e01, e11, k2mu, klam)
+    vol = b0 * (L00 + L11)
+    return xx + (a0 * L00 + vol), xy + (0.5 * a0) * (L01 + L10), yy + (a0 * L11 + vol)
+
+
 @kernel
-def _grid_eps_load(x, free, ec, k2mu, klam, nx, ny, inv_hx, inv_hy, hxh, hyh, V, F, out):
-    """out = (B^T (|e| S_eps(L)))[free] for L = B x: the eps-dependent part of the implicit
-    operator applied to x (free DOFs), as ``Substrate._apply``'s sparse products.
+def _grid_eps_load(x, free, ec, k2mu, klam, a0, b0, nx, ny, inv_hx, inv_hy, hxh, hyh, V, F,
+                   out):
+    """out = (B^T (|e| S(L)))[free] for L = B x, x on the free DOFs, with the stress
+    ``S(L) = S_eps(L) + a0 sym(L) + b0 tr(L) I``: a0 = b0 = 0 is the eps-dependent part
+    of the implicit operator, a0 = c dt 2 mu + mu_1 and b0 = c dt lambda + mu_2 the whole
+    operator K(eps) without the mass term (``K0`` is the second part, assembled).
 
     V (2 nv) and F (2 nv) are scratch.  Per grid triangle the gradient of
-    :func:`_grid_gradient`, the stress of :func:`_eps_stress_at` (symmetric) and
-    the scatter of :func:`_scatter_stress`.
+    :func:`_grid_gradient`, the stress of :func:`_eps_stress_at` (symmetric) plus the
+    constant part, and the scatter of :func:`_scatter_stress`.
     """
     V[:] = 0.0
     for r in range(free.size):
@@ -214,14 +247,14 @@ def _grid_eps_load(x, free, ec, k2mu, klam, nx, ny, inv_hx, inv_hy, hxh, hyh, V,
             e = 2 * (i + nx * j)
             ihx, ihy = inv_hx[i], inv_hy[j]
             b, c, d = a + 1, a + row + 1, a + row        # v10, v11, v01
-            lxx, lxy, lyy = _eps_stress_at(                  # lower (v00, v10, v11)
+            lxx, lxy, lyy = _stress_at(                      # lower (v00, v10, v11)
                 (V[2 * b] - V[2 * a]) * ihx, (V[2 * c] - V[2 * b]) * ihy,
                 (V[2 * b + 1] - V[2 * a + 1]) * ihx, (V[2 * c + 1] - V[2 * b + 1]) * ihy,
-                ec[0, e], ec[1, e], ec[2, e], k2mu, klam)
-            uxx, uxy, uyy = _eps_stress_at(                  # upper (v00, v11, v01)
+                ec[0, e], ec[1, e], ec[2, e], k2mu, klam, a0, b0)
+            uxx, uxy, uyy = _stress_at(                      # upper (v00, v11, v01)
                 (V[2 * c] - V[2 * d]) * ihx, (V[2 * d] - V[2 * a]) * ihy,
                 (V[2 * c + 1] - V[2 * d + 1]) * ihx, (V[2 * d + 1] - V[2 * a + 1]) * ihy,
-                ec[0, e + 1], ec[1, e + 1], ec[2, e + 1], k2mu, klam)
+                ec[0, e + 1], ec[1, e + 1], ec[2, e + 1], k2mu, klam, a0, b0)
             _scatter_stress(F, a, row, hxh[i], hyh[j], lxx, lxy, lyy, uxx, uxy, uyy)
     for r in range(free.size):
         out[r] = F[free[r]]
@@ -263,6 +296,21 @@ def _lagged_strain(Y, Lc, c, cdt):
         Y[0, k] = Y[0, k] * c + cdt * Lc[0, k]
         Y[1, k] = Y[1, k] * c + (0.5 * cdt) * (Lc[1, k] + Lc[2, k])
         Y[2, k] = Y[2, k] * c + cdt * Lc[3, k]
+
+
+@kernel
+def _implicit_strain(ec, Lc, c, dt, out):
+    """out = eps^{n+1} = c (eps* + dt [skw(L) eps* - eps* skw(L) - tr(eps*) sym(L) + sym(L)])
+    of the implicit scheme, L = L^{n+1} (components 00, 01, 10, 11), eps* = ec and out
+    (xx, xy, yy)."""
+    for k in range(ec.shape[1]):
+        e0, e1, e2 = ec[0, k], ec[1, k], ec[2, k]
+        L0, L1, L2, L3 = Lc[0, k], Lc[1, k], Lc[2, k], Lc[3, k]
+        w = 0.5 * (L1 - L2)
+        tre = e0 + e2
+        out[0, k] = c * (e0 + dt * (2.0 * w * e1 - tre * L0 + L0))
+        out[1, k] = c * (e1 + dt * (w * (e2 - e0) + 0.5 * (L1 + L2 - tre * (L1 + L2))))
+        out[2, k] = c * (e2 + dt * (-2.0 * w * e1 - tre * L3 + L3))
 
 
 @kernel
