@@ -176,7 +176,14 @@ def _not_running(directory: str) -> None:
 
 def _cmd_plot(args) -> int:
     from .figures import write_figures
+    from .montecarlo.store import is_store
 
+    if is_store(args.dir):                  # a Monte Carlo, sweep or sensitivity directory
+        from .montecarlo.redraw import redraw
+
+        for path in redraw(args.dir):
+            print(path)
+        return 0
     _not_running(args.dir)
     for path in write_figures(args.dir):
         print(path)

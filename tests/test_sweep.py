@@ -87,6 +87,9 @@ def test_a_migration_sweep_gives_a_value_per_point_and_a_grown_sweep_runs_only_n
         assert len(entry["cell_outputs"]["csi_min"]) == cells
         assert 0 < entry["cell_outputs"]["csi_min"][0]["median"] <= 1
     assert (out / "sweep_csi_min_cell0.png").is_file()
+    (out / "sweep_csi_min_cell0.png").unlink()              # plot and status on the store
+    assert main(["plot", str(out)]) == 0 and (out / "sweep_csi_min_cell0.png").is_file()
+    assert main(["status", str(out)]) == 0
 
     path = _file(tmp_path, "  cells[0].E_c: [1, 8, 3]", **common)
     assert main(["montecarlo", str(path), "--out", str(out), "--workers", "1", "-q"]) == 0

@@ -1,0 +1,48 @@
+"""`cellshape plot` on a Monte Carlo, sweep or sensitivity directory: the figures again.
+
+The store is read and verified (checksums, seeds) against the definition of the file
+that made it (``summary.json``'s ``source``), the summary recomputed from the records,
+and every figure drawn from them, as at the end of the run; a sensitivity directory's
+bar charts are drawn from ``sensitivity.json``.  Nothing is run.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from .. import shipped
+from ..errors import OutputConflictError, OutputError, ScenarioError
+from ..output import read_json_nofollow
+from .store import SAMPLES_FILE, SUMMARY_FILE, locked, read_samples
+
+
+def redraw(directory: str | Path) -> list[Path]:
+    """Draw the directory's figures again; return their paths."""
+    from . import sensitivity
+    from .plots import write_plots
+    from .spec import load
+    from .summary import summarise
+
+    out = Path(directory)
+    if locked(out):
+        raise OutputConflictError(str(out), "a `cellshape montecarlo` is writing it: draw its "
+                                  "figures when it has finished")
+    summary = read_json_nofollow(out / SUMMARY_FILE)
+    source = summary.get("source") if isinstance(summary, dict) else None
+    if isinstance(source, str) and not Path(source).is_file():
+        source = str(shipped.resolve(Path(source).name))    # a shipped file, by its name
+    if not isinstance(source, str) or not Path(source).is_file():
+        raise OutputError(str(out), f"its Monte Carlo file to draw the figures from the samples "
+                          f"(summary.json's source, {source!r}, is not a file)")
+    studied = (out / sensitivity.RESULTS_FILE).is_file()
+    try:
+        mc = sensitivity.load(source).mc if studied else load(source)
+    except ScenarioError as err:
+        raise OutputError(str(out), f"a readable Monte Carlo file at its source ({err})") from None
+    samples = summary.get("samples") if isinstance(summary.get("samples"), int) else mc.samples
+    records = read_samples(out / SAMPLES_FILE, variants=mc.fingerprints, root_seed=mc.seed)
+    written = write_plots(mc, summarise(mc, records, samples), out, samples)
+    if studied:
+        from .sensitivity_plots import plot_indices
+
+        written += plot_indices(sensitivity.read_results(out), out)
+    return written
