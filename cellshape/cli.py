@@ -211,6 +211,8 @@ def _cmd_montecarlo(args) -> int:
 
     from . import montecarlo
 
+    if args.rerun is not None:
+        return _rerun(args)
     mc = montecarlo.load(args.mc)
     variants = None
     if args.variants is not None:
@@ -255,6 +257,34 @@ def _cmd_montecarlo(args) -> int:
         print(line)
     print(f"results in {out}/")
     return 0
+
+
+def _rerun(args) -> int:
+    """One sample of a Monte Carlo (file or directory) again, as a full run directory."""
+    from .api import run
+    from .scenario import from_data
+
+    variant, sep, index = args.rerun.rpartition(":")
+    if not sep or not index.isdigit() or not variant:
+        raise ScenarioError("--rerun", "", "VARIANT:INDEX (e.g. v10:17)", args.rerun)
+    if not args.out:
+        raise ScenarioError("--rerun", "--out", "the run directory to write the sample to")
+    from .montecarlo.redraw import definition
+
+    mc = definition(args.mc)
+    source = mc.source
+    if variant not in mc.variants:
+        raise ScenarioError("--rerun", variant, f"a variant of {source} (one of "
+                            f"{', '.join(mc.variants)})")
+    sample = mc.sample(variant, int(index))
+    scenario = from_data(sample.data, f"{source} (sample {variant}:{index})")
+    r = run(scenario, args.out, gif=not args.no_plots, plots=not args.no_plots,
+            progress=False if args.quiet else None)
+    drawn = ", ".join(f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}"
+                      for k, v in sample.parameters.items())
+    print(f"sample {variant}:{index} (seed {sample.seed}{'; ' + drawn if drawn else ''}): "
+          f"{r.status}; results in {args.out}/")
+    return 0 if r.status == "completed" else 1
 
 
 def _cmd_sensitivity(args) -> int:
@@ -428,6 +458,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repair", action="store_true",
                    help="drop the bad records of DIR's samples.jsonl (damaged, changed, "
                         "duplicated, of a wrong seed) and run their samples again")
+    p.add_argument("--rerun", metavar="VARIANT:INDEX",
+                   help="run that sample alone again (same seed and drawn values) to a full run "
+                        "directory --out; MC may then be the Monte Carlo directory")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_montecarlo)
 

@@ -90,6 +90,14 @@ def test_a_migration_sweep_gives_a_value_per_point_and_a_grown_sweep_runs_only_n
     (out / "sweep_csi_min_cell0.png").unlink()              # plot and status on the store
     assert main(["plot", str(out)]) == 0 and (out / "sweep_csi_min_cell0.png").is_file()
     assert main(["status", str(out)]) == 0
+    record = next(json.loads(line) for line in first.splitlines()
+                  if json.loads(line)["variant"] == "cells[0].E_c=8" and json.loads(line)["index"] == 1)
+    rerun = tmp_path / "rerun"                       # one sample alone, as a full run
+    assert main(["montecarlo", str(out), "--rerun", "cells[0].E_c=8:1", "--out", str(rerun),
+                 "-q", "--no-plots"]) == 0
+    again = json.loads((rerun / "summary.json").read_text())
+    assert again["seed"] == record["seed"]
+    assert [c["csi_min"] for c in again["cells"]] == record["outputs"]["csi_min"]
 
     path = _file(tmp_path, "  cells[0].E_c: [1, 8, 3]", **common)
     assert main(["montecarlo", str(path), "--out", str(out), "--workers", "1", "-q"]) == 0

@@ -9,39 +9,51 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .. import shipped
+from .. import shipped, yamlfile
 from ..errors import OutputConflictError, OutputError, ScenarioError
 from ..output import read_json_nofollow
 from .store import SAMPLES_FILE, SUMMARY_FILE, locked, read_samples
+
+
+def definition(path: str | Path):
+    """The Monte Carlo of a file, or of a directory (its summary.json's ``source``, else the
+    shipped file of that name): a sensitivity file's when the file has ``method``."""
+    from . import sensitivity
+    from .spec import load
+
+    path = Path(path)
+    if path.is_dir():
+        summary = read_json_nofollow(path / SUMMARY_FILE)
+        source = summary.get("source") if isinstance(summary, dict) else None
+        if isinstance(source, str) and not Path(source).is_file():
+            source = str(shipped.resolve(Path(source).name))    # a shipped file, by its name
+        if not isinstance(source, str) or not Path(source).is_file():
+            raise OutputError(str(path), "its Monte Carlo file (summary.json's source, "
+                              f"{source!r}, is not a file)")
+        path = Path(source)
+    raw = yamlfile.read(shipped.resolve(path))
+    return sensitivity.load(path).mc if isinstance(raw, dict) and "method" in raw else load(path)
 
 
 def redraw(directory: str | Path) -> list[Path]:
     """Draw the directory's figures again; return their paths."""
     from . import sensitivity
     from .plots import write_plots
-    from .spec import load
     from .summary import summarise
 
     out = Path(directory)
     if locked(out):
         raise OutputConflictError(str(out), "a `cellshape montecarlo` is writing it: draw its "
                                   "figures when it has finished")
-    summary = read_json_nofollow(out / SUMMARY_FILE)
-    source = summary.get("source") if isinstance(summary, dict) else None
-    if isinstance(source, str) and not Path(source).is_file():
-        source = str(shipped.resolve(Path(source).name))    # a shipped file, by its name
-    if not isinstance(source, str) or not Path(source).is_file():
-        raise OutputError(str(out), f"its Monte Carlo file to draw the figures from the samples "
-                          f"(summary.json's source, {source!r}, is not a file)")
-    studied = (out / sensitivity.RESULTS_FILE).is_file()
     try:
-        mc = sensitivity.load(source).mc if studied else load(source)
+        mc = definition(out)
     except ScenarioError as err:
         raise OutputError(str(out), f"a readable Monte Carlo file at its source ({err})") from None
+    summary = read_json_nofollow(out / SUMMARY_FILE)
     samples = summary.get("samples") if isinstance(summary.get("samples"), int) else mc.samples
     records = read_samples(out / SAMPLES_FILE, variants=mc.fingerprints, root_seed=mc.seed)
     written = write_plots(mc, summarise(mc, records, samples), out, samples)
-    if studied:
+    if (out / sensitivity.RESULTS_FILE).is_file():
         from .sensitivity_plots import plot_indices
 
         written += plot_indices(sensitivity.read_results(out), out)
