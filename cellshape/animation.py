@@ -52,9 +52,12 @@ SIGNAL_UNIT = "signal unit"
 
 
 def _view(run, pad: float = 8.0) -> tuple[float, float, float, float]:
-    """(x0, x1, y0, y1) um: around everything that moves, clipped to the domain."""
+    """(x0, x1, y0, y1) um: around everything that moves, clipped to the domain; the whole
+    domain without cells (a field-only run: the signal spreads over it)."""
     s = run.scenario
-    pts = [np.concatenate([np.asarray(n).reshape(-1, 2) for n in run.nodes])]
+    if not run.n_cells:
+        return (0.0, s.domain.width, 0.0, s.domain.height)
+    pts = [np.asarray(n).reshape(-1, 2) for n in run.nodes]
     if "wound" in run.snaps:
         w = run.snaps["wound"]
         pts += [np.asarray(w[0]), np.asarray(w[-1])]
@@ -270,7 +273,8 @@ class FrameRenderer:
         self.title = self.ax.set_title("t = 0.00 min", fontsize=10)
         labels = sorted(set(run.phenotypes.ravel()))
         handles = [Patch(facecolor=run.phenotype_colour(p), edgecolor="k", label=p) for p in labels]
-        handles.append(Line2D([], [], color="k", ls="--", lw=0.8, label="initial outline"))
+        if run.n_cells:
+            handles.append(Line2D([], [], color="k", ls="--", lw=0.8, label="initial outline"))
         if len(run.sources):
             handles += [Line2D([], [], marker="*", ls="", color="red", markeredgecolor="k",
                                ms=10, label="source (secreting)"),

@@ -28,19 +28,52 @@ An interrupted run (Ctrl-C, SIGTERM) exits 130.  This module imports nothing of 
 from __future__ import annotations
 
 import dataclasses
+import unicodedata
 from typing import Any
 
 __all__ = ["CellshapeError", "ScenarioError", "ScenarioWarning", "SimulationError",
            "SolverError", "MonteCarloError", "OutputError", "OutputConflictError",
-           "EXIT_INTERRUPTED"]
+           "EXIT_INTERRUPTED", "escape"]
 
 EXIT_INTERRUPTED = 130
 
 
+#: Format characters that reorder or hide text on a terminal (bidirectional controls)
+_BIDI = set("\u061c\u200e\u200f\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069")
+
+
+def _printable(ch: str) -> bool:
+    if ch in _BIDI:
+        return False
+    return unicodedata.category(ch) not in ("Cc", "Cs", "Zl", "Zp") or ch == " "
+
+
+def escape(text: str) -> str:
+    """`text` with every control character (C0, DEL, C1: ESC, CR, ...), lone surrogate,
+    line/paragraph separator and bidirectional control written as ``\\x1b``,
+    ``\\ud83d``, ...: safe to print on a terminal and encodable as UTF-8.  Printable
+    text (letters of any script, emoji) is left as it is."""
+    if text.isprintable() and text.isascii():
+        return text
+    out = []
+    for ch in text:
+        if _printable(ch):
+            out.append(ch)
+        else:
+            code = ord(ch)
+            out.append(f"\\x{code:02x}" if code < 0x100 else f"\\u{code:04x}" if code < 0x10000
+                       else f"\\U{code:08x}")
+    return "".join(out)
+
+
 class CellshapeError(Exception):
-    """Base of every exception cellshape raises on purpose."""
+    """Base of every exception cellshape raises on purpose.  Its `str()` is escaped
+    (`escape`): a value echoed from a file or an override cannot drive the terminal."""
 
     exit_code = 1
+
+    def __str__(self) -> str:
+        return escape(super().__str__())
 
 
 class _Enough(Exception):

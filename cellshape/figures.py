@@ -189,7 +189,8 @@ def shapes(run, path: Path, n_panels: int = 5) -> Path:
             ax.set_ylabel("y (um)")
     labels = sorted(set(run.phenotypes.ravel()))
     handles = [Patch(facecolor=run.phenotype_colour(p), edgecolor="k", label=p) for p in labels]
-    handles.append(Line2D([], [], color="k", ls="--", lw=0.6, label="initial outline"))
+    if run.n_cells:
+        handles.append(Line2D([], [], color="k", ls="--", lw=0.6, label="initial outline"))
     if len(run.sources):
         handles.append(Line2D([], [], marker="*", ls="", color="red", markeredgecolor="k",
                               label="source secreting (grey: engulfed)"))

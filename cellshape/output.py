@@ -93,11 +93,18 @@ def output_error(err: OSError, path: str | Path | None = None) -> OutputError:
     return OutputError(str(where), problem)
 
 
+#: A file name's limit on Linux, macOS and Windows file systems (NAME_MAX), in UTF-8 bytes
+NAME_MAX_BYTES = 255
+
+
 def safe_name(name: str) -> str:
     """`name` as one path component: separators and control characters become ``_``,
-    leading dots are dropped (so ``../../x`` is ``.._.._x`` -> ``_.._x``, never a parent)."""
+    leading dots are dropped (so ``../../x`` is ``.._.._x`` -> ``_.._x``, never a parent),
+    then it is cut to 120 characters and to `NAME_MAX_BYTES` bytes of UTF-8 (at a
+    character's boundary: 300 emoji give 63, 252 bytes); a lone surrogate becomes ``?``."""
     text = re.sub(r"[/\\\x00-\x1f\x7f]", "_", str(name)).lstrip(".")[:120]
-    return text or "run"
+    raw = text.encode("utf-8", "replace")[:NAME_MAX_BYTES]
+    return raw.decode("utf-8", "ignore") or "run"
 
 
 def create_new(path: Path) -> int:

@@ -597,6 +597,11 @@ class _Builder:
         if hint is str:
             if not isinstance(value, str):
                 self.fail(key, "a string", value)
+            try:
+                value.encode("utf-8")
+            except UnicodeEncodeError:                 # a lone surrogate ("\ud83d")
+                self.fail(key, "a string of valid Unicode (no lone surrogate "
+                          "\\ud800-\\udfff)", value)
             return value
         raise TypeError(f"unsupported schema type {hint!r} at {key}")  # a bug, not bad input
 

@@ -293,6 +293,29 @@ def _check_names(source: str, key: str, mapping: dict) -> None:
             raise ScenarioError(source, f"{key}.{name}", "a variant name of letters, digits, _ and -", name)
 
 
+def _load_base(path: Path, source: str) -> Scenario:
+    """The base scenario of a Monte Carlo file.  `base:` may name any path, so nothing of
+    the file is quoted until it is recognisably a scenario: a ``.yaml``/``.yml`` file holding a
+    YAML mapping of scenario keys.  Then its errors name the base file and its key (and
+    the value, as for any scenario)."""
+    where = f"{path} (the base of {source})"
+    if path.suffix.lower() not in (".yaml", ".yml"):
+        raise ScenarioError(source, "base", "a scenario file ending in .yaml or .yml", str(path))
+    try:
+        raw = sc._read_yaml(path)
+    except ScenarioError as err:
+        if not err.expected.startswith("valid YAML"):
+            raise              # unreadable, not a regular file, too big, binary: no content
+        mark = re.search(r" at line \d+, column \d+\)$", err.expected)   # the parser's
+        raise ScenarioError(where, "", "valid YAML" + (mark.group(0)[:-1] if mark else "")  # words
+                            + " (its contents are not quoted)") from None            # quote it
+    if not isinstance(raw, dict) or not all(
+            isinstance(k, str) and k in Scenario.__dataclass_fields__ for k in raw):
+        raise ScenarioError(where, "", "a scenario file: a YAML mapping of scenario keys "
+                            "(its contents are not quoted)")
+    return sc.from_data(raw, str(path))       # errors name the base file and its key
+
+
 def load(path: str | Path) -> MonteCarlo:
     """Read and check a Monte Carlo file; build one scenario per variant to check it.
 
@@ -318,7 +341,7 @@ def load(path: str | Path) -> MonteCarlo:
     if not base_path.is_file():
         raise ScenarioError(source, "base", f"an existing scenario file ({base_path} not found)",
                             f.base)
-    base_scenario = sc.load(base_path)          # errors name the base file and its key
+    base_scenario = _load_base(base_path, source)
     base_data = base_scenario.to_dict()
 
     common_data, common_applied = _apply_sets(base_scenario, base_data, f.set, source, "")
