@@ -424,15 +424,19 @@ def main(argv: list[str] | None = None) -> int:
     logging.getLogger("skfem").setLevel(logging.WARNING)   # ~24 INFO lines of mesh set-up
     import warnings
 
+    from pathlib import Path
+
+    from .errors import escape
     from .scenario import ScenarioWarning
 
     def one_line(message, category, filename, lineno, file=None, line=None):
-        if issubclass(category, ScenarioWarning):
-            print(f"cellshape: warning: {message}", file=sys.stderr)
-        else:
-            default_showwarning(message, category, filename, lineno, file, line)
+        """Every warning as one escaped line: a library's (numpy, matplotlib) too, with its
+        category and origin instead of the raw two-line form with the source line."""
+        text = escape(str(message))                    # a line break too: one line
+        if not issubclass(category, ScenarioWarning):
+            text = f"{category.__name__} ({escape(Path(filename).name)}:{lineno}): {text}"
+        print(f"cellshape: warning: {text}", file=sys.stderr)
 
-    default_showwarning = warnings.showwarning
     warnings.showwarning = one_line
     try:
         if args.func in (_cmd_validate, _cmd_bench):   # `run`: after its scenario is checked

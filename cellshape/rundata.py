@@ -13,6 +13,7 @@ scenario): a damaged file is one OutputError naming it and the line or the array
 from __future__ import annotations
 
 import functools
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +21,12 @@ import numpy as np
 
 from . import snapshots
 from .errors import OutputError, ScenarioError
+
+# Everything drawn from a run directory reads it here first: a character the figures' font
+# lacks (an emoji of a scenario's name, in the titles) is drawn as a box, without
+# matplotlib's warning for each glyph.
+warnings.filterwarnings("ignore", message=r"Glyph \d+ .*missing from (current )?font",
+                        category=UserWarning)
 
 #: Colours of the phenotypes (fill) in every figure; others get the next of `EXTRA`.
 PHENOTYPE_COLOURS = {"fibroblast": "#2ca02c", "myofibroblast": "#9467bd"}
@@ -150,9 +157,10 @@ def _read_nodes(path: Path, n_cells: int) -> tuple[np.ndarray, list[np.ndarray]]
     import zipfile
 
     try:
-        with np.load(path, allow_pickle=False) as arrays:
-            if not isinstance(arrays, np.lib.npyio.NpzFile):
-                raise _damaged(path, "expected a .npz archive of arrays")
+        arrays = np.load(path, allow_pickle=False)
+        if not hasattr(arrays, "files"):                  # a single .npy array
+            raise _damaged(path, "expected a .npz archive of arrays, got one array")
+        with arrays:
             names = set(arrays.files)
             wanted = ["t"] + [f"cell{i}" for i in range(n_cells)]
             missing = [n for n in wanted if n not in names]
@@ -225,11 +233,10 @@ def load(out_dir: str | Path) -> RunData:
         if not (d / name).is_file():
             raise ScenarioError(str(d), name, "a cellshape run directory (scenario.yaml, "
                                 "timeseries.csv, cells.npz)", "missing")
-    import warnings
-
     with warnings.catch_warnings():           # the run warned already
         warnings.simplefilter("ignore", scen.ScenarioWarning)
-        s = scen.load(d / "scenario.yaml")
+        path = d / "scenario.yaml"         # not the file the user named: quoted once a scenario
+        s = scen.from_data(scen.read_unquoted(path, str(path)), str(path))
     n_cells = len(s.cells)
     times, nodes = _read_nodes(d / "cells.npz", n_cells)
     snaps = _read_snapshots(d)

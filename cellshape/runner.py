@@ -135,6 +135,7 @@ class Recorder:
         sim = self.sim
         t = sim.t
         k = sim.step_index
+        check_output_fields(sim)
         phase, barrier = self._phase()
         wound_ratio = sim.wound_area_ratio()
         channel = sim.channel is not None
@@ -198,6 +199,32 @@ class Recorder:
         if sim.wound is not None:
             snap["wound"] = sim.wound
         return snap
+
+
+#: The largest magnitude a field may reach at an output time: the snapshots store float32
+FIELD_MAX = float(np.finfo(np.float32).max)
+
+
+def check_output_fields(sim: Simulation) -> None:
+    """At an output time: the concentration c, the substrate velocity v and displacement u
+    and every node position finite and within float32's range (the snapshots' and the VTK
+    files' type), else a SimulationError naming the quantity and its largest magnitude.
+    The step already refuses NaN and inf in c, v and the nodes; this also catches values
+    that only overflow when stored (a source of k = 1e308)."""
+    quantities = []
+    if sim.signal is not None:
+        quantities.append(("the concentration c", sim.signal.c))
+    if sim.substrate is not None:
+        quantities += [("the substrate velocity v", sim.substrate.v),
+                       ("the substrate displacement u", sim.substrate.u)]
+    quantities += [(f"cell {i}'s node positions", c.nodes) for i, c in enumerate(sim.cells)]
+    for name, values in quantities:
+        largest = float(np.max(np.abs(values))) if np.size(values) else 0.0
+        if not largest <= FIELD_MAX:                  # NaN fails too
+            raise SimulationError(f"{name} is not finite in float32 at the output (largest "
+                                  f"magnitude {largest:.3g}, at most {FIELD_MAX:.3g}): the "
+                                  "parameters drive the fields out of range",
+                                  sim.step_index, sim.t)
 
 
 def after_step(sim: Simulation, rec: Recorder) -> bool:

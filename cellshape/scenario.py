@@ -140,16 +140,78 @@ def _label(key: Any) -> str:
 # ---------------------------------------------------------------------------------------
 # Checks attached to fields: each returns None when fine, else the expectation text.
 
-def _check(description: str, predicate):
+def _check(description: str, predicate, bounds: tuple | None = None):
+    """A check: None for a valid value, else `description`.  `bounds` (low, high,
+    low_open, high_open), when the check is a range, is shown by `explain`."""
     def check(value):
         return None if predicate(value) else description
+    check.bounds = bounds
     return check
+
+
+def within(low: float, high: float, low_open: bool = False, high_open: bool = False,
+           noun: str = "a number", below: str | None = None):
+    """The range check of a physical key: `low` <= (or <) value <= (or <) `high`.  Every
+    float key of the schema has one whose bounds keep a run's fields finite (a physical
+    range, orders of magnitude beyond the thesis's values); what they do not bound (a
+    combination driving the fields out of range) the run's finite check at each output
+    stops (`runner.check_output_fields`).  A value above the range is told the range; one
+    below it is told `below` when given (the lower bound alone: ``a number > 0``).  The
+    pairs of numbers are bounded too: the mesh bands and the cells' centres by the domain
+    (`_check_scenario`), the velocity's direction by `pair_within`."""
+    text = f"{noun} in {'(' if low_open else '['}{_num(low)}, {_num(high)}{')' if high_open else ']'}"
+
+    def check(v):
+        if v <= low if low_open else v < low:
+            return below or text
+        return None if (v < high if high_open else v <= high) else text   # NaN: `text`
+    check.bounds = (low, high, low_open, high_open)
+    return check
+
+
+def _num(x: float) -> str:
+    """A bound as written in the schema: ``1e6``, ``1e-14``, ``0.5``, ``100000``."""
+    return re.sub(r"e\+?(-?)0*(\d)", r"e\1\2", f"{x:g}")
+
+
+def pair_within(low: float, high: float):
+    """The range check of a pair of numbers: both in [low, high]."""
+    text = f"two numbers in [{_num(low)}, {_num(high)}]"
+
+    def check(pair):
+        return None if all(low <= v <= high for v in pair) else text
+    check.bounds = (low, high, False, False)
+    return check
+
+
+def range_text(check) -> str | None:
+    """A range check as ``0 < value <= 10`` (None for other checks)."""
+    bounds = getattr(check, "bounds", None)
+    if bounds is None:
+        return None
+    low, high, low_open, high_open = bounds
+    return (f"{_num(low)} {'<' if low_open else '<='} value "
+            f"{'<' if high_open else '<='} {_num(high)}")
 
 
 positive = _check("a number > 0", lambda v: v > 0)
 non_negative = _check("a number >= 0", lambda v: v >= 0)
-poisson = _check("a Poisson ratio in (-1, 0.5)", lambda v: -1 < v < 0.5)
-unit_interval = _check("a number in [0, 1]", lambda v: 0 <= v <= 1)
+poisson = within(-1, 0.5, True, True, "a Poisson ratio")
+unit_interval = within(0, 1)
+
+
+def up_to(high: float):
+    """(0, high]: a positive physical quantity."""
+    return within(0, high, low_open=True, below="a number > 0")
+
+
+def zero_to(high: float):
+    """[0, high]: a non-negative physical quantity."""
+    return within(0, high, below="a number >= 0")
+
+
+#: The upper bound of every length and position (um): 10 cm
+LENGTH_MAX = 1e5
 
 
 def at_least(low):
@@ -157,7 +219,8 @@ def at_least(low):
 
 
 def between(low, high, noun="a number"):
-    return _check(f"{noun} in [{low}, {high}]", lambda v: low <= v <= high)
+    return _check(f"{noun} in [{low}, {high}]", lambda v: low <= v <= high,
+                  (low, high, False, False))
 
 
 def _f(default, check=None, doc="", unit=None):
@@ -181,21 +244,21 @@ def _sub(cls, doc=""):
 
 @dataclass(frozen=True)
 class Time:
-    dt: float = _f(0.1, positive, "time step (min); Table 7.2", unit="min")
-    t_end: float = _f(30.0, positive, "simulated time (min)", unit="min")
+    dt: float = _f(0.1, up_to(1e4), "time step (min); Table 7.2", unit="min")
+    t_end: float = _f(30.0, up_to(1e6), "simulated time (min)", unit="min")
     output_every: int = _f(1, at_least(1), "record every this many steps", unit="steps")
 
 
 @dataclass(frozen=True)
 class Domain:
-    width: float = _f(120.0, positive, "x-length x_0 of the rectangle [0, width] (um)", unit="um")
-    height: float = _f(120.0, positive, "y-length y_0 of the rectangle [0, height] (um)", unit="um")
+    width: float = _f(120.0, up_to(LENGTH_MAX), "x-length x_0 of the rectangle [0, width] (um)", unit="um")
+    height: float = _f(120.0, up_to(LENGTH_MAX), "y-length y_0 of the rectangle [0, height] (um)", unit="um")
 
 
 @dataclass(frozen=True)
 class Mesh:
-    h: float = _f(2.0, positive, "element size (um); the fine size where a refinement band exists", unit="um")
-    h_coarse: float | None = _f(None, positive, "element size far from the band (um); None: uniform mesh", unit="um")
+    h: float = _f(2.0, up_to(LENGTH_MAX), "element size (um); the fine size where a refinement band exists", unit="um")
+    h_coarse: float | None = _f(None, up_to(LENGTH_MAX), "element size far from the band (um); None: uniform mesh", unit="um")
     ratio: float = _f(1.25, between(1.0, 2.0), "growth of element size per element away from the band", unit="-")
     x_band: tuple[float, float] | None = _f(None, None, "x-range of fine elements (um); None: from the channel", unit="um")
     y_band: tuple[float, float] | None = _f(None, None, "y-range of fine elements (um); None: from the channel", unit="um")
@@ -203,25 +266,25 @@ class Mesh:
 
 @dataclass(frozen=True)
 class Source:
-    x: float = _f(60.0, None, "position (um)", unit="um")
-    y: float = _f(60.0, None, "position (um)", unit="um")
-    k: float = _f(2.5, non_negative, "secretion rate k_s of the point source (Eq 7.1); Table 7.1", unit="(signal unit) um^2/min")
+    x: float = _f(60.0, zero_to(LENGTH_MAX), "position (um)", unit="um")
+    y: float = _f(60.0, zero_to(LENGTH_MAX), "position (um)", unit="um")
+    k: float = _f(2.5, zero_to(1e6), "secretion rate k_s of the point source (Eq 7.1); Table 7.1", unit="(signal unit) um^2/min")
     engulf: bool = _f(True, None, "switch the source off for good once a cell touches it")
     at: Literal["channel_entrance", "channel_exit"] | None = _f(
         None, None, "place the source relative to the channel: x = (entrance or exit x) + dx, "
         "y = channel.y_axis + dy, following the geometry (x and y are then computed, not given); "
         "null: at x, y")
-    dx: float = _f(0.0, None, "offset along x from the `at` anchor (um)", unit="um")
-    dy: float = _f(0.0, None, "offset along y from the channel axis with `at` (um)", unit="um")
+    dx: float = _f(0.0, within(-LENGTH_MAX, LENGTH_MAX), "offset along x from the `at` anchor (um)", unit="um")
+    dy: float = _f(0.0, within(-LENGTH_MAX, LENGTH_MAX), "offset along y from the channel axis with `at` (um)", unit="um")
 
 
 @dataclass(frozen=True)
 class Signal:
     enabled: bool = _f(True, None, "solve the concentration equation (Eq 7.1)")
-    D: float = _f(200.0, positive, "diffusion rate (um^2/min); Table 7.2", unit="um^2/min")
-    kappa_s: float = _f(100.0, non_negative, "Robin coefficient (1/um); Table 7.1", unit="1/um")
-    gamma: float = _f(1e-6, positive, "regulariser of |grad c| in the chemotaxis term (Eq 7.9)", unit="(signal unit)/um")
-    engulf_distance: float = _f(1.0, non_negative,
+    D: float = _f(200.0, up_to(1e7), "diffusion rate (um^2/min); Table 7.2", unit="um^2/min")
+    kappa_s: float = _f(100.0, zero_to(1e6), "Robin coefficient (1/um); Table 7.1", unit="1/um")
+    gamma: float = _f(1e-6, up_to(1e3), "regulariser of |grad c| in the chemotaxis term (Eq 7.9)", unit="(signal unit)/um")
+    engulf_distance: float = _f(1.0, zero_to(LENGTH_MAX),
                                 "a source within this distance of a cell's boundary (um) is touched", unit="um")
     sources: list[Source] = _f([], None, "point sources of the signal")
 
@@ -229,29 +292,29 @@ class Signal:
 @dataclass(frozen=True)
 class Substrate:
     enabled: bool = _f(True, None, "solve the morphoelastic substrate (Eq 7.2-7.3)")
-    E_s: float = _f(100.0, positive, "substrate Young's modulus (kg/(um min^2)); Table 7.1", unit="kg/(um min^2)")
+    E_s: float = _f(100.0, up_to(1e7), "substrate Young's modulus (kg/(um min^2)); Table 7.1", unit="kg/(um min^2)")
     nu_s: float = _f(0.49, poisson, "substrate Poisson ratio; Table 7.1", unit="-")
-    mu_1: float = _f(33.783, non_negative, "shear viscosity (kg/(um min)); Table 7.1", unit="kg/(um min)")
-    mu_2: float = _f(22.523, non_negative, "bulk viscosity (kg/(um min)); Table 7.1", unit="kg/(um min)")
-    rho: float = _f(0.0, non_negative, "density (kg/um^3); negligible at cell scale", unit="kg/um^3")
-    alpha: float = _f(0.1, non_negative, "permanent-deformation rate (1/min); Table 7.1", unit="1/min")
+    mu_1: float = _f(33.783, zero_to(1e7), "shear viscosity (kg/(um min)); Table 7.1", unit="kg/(um min)")
+    mu_2: float = _f(22.523, zero_to(1e7), "bulk viscosity (kg/(um min)); Table 7.1", unit="kg/(um min)")
+    rho: float = _f(0.0, zero_to(1e3), "density (kg/um^3); negligible at cell scale", unit="kg/um^3")
+    alpha: float = _f(0.1, zero_to(1e3), "permanent-deformation rate (1/min); Table 7.1", unit="1/min")
     point_forces: Literal["dirac", "gaussian"] = _f("dirac", None, "how point forces enter the load")
     scheme: Literal["implicit", "lagged"] = _f(
         "implicit", None, "eps x L products with the new L (docs/model.md section 4) or last step's L "
                           "(constant operator: one triangular solve per step)")
     rtol: float = _f(1e-10, between(1e-14, 1e-2), "relative residual of the substrate solve (implicit scheme)", unit="-")
-    gaussian_width: float = _f(1.0, positive, "width of the smoothed delta (um), point_forces: gaussian", unit="um")
+    gaussian_width: float = _f(1.0, up_to(LENGTH_MAX), "width of the smoothed delta (um), point_forces: gaussian", unit="um")
 
 
 @dataclass(frozen=True)
 class Motility:
     mechanism: Literal["chemotaxis", "velocity"] = _f(
         "chemotaxis", None, "active term of Eq 7.12: chemotaxis or a fixed velocity")
-    beta_0: float = _f(10.0, non_negative, "maximal chemotactic mobility, a speed (Table 7.1 lists it in 1/min)", unit="um/min")
-    mu_m: float = _f(1.0, non_negative, "mobility reduction coefficient; Table 7.1", unit="-")
-    V: float = _f(10.0, non_negative, "speed of the fixed-velocity mechanism (um/min)", unit="um/min")
-    direction: tuple[float, float] = _f((1.0, 0.0), None, "direction of the fixed velocity", unit="-")
-    sigma_rw: float = _f(1.0, non_negative, "weight of the random walk; Table 7.1", unit="um/min^(1/2)")
+    beta_0: float = _f(10.0, zero_to(1e4), "maximal chemotactic mobility, a speed (Table 7.1 lists it in 1/min)", unit="um/min")
+    mu_m: float = _f(1.0, zero_to(1e3), "mobility reduction coefficient; Table 7.1", unit="-")
+    V: float = _f(10.0, zero_to(1e4), "speed of the fixed-velocity mechanism (um/min)", unit="um/min")
+    direction: tuple[float, float] = _f((1.0, 0.0), pair_within(-1e6, 1e6), "direction of the fixed velocity", unit="-")
+    sigma_rw: float = _f(1.0, zero_to(1e3), "weight of the random walk; Table 7.1", unit="um/min^(1/2)")
     noise: Literal["per_cell", "per_node"] = _f(
         "per_cell", None, "one Wiener increment per cell (default) or per node")
 
@@ -259,21 +322,21 @@ class Motility:
 @dataclass(frozen=True)
 class Circle:
     kind: Literal["circle"] = "circle"
-    R: float = _f(5.0, positive, "radius (um)", unit="um")
+    R: float = _f(5.0, up_to(LENGTH_MAX), "radius (um)", unit="um")
 
 
 @dataclass(frozen=True)
 class Ellipse:
     kind: Literal["ellipse"] = "ellipse"
-    a: float = _f(6.25, positive, "semi-axis along the cell's x (um); Table 7.3", unit="um")
-    b: float = _f(4.0, positive, "semi-axis along the cell's y (um); Table 7.3", unit="um")
+    a: float = _f(6.25, up_to(LENGTH_MAX), "semi-axis along the cell's x (um); Table 7.3", unit="um")
+    b: float = _f(4.0, up_to(LENGTH_MAX), "semi-axis along the cell's y (um); Table 7.3", unit="um")
 
 
 @dataclass(frozen=True)
 class Hypocycloid:
     kind: Literal["hypocycloid"] = "hypocycloid"
-    a: float = _f(20 / math.sqrt(6), positive, "base-circle radius (um); Table 7.3", unit="um")
-    b: float = _f(5 / math.sqrt(6), positive, "rolling-circle radius (um); Table 7.3", unit="um")
+    a: float = _f(20 / math.sqrt(6), up_to(LENGTH_MAX), "base-circle radius (um); Table 7.3", unit="um")
+    b: float = _f(5 / math.sqrt(6), up_to(LENGTH_MAX), "rolling-circle radius (um); Table 7.3", unit="um")
 
 
 Shape = Union[Circle, Ellipse, Hypocycloid]
@@ -282,17 +345,17 @@ SHAPES = {"circle": Circle, "ellipse": Ellipse, "hypocycloid": Hypocycloid}
 
 @dataclass(frozen=True)
 class CellDefaults:
-    E_c: float = _f(5.0, positive, "cell elasticity, the spring constant of Eq 7.12 (1/min); Table 7.1", unit="1/min")
+    E_c: float = _f(5.0, up_to(1e6), "cell elasticity, the spring constant of Eq 7.12 (1/min); Table 7.1", unit="1/min")
     nu_c: float = _f(0.32, poisson, "cell Poisson ratio; Table 7.1", unit="-")
-    area_stiffness: float = _f(0.0, non_negative, "area (cytoplasm) stiffness k_A of the term "
+    area_stiffness: float = _f(0.0, zero_to(1e6), "area (cytoplasm) stiffness k_A of the term "
                                "-k_A (A - A_0) dA/dx_j added to Eq 7.12 (1/(um^2 min); linearly implicit, "
                                "stable for any value); 0: the thesis model", unit="1/(um^2 min)")
     n_nodes: int = _f(40, between(3, 2000, "an integer"), "boundary nodes N; Table 7.1", unit="nodes")
-    traction: float = _f(20.0, non_negative, "traction P per membrane length (kg/min^2), Eq 7.4; "
+    traction: float = _f(20.0, zero_to(1e6), "traction P per membrane length (kg/min^2), Eq 7.4; "
                          "not in the thesis: chosen for a visible permanent area loss (Fig 7.9)", unit="kg/min^2")
     phenotype: str = _f("fibroblast", None, "label written to the outputs")
     softening_per_passage: float = _f(
-        1.0, _check("a number in (0, 1]", lambda v: 0 < v <= 1),
+        1.0, within(0, 1, low_open=True),
         "passage memory, a HYPOTHESIS to test (thesis ref. [104]: Mak et al. 2013 saw easier "
         "deformation on later passages), not a fact: each time the cell's rear passes a "
         "barrier's end its E_c is multiplied by this factor; 1: none (the thesis model)", unit="-")
@@ -302,13 +365,13 @@ class CellDefaults:
 class Cell:
     centre: tuple[float, float] = _f((60.0, 60.0), None, "initial centre (um)", unit="um")
     shape: Shape = _f(Circle(), None, "equilibrium template")
-    angle: float = _f(0.0, None, "initial orientation (rad)", unit="rad")
-    E_c: float | None = _f(None, positive, "overrides cell_defaults.E_c", unit="1/min")
+    angle: float = _f(0.0, within(-1e3, 1e3), "initial orientation (rad)", unit="rad")
+    E_c: float | None = _f(None, up_to(1e6), "overrides cell_defaults.E_c", unit="1/min")
     nu_c: float | None = _f(None, poisson, "overrides cell_defaults.nu_c", unit="-")
-    area_stiffness: float | None = _f(None, non_negative, "overrides cell_defaults.area_stiffness",
+    area_stiffness: float | None = _f(None, zero_to(1e6), "overrides cell_defaults.area_stiffness",
                                       unit="1/(um^2 min)")
     n_nodes: int | None = _f(None, between(3, 2000, "an integer"), "overrides cell_defaults.n_nodes", unit="nodes")
-    traction: float | None = _f(None, non_negative, "overrides cell_defaults.traction", unit="kg/min^2")
+    traction: float | None = _f(None, zero_to(1e6), "overrides cell_defaults.traction", unit="kg/min^2")
     phenotype: str | None = _f(None, None, "overrides cell_defaults.phenotype")
     differentiates: bool = _f(True, None, "may differentiate when differentiation is enabled")
 
@@ -316,10 +379,10 @@ class Cell:
 @dataclass(frozen=True)
 class Differentiation:
     enabled: bool = _f(False, None, "fibroblast -> myofibroblast differentiation (Eq 7.15)")
-    threshold: float = _f(1e-3, non_negative, "c at the cell centre that starts differentiation", unit="signal unit")
-    lambda_w: float = _f(10.0, positive, "rate of the blend w = 1 - exp(-lambda_w (t - t_w)) (1/min)", unit="1/min")
+    threshold: float = _f(1e-3, zero_to(1e6), "c at the cell centre that starts differentiation", unit="signal unit")
+    lambda_w: float = _f(10.0, up_to(1e4), "rate of the blend w = 1 - exp(-lambda_w (t - t_w)) (1/min)", unit="1/min")
     target: Shape = _f(Hypocycloid(), None, "myofibroblast template")
-    traction: float = _f(60.0, non_negative, "myofibroblast traction P (kg/min^2); 3x the fibroblast default", unit="kg/min^2")
+    traction: float = _f(60.0, zero_to(1e6), "myofibroblast traction P (kg/min^2); 3x the fibroblast default", unit="kg/min^2")
     phenotype: str = _f("myofibroblast", None, "label of the differentiated cell")
 
 
@@ -330,32 +393,32 @@ class Contact:
 
 @dataclass(frozen=True)
 class Segment:
-    length: float | None = _f(None, positive, "segment length along the channel (um); required", unit="um")
-    width: float | None = _f(None, positive, "width at the segment's start (um); required", unit="um")
-    width_end: float | None = _f(None, positive, "width at its end (um): the walls taper linearly "
+    length: float | None = _f(None, up_to(LENGTH_MAX), "segment length along the channel (um); required", unit="um")
+    width: float | None = _f(None, up_to(LENGTH_MAX), "width at the segment's start (um); required", unit="um")
+    width_end: float | None = _f(None, up_to(LENGTH_MAX), "width at its end (um): the walls taper linearly "
                                  "from width to width_end; null: width (straight walls)", unit="um")
 
 
 @dataclass(frozen=True)
 class Channel:
-    x_start: float = _f(155.0, None, "x of the channel entrance (um); before it: the open reservoir", unit="um")
-    y_axis: float = _f(200.0, None, "y of the channel axis (um)", unit="um")
-    lc_width: float = _f(15.0, positive, "large-channel width (um); Mak et al. 2013", unit="um")
-    snb_width: float = _f(3.3, positive, "subnuclear-barrier width (um); Mak et al. 2013", unit="um")
-    snb_length: float = _f(10.0, positive, "subnuclear-barrier length (um); SNB10", unit="um")
-    lc_length_before: float = _f(40.0, positive, "LC length before the SNB (um); not in the thesis", unit="um")
-    lc_length_after: float = _f(40.0, positive, "LC length after the SNB (um); not in the thesis", unit="um")
+    x_start: float = _f(155.0, zero_to(LENGTH_MAX), "x of the channel entrance (um); before it: the open reservoir", unit="um")
+    y_axis: float = _f(200.0, zero_to(LENGTH_MAX), "y of the channel axis (um)", unit="um")
+    lc_width: float = _f(15.0, up_to(LENGTH_MAX), "large-channel width (um); Mak et al. 2013", unit="um")
+    snb_width: float = _f(3.3, up_to(LENGTH_MAX), "subnuclear-barrier width (um); Mak et al. 2013", unit="um")
+    snb_length: float = _f(10.0, up_to(LENGTH_MAX), "subnuclear-barrier length (um); SNB10", unit="um")
+    lc_length_before: float = _f(40.0, up_to(LENGTH_MAX), "LC length before the SNB (um); not in the thesis", unit="um")
+    lc_length_after: float = _f(40.0, up_to(LENGTH_MAX), "LC length after the SNB (um); not in the thesis", unit="um")
     segments: list[Segment] | None = _f(
         None, None, "the width profile, entrance to exit: a list of {length, width[, width_end]} "
         "(um) replacing the SNB shorthand keys above (lc_width ... lc_length_after, which then "
         "must not be given); null: the shorthand's LC / SNB / LC")
     repeat: int = _f(1, at_least(1), "the profile (segments, or the shorthand's three sections) "
                      "repeated this many times in series (Mak et al.'s periodic device)", unit="-")
-    mu_f: float = _f(0.03, non_negative, "wall friction coefficient (Eq 7.14); Table 7.1", unit="-")
-    E_wall: float | None = _f(None, positive, "wall Young's modulus; None: rigid wall", unit="kg/(um min^2)")
+    mu_f: float = _f(0.03, zero_to(1e3), "wall friction coefficient (Eq 7.14); Table 7.1", unit="-")
+    E_wall: float | None = _f(None, up_to(1e7), "wall Young's modulus; None: rigid wall", unit="kg/(um min^2)")
     nu_wall: float = _f(0.49, poisson, "wall Poisson ratio (only with E_wall; PDMS ~0.49)", unit="-")
     stop_at_exit: bool = _f(True, None, "end the run once the cell's front reaches the channel exit")
-    depth: float = _f(1.0, positive, "depth of the channel (um), only to turn the 2D model's "
+    depth: float = _f(1.0, up_to(1e6), "depth of the channel (um), only to turn the 2D model's "
                       "wall force per unit depth into a force (summary wall_force_max_nN); "
                       "1 um: the thesis's implicit value (the device height is not stated)",
                       unit="um")
@@ -389,17 +452,17 @@ class Channel:
 
 @dataclass(frozen=True)
 class Wound:
-    x: float = _f(60.0, None, "centre (um)", unit="um")
-    y: float = _f(60.0, None, "centre (um)", unit="um")
-    width: float = _f(40.0, positive, "x-length x_w (um); Table 7.2", unit="um")
-    height: float = _f(40.0, positive, "y-length y_w (um); Table 7.2", unit="um")
+    x: float = _f(60.0, zero_to(LENGTH_MAX), "centre (um)", unit="um")
+    y: float = _f(60.0, zero_to(LENGTH_MAX), "centre (um)", unit="um")
+    width: float = _f(40.0, up_to(LENGTH_MAX), "x-length x_w (um); Table 7.2", unit="um")
+    height: float = _f(40.0, up_to(LENGTH_MAX), "y-length y_w (um); Table 7.2", unit="um")
 
 
 @dataclass(frozen=True)
 class Phases:
-    tolerance: float = _f(0.5, non_negative, "phase-3 fall-back tolerance of the centre (um); docs/model.md section 6", unit="um")
+    tolerance: float = _f(0.5, zero_to(LENGTH_MAX), "phase-3 fall-back tolerance of the centre (um); docs/model.md section 6", unit="um")
     observe_every: float | None = _f(
-        0.07, positive, "observation interval of the transit (min): centre, front and rear read "
+        0.07, up_to(1e6), "observation interval of the transit (min): centre, front and rear read "
         "at fixed times, interpolated between steps (phases.py); null: every step (dt-dependent). "
         "0.07 (4.2 s frames): P(phase 3) and the durations are the same at dt 0.07, 0.035, "
         "0.0175 (validation/mak2013/convergence.py)", unit="min")
@@ -447,8 +510,9 @@ class Scenario:
 
 
 def explain(scenario: Scenario) -> str:
-    """`Scenario.dump` with each key's meaning and unit as a YAML comment (``cellshape check
-    --explain``); `load` of the text gives the same scenario."""
+    """`Scenario.dump` with each key's meaning, unit and range as a YAML comment (``cellshape
+    check --explain``: ``[um; 0 < value <= 100000]``); `load` of the text gives the same
+    scenario."""
     lines: list[str] = []
 
     def scalar(value) -> str:
@@ -457,6 +521,8 @@ def explain(scenario: Scenario) -> str:
 
     def comment(f) -> str:
         doc, unit = f.metadata.get("doc", ""), f.metadata.get("unit")
+        bounds = range_text(f.metadata.get("check"))
+        unit = "; ".join(x for x in (unit, bounds) if x)
         text = " ".join(x for x in (doc, f"[{unit}]" if unit else "") if x)
         return f"  # {text}" if text else ""
 
@@ -724,6 +790,27 @@ def _read_yaml(path: Path) -> Any:
     if not text.strip():
         raise ScenarioError(source, "", "a YAML mapping (the file is empty)")
     return _parse(text, source)
+
+
+def read_unquoted(path: Path, where: str) -> dict:
+    """The plain data of a scenario file that the user did not name (a Monte Carlo
+    file's ``base:``, a run directory's ``scenario.yaml``), quoting nothing of the file
+    until it is recognisably a scenario: a YAML mapping of scenario keys.  A YAML error
+    gives its line and column only; a file of anything else is told so without its
+    contents.  One ScenarioError naming `where`."""
+    try:
+        raw = _read_yaml(path)
+    except ScenarioError as err:
+        if not err.expected.startswith("valid YAML"):
+            raise              # unreadable, not a regular file, too big, binary: no content
+        mark = re.search(r" at line \d+, column \d+\)$", err.expected)   # the parser's
+        raise ScenarioError(where, "", "valid YAML" + (mark.group(0)[:-1] if mark else "")  # words
+                            + " (its contents are not quoted)") from None            # quote it
+    if not isinstance(raw, dict) or not all(
+            isinstance(k, str) and k in Scenario.__dataclass_fields__ for k in raw):
+        raise ScenarioError(where, "", "a scenario file: a YAML mapping of scenario keys "
+                            "(its contents are not quoted)")
+    return raw
 
 
 def apply_override(data: dict, assignment: str, source: str) -> dict:

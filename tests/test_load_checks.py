@@ -52,8 +52,9 @@ def _fifo(tmp_path):
 
 
 @pytest.mark.parametrize("case, expected", [
-    (["--set", "time.t_end=1e9"], "time: expected at most 10,000,000 time steps, got t_end / dt "
-                                   "= 1e+09 / 0.07 = 1.43e+10 steps; --no-limits lifts the caps"),
+    (["--set", "time.t_end=1e6"], "time: expected at most 10,000,000 time steps, got t_end / dt "
+                                   "= 1e+06 / 0.07 = 1.43e+07 steps; --no-limits lifts the caps"),
+    (["--set", "time.t_end=1e9"], "time.t_end: expected a number in (0, 1e6], got 1000000000.0"),
     (["--set", "mesh.h=0.01"], "mesh.h: expected a mesh of at most 2,000,000 vertices, got about "
                                 "3.7e+07 vertices for h = 0.01 um; --no-limits lifts the caps"),
     (["--set", "time.dt=1e-300"], "time: expected at most 10,000,000 time steps, got t_end / dt "
@@ -124,7 +125,7 @@ def test_the_estimate_names_memory_and_the_flags_set_or_lift_the_caps(tmp_path):
         "kept for the GIF/VTK); --no-limits lifts the caps")
     code, err, _, _ = _peak_mb("run", SNB10, "--max-memory", "0.2", "--out", str(tmp_path / "o"))
     assert code == 2 and "expected a run needing at most 0.2 GB" in err
-    assert sc.check_limits(sc.load(SNB10, ["time.t_end=1e9"]), None)["steps"] > 1e10  # lifted
+    assert sc.check_limits(sc.load(SNB10, ["time.t_end=1e6"]), None)["steps"] > 1e7  # lifted
 
 
 def test_the_vertex_estimate_follows_the_mesh_without_building_it():

@@ -57,6 +57,7 @@ from hypothesis import strategies as st
 
 from cellshape import scenario as sc
 from cellshape.cli import EXIT_BAD_INPUT, main
+from cellshape.errors import escape
 
 # Examples per property test: 1060 scenario documents and --set lists, and 150 junk files, per run.
 N_VALID, N_LOCAL, N_CROSS, N_OVERRIDE, N_CLI, N_JUNK = 250, 350, 150, 250, 60, 150
@@ -454,8 +455,9 @@ def shown(value) -> str:
 
 
 def message(source, key, expected, got=MISSING) -> str:
+    """The one line of a ScenarioError, control characters escaped as on the terminal."""
     text = f"{source}: {key}: expected {expected}" if key else f"{source}: expected {expected}"
-    return text if got is MISSING else f"{text}, got {shown(got)}"
+    return escape(text if got is MISSING else f"{text}, got {shown(got)}")
 
 
 NAN, INF = float("nan"), float("inf")

@@ -296,23 +296,11 @@ def _check_names(source: str, key: str, mapping: dict) -> None:
 def _load_base(path: Path, source: str) -> Scenario:
     """The base scenario of a Monte Carlo file.  `base:` may name any path, so nothing of
     the file is quoted until it is recognisably a scenario: a ``.yaml``/``.yml`` file holding a
-    YAML mapping of scenario keys.  Then its errors name the base file and its key (and
-    the value, as for any scenario)."""
-    where = f"{path} (the base of {source})"
+    YAML mapping of scenario keys (`scenario.read_unquoted`).  Then its errors name the base
+    file and its key (and the value, as for any scenario)."""
     if path.suffix.lower() not in (".yaml", ".yml"):
         raise ScenarioError(source, "base", "a scenario file ending in .yaml or .yml", str(path))
-    try:
-        raw = sc._read_yaml(path)
-    except ScenarioError as err:
-        if not err.expected.startswith("valid YAML"):
-            raise              # unreadable, not a regular file, too big, binary: no content
-        mark = re.search(r" at line \d+, column \d+\)$", err.expected)   # the parser's
-        raise ScenarioError(where, "", "valid YAML" + (mark.group(0)[:-1] if mark else "")  # words
-                            + " (its contents are not quoted)") from None            # quote it
-    if not isinstance(raw, dict) or not all(
-            isinstance(k, str) and k in Scenario.__dataclass_fields__ for k in raw):
-        raise ScenarioError(where, "", "a scenario file: a YAML mapping of scenario keys "
-                            "(its contents are not quoted)")
+    raw = sc.read_unquoted(path, f"{path} (the base of {source})")
     return sc.from_data(raw, str(path))       # errors name the base file and its key
 
 
