@@ -170,8 +170,8 @@ def within(low: float, high: float, low_open: bool = False, high_open: bool = Fa
 
 
 def _num(x: float) -> str:
-    """A bound as written in the schema: ``1e6``, ``1e-14``, ``0.5``, ``100000``."""
-    return re.sub(r"e\+?(-?)0*(\d)", r"e\1\2", f"{x:g}")
+    """A bound as written in the schema: ``1e5``, ``1e-14``, ``0.5``, ``1000``."""
+    return re.sub(r"e\+?(-?)0*(\d)", r"e\1\2", f"{x:.4g}")
 
 
 def pair_within(low: float, high: float):
@@ -511,7 +511,7 @@ class Scenario:
 
 def explain(scenario: Scenario) -> str:
     """`Scenario.dump` with each key's meaning, unit and range as a YAML comment (``cellshape
-    check --explain``: ``[um; 0 < value <= 100000]``); `load` of the text gives the same
+    check --explain``: ``[um; 0 < value <= 1e5]``); `load` of the text gives the same
     scenario."""
     lines: list[str] = []
 

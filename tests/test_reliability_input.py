@@ -123,7 +123,7 @@ def test_explain_states_each_float_keys_range_and_still_loads():
     text = sc.explain(s)
     lines = {line.split(":")[0].strip(): line for line in text.splitlines()}
     assert "; 0 <= value <= 1e6]" in lines["k"]                    # the source's k
-    assert "[min; 0 < value <= 10000]" in lines["dt"]
+    assert "[min; 0 < value <= 1e4]" in lines["dt"]
     assert "-1 < value < 0.5]" in lines["nu_s"]
     assert sc.loads(text).to_dict() == s.to_dict()
 
@@ -412,3 +412,23 @@ def test_a_monte_carlo_base_that_is_not_a_scenario_is_not_quoted(tmp_path, base,
     with pytest.raises(ScenarioError) as err:
         spec.load(mc)
     assert SECRET not in str(err.value) and "password" not in str(err.value)
+
+
+def test_a_library_warning_reaches_stderr_as_one_escaped_line(monkeypatch, capsys):
+    import warnings
+
+    from cellshape import cli
+
+    def warns(args):
+        warnings.warn("overflow encountered\nin multiply \x1b[2J", RuntimeWarning)
+        return 0
+
+    monkeypatch.setattr(warnings, "showwarning", warnings.showwarning)   # restored after
+    monkeypatch.setattr(cli, "_cmd_check", warns)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        assert cli.main(["check", "migration"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "\x1b" not in err
+    assert err.startswith("cellshape: warning: RuntimeWarning (test_reliability_input.py:")
+    assert err.endswith("overflow encountered\\x0ain multiply \\x1b[2J\n")
