@@ -133,6 +133,7 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_status(args) -> int:
+    from .errors import escape
     from .output import run_status
 
     status, summary = run_status(args.dir)
@@ -148,7 +149,7 @@ def _cmd_status(args) -> int:
                  f"t = {summary.get('t_end')} min, seed {summary.get('seed')}")
         if summary.get("reason"):
             line += f"; {summary['reason']}"
-    print(line)
+    print(escape(line))                 # summary.json's values: no control character echoed
     return {"completed": 0, "running": 0}.get(status, 1)
 
 

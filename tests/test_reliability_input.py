@@ -432,3 +432,16 @@ def test_a_library_warning_reaches_stderr_as_one_escaped_line(monkeypatch, capsy
     assert err.count("\n") == 1 and "\x1b" not in err
     assert err.startswith("cellshape: warning: RuntimeWarning (test_reliability_input.py:")
     assert err.endswith("overflow encountered\\x0ain multiply \\x1b[2J\n")
+
+
+def test_status_escapes_the_values_of_a_tampered_summary(a_run, tmp_path):
+    import json
+
+    d = _copy(a_run, tmp_path)
+    summary = json.loads((d / "summary.json").read_text())
+    summary.update(status="failed", reason="boom \x1b]0;pwned\x07\x1b[2J\nsecond line")
+    (d / "summary.json").write_text(json.dumps(summary))
+    code, out, err = _cli("status", str(d))
+    assert code == 1, err
+    assert out.count("\n") == 1 and "\x1b" not in out and "\x07" not in out
+    assert "boom \\x1b]0;pwned\\x07\\x1b[2J\\x0asecond line" in out
