@@ -219,8 +219,11 @@ def check_output_fields(sim: Simulation) -> None:
                        ("the substrate displacement u", sim.substrate.u)]
     quantities += [(f"cell {i}'s node positions", c.nodes) for i, c in enumerate(sim.cells)]
     for name, values in quantities:
-        largest = float(np.max(np.abs(values))) if np.size(values) else 0.0
-        if not largest <= FIELD_MAX:                  # NaN fails too
+        if not np.size(values):
+            continue
+        high, low = float(np.max(values)), float(np.min(values))   # no |values| copy
+        if not (high <= FIELD_MAX and -low <= FIELD_MAX):          # NaN fails too
+            largest = float(np.max(np.abs(values)))
             raise SimulationError(f"{name} is not finite in float32 at the output (largest "
                                   f"magnitude {largest:.3g}, at most {FIELD_MAX:.3g}): the "
                                   "parameters drive the fields out of range",
