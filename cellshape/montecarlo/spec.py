@@ -405,6 +405,17 @@ def _point_name(variant: str, point: dict, implicit: bool) -> str:
     return label if implicit else f"{variant}: {label}"
 
 
+def _load_base(path: Path, source: str) -> Scenario:
+    """The base scenario of a Monte Carlo file.  `base:` may name any path, so nothing of
+    the file is quoted until it is recognisably a scenario: a ``.yaml``/``.yml`` file holding a
+    YAML mapping of scenario keys (`scenario.read_unquoted`).  Then its errors name the base
+    file and its key (and the value, as for any scenario)."""
+    if path.suffix.lower() not in (".yaml", ".yml"):
+        raise ScenarioError(source, "base", "a scenario file ending in .yaml or .yml", str(path))
+    raw = sc.read_unquoted(path, f"{path} (the base of {source})")
+    return sc.from_data(raw, str(path))       # errors name the base file and its key
+
+
 def load(path: str | Path) -> MonteCarlo:
     """Read and check a Monte Carlo file; build one scenario per variant to check it.
 
@@ -435,7 +446,7 @@ def from_data(raw: Any, path: Path) -> MonteCarlo:
     if not base_path.is_file():
         raise ScenarioError(source, "base", f"an existing scenario file ({base_path} not found)",
                             f.base)
-    base_scenario = sc.load(base_path)          # errors name the base file and its key
+    base_scenario = _load_base(base_path, source)
     base_data = base_scenario.to_dict()
 
     common_data, common_applied = _apply_sets(base_scenario, base_data, f.set, source, "")
