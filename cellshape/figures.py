@@ -14,6 +14,7 @@ so importing this module changes nothing for a program that shows figures itself
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -21,23 +22,91 @@ import numpy as np
 DPI = 130
 
 
-def _figure(w: float, h: float):
+def _figure(w: float, h: float, layout: str | None = None):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(w, h))
+    fig = Figure(figsize=(w, h), layout=layout)
     FigureCanvasAgg(fig)
     return fig
 
 
-def _save(fig, path: Path) -> Path:
-    """Write under a temporary name, then rename (a reader never sees half a PNG)."""
+#: The file formats a figure can be written in (`FigureOptions.formats`).
+FORMATS = ("png", "svg", "pdf")
+
+
+@dataclass(frozen=True)
+class FigureOptions:
+    """How the figures are written (``--format``, ``--dpi``, ``--shapes-at``).
+
+    formats : each figure is written once per format, of `FORMATS` (vector: svg, pdf);
+    dpi : the resolution of png files and of the images inside svg/pdf (the signal
+    field); None: each figure's own default (`DPI`); shapes_at : times (min) drawn in
+    shapes.png besides the detected events (each at the nearest output time).
+    """
+
+    formats: tuple[str, ...] = ("png",)
+    dpi: float | None = None
+    shapes_at: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        from .errors import ScenarioError
+
+        formats = tuple(self.formats)
+        bad = [f for f in formats if f not in FORMATS]
+        if not formats or bad:
+            raise ScenarioError("--format", "", f"comma-separated formats of {', '.join(FORMATS)}",
+                                ",".join(formats))
+        object.__setattr__(self, "formats", tuple(dict.fromkeys(formats)))
+        if self.dpi is not None and not (np.isfinite(self.dpi) and 10 <= self.dpi <= 2400):
+            raise ScenarioError("--dpi", "", "a number in [10, 2400]", self.dpi)
+        times = tuple(float(t) for t in self.shapes_at)
+        if not all(np.isfinite(t) and t >= 0 for t in times):
+            raise ScenarioError("--shapes-at", "", "comma-separated times >= 0 (min)",
+                                ",".join(map(str, self.shapes_at)))
+        object.__setattr__(self, "shapes_at", times)
+
+    @classmethod
+    def from_text(cls, formats: str | None = None, dpi: float | None = None,
+                  shapes_at: str | None = None) -> FigureOptions:
+        """From the command line's ``--format png,svg``, ``--dpi`` and ``--shapes-at 2,5.5``."""
+        from .errors import ScenarioError
+
+        fmts = ("png",) if formats is None else tuple(
+            f.strip().lower().lstrip(".") for f in formats.split(",") if f.strip())
+        times: tuple = ()
+        if shapes_at is not None:
+            try:
+                times = tuple(float(t) for t in shapes_at.split(",") if t.strip())
+            except ValueError:
+                raise ScenarioError("--shapes-at", "", "comma-separated times >= 0 (min), "
+                                    "e.g. 2,5.5", shapes_at) from None
+            if not times:
+                raise ScenarioError("--shapes-at", "", "comma-separated times >= 0 (min), "
+                                    "e.g. 2,5.5", shapes_at)
+        return cls(fmts, dpi, times)
+
+
+#: Metadata without the creation date: the same run gives the same svg and pdf bytes.
+_METADATA = {"svg": {"Date": None}, "pdf": {"CreationDate": None}}
+
+
+def _save(fig, path: Path, options: FigureOptions | None = None,
+          dpi: float = DPI) -> list[Path]:
+    """Write `fig` as `path` in each format of `options` (the suffix replaced), each under
+    a temporary name, then renamed (a reader never sees half a file).  `dpi`: the
+    resolution when `options` gives none."""
     import os
 
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=DPI)
-    os.replace(tmp, path)
-    return path
+    options = options or FigureOptions()
+    written = []
+    for fmt in options.formats:
+        target = Path(path).with_suffix("." + fmt)
+        tmp = target.with_name(target.stem + ".tmp." + fmt)
+        fig.savefig(tmp, dpi=options.dpi or dpi, format=fmt, metadata=_METADATA.get(fmt))
+        os.replace(tmp, target)
+        written.append(target)
+    return written
 
 
 def cell_colours(n: int) -> list:
@@ -49,21 +118,37 @@ def cell_colours(n: int) -> list:
     return [colormaps["turbo"](x) for x in np.linspace(0.05, 0.95, n)]
 
 
-def csi_area(run, path: Path) -> Path:
-    """CSI (top) and A/A(0) (bottom) of each cell against t (min): thesis Fig 7.9."""
+def cell_label(run, i: int) -> str:
+    """The legend entry of cell i: its index, start position, phenotype (and the time it
+    changed) and E_c, e.g. ``cell 1 at (60, 84): fibroblast -> myofibroblast at t = 2.3
+    min, E_c = 5 1/min``."""
+    t, phen = run.column("t", i), run.column("phenotype", i)
+    x, y = run.column("x", i), run.column("y", i)
+    where = f" at ({x[0]:.0f}, {y[0]:.0f})" if len(x) else ""
+    kind = str(phen[0]) if len(phen) else "?"
+    changed = np.flatnonzero(phen != phen[0]) if len(phen) else []
+    if len(changed):
+        kind += f" -> {phen[changed[0]]} at t = {t[changed[0]]:.1f} min"
+    E_c = run.scenario.cell_param(i, "E_c")
+    return f"cell {i}{where}: {kind}, E_c = {E_c:g} 1/min"
+
+
+def csi_area(run, path: Path, options: FigureOptions | None = None) -> list[Path]:
+    """CSI = 4 pi A / l^2 (l the perimeter; top) and A/A(0) (bottom) of each cell against
+    t (min): thesis Fig 7.9.  The legend names each cell (`cell_label`)."""
     n = run.n_cells
     colours = cell_colours(n)
     ncol = 1 if n <= 14 else 2
-    fig = _figure(7.5 + 1.2 * ncol, 5.5)
+    labels = [cell_label(run, i) for i in range(n)]
+    width = max(len(lab) for lab in labels) * 0.055 + 0.4      # in at fontsize 7
+    fig = _figure(6.3 + width * ncol, 5.5)
     ax_csi, ax_area = fig.subplots(2, 1, sharex=True)
     for i in range(n):
         t = run.column("t", i)
-        E_c = run.scenario.cell_param(i, "E_c")
-        ax_csi.plot(t, run.column("csi", i), color=colours[i], lw=1.2,
-                    label=f"cell {i} (E_c = {E_c:g} 1/min)")
+        ax_csi.plot(t, run.column("csi", i), color=colours[i], lw=1.2, label=labels[i])
         ax_area.plot(t, run.column("area_ratio", i), color=colours[i], lw=1.2)
-    ax_csi.set_ylabel("CSI = 4 pi A / P^2 (-)")
-    ax_area.set_ylabel("A / A(0) (-)")
+    ax_csi.set_ylabel(r"CSI = $4\pi A/l^2$ (-)")
+    ax_area.set_ylabel(r"$A/A(0)$ (-)")
     ax_area.set_xlabel("t (min)")
     for ax in (ax_csi, ax_area):
         ax.grid(alpha=0.3)
@@ -71,11 +156,12 @@ def csi_area(run, path: Path) -> Path:
                      fontsize=10)
     fig.legend(*ax_csi.get_legend_handles_labels(), loc="center right", fontsize=7,
                ncol=ncol, frameon=False)
-    fig.subplots_adjust(left=0.1, right=1 - (1.9 * ncol) / fig.get_figwidth(), hspace=0.08)
-    return _save(fig, path)
+    fig.subplots_adjust(left=0.6 / fig.get_figwidth(),
+                        right=1 - (width * ncol + 0.1) / fig.get_figwidth(), hspace=0.08)
+    return _save(fig, path, options)
 
 
-def wound_area(run, path: Path) -> Path:
+def wound_area(run, path: Path, options: FigureOptions | None = None) -> list[Path]:
     fig = _figure(6, 3.5)
     ax = fig.subplots()
     ratio = run.column("wound_area_ratio", 0) if run.n_cells else np.ones(run.n_out)
@@ -86,69 +172,248 @@ def wound_area(run, path: Path) -> Path:
     ax.set_title(f"{run.scenario.name}: deformed wound subdomain", fontsize=10)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    return _save(fig, path)
+    return _save(fig, path, options)
 
 
-def _snb_spans(run, cell: int = 0) -> list[tuple[float, float]]:
-    """(t0, t1) min in which the cell overlaps each barrier (`Channel.barriers`) it reached."""
-    t, front, rear = (run.column(c, cell) for c in ("t", "front", "rear"))
-    spans = []
-    for s0, s1 in run.channel.barriers:
-        inside = (front >= s0) & (rear <= s1)
-        if inside.any():
-            spans.append((t[inside].min(), t[inside].max()))
-    return spans
+#: Fill colours of the transit phases 1-4 (transit.png, shapes.png's titles say the event).
+PHASE_COLOURS = {1: "#9ecae1", 2: "#fdd0a2", 3: "#fc9272", 4: "#a1d99b"}
+PHASE_NAMES = {1: "phase 1: front in the LC before the barrier",
+               2: "phase 2: in the barrier (SNB), advancing",
+               3: "phase 3: in the barrier, fell back > tolerance",
+               4: "phase 4: rear past the barrier"}
 
 
-def transit(run, path: Path) -> Path:
+def barrier_stretches(ch) -> list[tuple[float, float, float, float]]:
+    """(x_from, s0, s1, x_to) um per barrier of the channel `ch`: the LC before it (from
+    the entrance or the previous barrier's end), the barrier, the LC after it (to the
+    next barrier or the exit), as ``Simulation.barrier_stretches`` (a test compares)."""
+    spans = list(ch.barriers)
+    return [(ch.x_start if b == 0 else spans[b - 1][1], s0, s1,
+             ch.x_end if b == len(spans) - 1 else spans[b + 1][0])
+            for b, (s0, s1) in enumerate(spans)]
+
+
+def transit_phases(run, cell: int = 0) -> list:
+    """The transit phases of `cell` at each barrier (`phases.Phases`, docs/model.md 6),
+    detected on the output rows of timeseries.csv (centre x, front, rear) with the
+    scenario's tolerance and observation interval: the run's own phases when every step
+    is an output (``time.output_every: 1``, the shipped channels), else at output
+    resolution."""
+    from .phases import detect_phases
+
+    t, x, front, rear = (run.column(c, cell) for c in ("t", "x", "front", "rear"))
+    ph = run.scenario.phases
+    if len(t) == 0:
+        return []
+    return [detect_phases(t, x, front, rear, x_start=a, s0=s0, s1=s1, x_end=z,
+                          tolerance=ph.tolerance, observe_every=ph.observe_every)
+            for a, s0, s1, z in barrier_stretches(run.channel)]
+
+
+def _runs(labels) -> list[tuple[int, int, int]]:
+    """(value, first, last) index of each run of equal consecutive values."""
+    labels = np.asarray(labels)
+    if len(labels) == 0:
+        return []
+    cut = np.flatnonzero(labels[1:] != labels[:-1]) + 1
+    starts, ends = np.r_[0, cut], np.r_[cut, len(labels)] - 1
+    return [(labels[i], i, j) for i, j in zip(starts, ends)]
+
+
+def transit(run, path: Path, options: FigureOptions | None = None) -> list[Path]:
     """Velocity (um/min), the Hertz load (pi/4) d_max E* (kPa um: the thesis's "pressure"),
-    the wall contact stress (kPa) and CSI of cell 0 against t: thesis Fig 7.13."""
-    fig = _figure(7, 9)
-    axes = fig.subplots(4, 1, sharex=True)
+    the wall contact stress (kPa) and CSI of cell 0 against t: thesis Fig 7.13.
+
+    On top, one row per barrier with its phases 1-4 (`transit_phases`; a later barrier's
+    phase 1 begins while the cell is still in the previous one); the panels below are
+    shaded by the phase of the barrier the cell is at (the ``phase`` and ``barrier``
+    columns: the last barrier whose s0 the front reached), barriers told apart by dotted
+    lines.  The velocity is blank before the first minute (the ``speed`` column)."""
+    from matplotlib.patches import Patch
+
     t = run.column("t", 0)
-    spans = _snb_spans(run)
+    per_barrier = transit_phases(run)
+    nb = len(per_barrier)
+    fig = _figure(7.5, 9 + 0.18 * nb)
+    grid = fig.add_gridspec(5, 1, height_ratios=[0.25 + 0.22 * nb, 2, 2, 2, 2], hspace=0.12)
+    strip = fig.add_subplot(grid[0])
+    axes = [fig.add_subplot(grid[k], sharex=strip) for k in range(1, 5)]
+    for b, ph in enumerate(per_barrier):
+        for k in (1, 2, 3, 4):
+            span = ph.intervals.get(str(k))
+            if span is not None:
+                strip.broken_barh([(span[0], max(span[1] - span[0], 1e-9))], (b - 0.4, 0.8),
+                                  facecolors=PHASE_COLOURS[k], edgecolors="k", linewidths=0.4)
+    strip.set_yticks(range(nb), [f"barrier {b}" for b in range(nb)], fontsize=7)
+    strip.set_ylim(nb - 0.5, -0.5)
+    strip.tick_params(labelbottom=False)
+    strip.set_title(f"{run.scenario.name}: transit of cell 0 (cf. thesis Fig 7.13)", fontsize=10)
+    phase, barrier = run.column("phase", 0), run.column("barrier", 0)
+    edges = np.r_[t[:1], 0.5 * (t[1:] + t[:-1]), t[-1:]] if len(t) else t
+    shaded = [(int(v), edges[i], edges[j + 1]) for v, i, j in
+              _runs(np.nan_to_num(phase, nan=0)) if 1 <= v <= 4]
+    changes = [edges[i] for _, i, _ in _runs(np.nan_to_num(barrier, nan=0))[1:]]
     for ax, name, label in zip(axes, ["speed", "hertz_load", "wall_stress", "csi"],
-                               ["velocity (um/min)",
+                               ["velocity over the\nlast minute (um/min)",
                                 "(pi/4) d_max E* (kPa um)\n= thesis 'pressure'",
-                                "wall contact stress (kPa)", "CSI (-)"]):
-        ax.plot(t, run.column(name, 0))
-        ax.set_ylabel(label)
+                                "wall contact\nstress (kPa)", "CSI (-)"]):
+        for k, t0, t1 in shaded:
+            ax.axvspan(t0, t1, color=PHASE_COLOURS[k], alpha=0.6, lw=0)
+        for tc in changes:
+            ax.axvline(tc, color="k", ls=":", lw=0.8)
+        ax.plot(t, run.column(name, 0), color="k", lw=1.0)
+        ax.set_ylabel(label, fontsize=8)
         ax.grid(alpha=0.3)
-        for k, span in enumerate(spans):
-            ax.axvspan(*span, color="orange", alpha=0.25,
-                       label="cell in a barrier (SNB)" if k == 0 else None)
-    if spans:
-        axes[0].legend(fontsize=8)
+        if ax is not axes[-1]:
+            ax.tick_params(labelbottom=False)
     axes[-1].set_xlabel("t (min)")
-    axes[0].set_title(f"{run.scenario.name}: transit (cf. thesis Fig 7.13)", fontsize=10)
-    fig.tight_layout()
-    return _save(fig, path)
+    handles = [Patch(facecolor=PHASE_COLOURS[k], edgecolor="k", lw=0.4, label=PHASE_NAMES[k])
+               for k in (1, 2, 3, 4)]
+    fig.legend(handles=handles, loc="lower center", ncol=2, fontsize=7, frameon=False)
+    fig.subplots_adjust(left=0.15, right=0.97, top=1 - 0.45 / fig.get_figheight(),
+                        bottom=1.0 / fig.get_figheight())
+    return _save(fig, path, options)
 
 
-def shape_times(run, n_panels: int = 5) -> np.ndarray:
-    """Indices of the output times shown in shapes.png: evenly spread, first and last."""
-    n = min(n_panels, run.n_out)
-    return np.unique(np.linspace(0, run.n_out - 1, n).round().astype(int))
+def _nearest(run, t: float) -> int:
+    return int(np.argmin(np.abs(run.times - t)))
 
 
-def shapes(run, path: Path, n_panels: int = 5) -> Path:
-    """The cells at several output times, one panel each (thesis Figs 7.8, 7.10-7.12)."""
+def shape_moments(run, at: tuple[float, ...] = (), n_panels: int = 5) -> list[tuple[int, str]]:
+    """(output index, what happens there) of the panels of shapes.png, in time order.
+
+    The first and the last output time; in a channel cell 0's transit events at each
+    barrier (`transit_phases`: entering the channel, the front reaching the barrier, a
+    fall-back (phase 3), the rear passing it, the exit); elsewhere the lowest CSI of
+    any cell while a source secretes (the nose; over the whole run without sources), each
+    source's engulfment, the first cell-cell contact and each phenotype change.  Each
+    time of `at` (min) is shown at its nearest output time.  With no event, `n_panels`
+    evenly spread times.
+    """
+    n = run.n_out
+    moments: dict[int, list[str]] = {0: ["start"], n - 1: ["end"]}
+
+    def add(k: int, what: str) -> None:
+        moments.setdefault(int(k), []).append(what)
+
+    events = 0
+    if run.channel is not None and run.n_cells:
+        per_barrier = transit_phases(run)
+        nb = len(per_barrier)
+        for b, ph in enumerate(per_barrier):
+            where = "the barrier" if nb == 1 else f"barrier {b}"
+            ev = ph.events
+            names = [("enter", "enters the channel")] if b == 0 else []
+            names += [("s0", f"front reaches {where}"), ("phase3", f"falls back in {where}"),
+                      ("s1", f"rear passes {where}")]
+            names += [("exit", "exits the channel")] if b == nb - 1 else []
+            for key, what in names:
+                if ev.get(key) is not None:
+                    add(_nearest(run, ev[key]), what)
+                    events += 1
+    elif run.n_cells:
+        on = (np.asarray(run.snaps["sources_on"][:n], bool).reshape(n, -1)
+              if "sources_on" in run.snaps and len(run.sources) else None)
+        csi = np.array([run.column("csi", i)[:n] for i in range(run.n_cells)])
+        if csi.shape[1] == n and n > 2:
+            window = on.any(axis=1) if on is not None else np.ones(n, bool)
+            window[0] = False
+            if window.any():
+                masked = np.where(window[None, :], csi, np.inf)
+                i, k = np.unravel_index(np.argmin(masked), masked.shape)
+                add(k, f"lowest CSI (cell {i}: {csi[i, k]:.2f})")
+                events += 1
+        if on is not None:
+            for j in range(on.shape[1]):
+                off = np.flatnonzero(~on[:, j])
+                if len(off) and off[0] > 0:
+                    add(off[0], f"source {j} engulfed" if on.shape[1] > 1 else "source engulfed")
+                    events += 1
+        if run.n_cells > 1:
+            touching = np.flatnonzero(np.any([run.column("contact_force", i)[:n] > 0
+                                              for i in range(run.n_cells)], axis=0))
+            if len(touching):
+                add(touching[0], "first contact")
+                events += 1
+        for i in range(run.n_cells):
+            phen = run.column("phenotype", i)[:n]
+            changed = np.flatnonzero(phen[1:] != phen[:-1]) + 1
+            for k in changed:
+                add(k, f"cell {i} becomes {phen[k]}")
+                events += 1
+    for t in at:
+        add(_nearest(run, t), f"asked: t = {t:g}")
+    if not events and not at:
+        for k in np.linspace(0, n - 1, min(n_panels, n)).round().astype(int):
+            moments.setdefault(int(k), [])
+    return [(k, "; ".join(dict.fromkeys(moments[k]))) for k in sorted(moments)]
+
+
+def _contact_zoom(run, k: int, pad: float = 1.5, near: float = 2.0):
+    """(x0, x1, y0, y1) um around the nodes of cells in contact at output k (nodes
+    within `near` um of another cell's nodes; cells whose ``contact_force`` > 0), square,
+    or None without contact."""
+    touching = [i for i in range(run.n_cells) if run.column("contact_force", i)[k] > 0]
+    nodes = run.frame_nodes(k)
+    pts = []
+    for a in touching:
+        for b in range(run.n_cells):
+            if b == a:
+                continue
+            d = np.linalg.norm(nodes[a][:, None, :] - nodes[b][None, :, :], axis=2)
+            pts.append(nodes[a][d.min(axis=1) <= near])
+    pts = [p for p in pts if len(p)]
+    if not pts:
+        return None
+    pts = np.concatenate(pts)
+    lo, hi = pts.min(0), pts.max(0)
+    c, half = 0.5 * (lo + hi), 0.5 * max(hi - lo) + pad
+    return c[0] - half, c[0] + half, c[1] - half, c[1] + half
+
+
+def shapes(run, path: Path, options: FigureOptions | None = None,
+           n_panels: int = 5) -> list[Path]:
+    """The cells at the moments that matter (`shape_moments`; ``--shapes-at`` adds
+    times), one panel each, titled with the event (thesis Figs 7.8, 7.10-7.12).  Where
+    cells touch, a zoom on the interface (with the nodes) sits under the panel (thesis
+    Fig 7.11), its region framed in the panel."""
     from matplotlib.collections import PolyCollection
     from matplotlib.colors import PowerNorm
     from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
+    from matplotlib.patches import Patch, Rectangle
 
     from .animation import _view, draw_walls, interpolation_matrix
 
+    options = options or FigureOptions()
     x0, x1, y0, y1 = _view(run)
-    ks = shape_times(run, n_panels)
+    moments = shape_moments(run, options.shapes_at, n_panels)
+    ks = [k for k, _ in moments]
+    zooms = ({k: _contact_zoom(run, k) for k in ks} if run.n_cells > 1 and run.channel is None
+             and "contact_force" in run.columns else {})
+    zooms = {k: z for k, z in zooms.items() if z is not None}
     aspect = (y1 - y0) / (x1 - x0)
-    long = aspect < 0.5                        # a channel: panels stacked, one per row
-    rows, cols = (len(ks), 1) if long else (1, len(ks))
-    pw = 9.0 if long else 3.0
+    long = aspect < 0.5                        # a channel: panels stacked
+    n = len(ks)
+    if long:
+        cols = 1 if n <= 6 else 2
+        pw = 9.0 if cols == 1 else 6.0
+    else:
+        cols = min(n, 4)
+        pw = 3.0
+    rows = -(-n // cols)
     ph = max(1.2, pw * aspect)
-    fig = _figure(pw * cols + 1.2, ph * rows + 1.3)
-    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True)).ravel()
+    zoom_rows = bool(zooms)
+    grid_rows = rows * (2 if zoom_rows else 1)
+    fig = _figure(pw * cols + 1.2, (ph + 0.45) * rows * (2 if zoom_rows else 1) + 1.0)
+    grid = fig.add_gridspec(grid_rows, cols)
+    axes, zoom_axes = [], {}
+    for m, k in enumerate(ks):
+        r, c = divmod(m, cols)
+        ax = fig.add_subplot(grid[r * (2 if zoom_rows else 1), c],
+                             sharex=axes[0] if axes else None, sharey=axes[0] if axes else None)
+        axes.append(ax)
+        if k in zooms:
+            zoom_axes[k] = fig.add_subplot(grid[2 * r + 1, c])
     image = None
     if "c" in run.snaps:
         nx, ny = int(min(300, 2 * (x1 - x0))), int(min(300, 2 * (y1 - y0)))
@@ -156,7 +421,7 @@ def shapes(run, path: Path, n_panels: int = 5) -> Path:
                                  np.linspace(y0, y1, max(ny, 20)))
         cmax = max(float(np.max(run.snaps["c"][k])) for k in ks) or 1.0
     ch = run.channel
-    for ax, k in zip(axes, ks):
+    for ax, (k, what) in zip(axes, moments):
         if "c" in run.snaps:
             c = M @ np.asarray(run.snaps["c"][k], float)
             image = ax.imshow(c.reshape(max(ny, 20), max(nx, 20)), origin="lower",
@@ -180,13 +445,35 @@ def shapes(run, path: Path, n_panels: int = 5) -> Path:
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
         ax.set_aspect("equal")
-        ax.set_title(f"t = {run.times[k]:.1f} min", fontsize=9)
-    for ax in axes:
-        ax.set_xlabel("x (um)") if (long and ax is axes[-1]) or not long else None
-    axes[0].set_ylabel("y (um)")
-    if long:
-        for ax in axes:
+        title = f"t = {run.times[k]:.1f} min" + (f": {what}" if what else "")
+        ax.set_title(title if long or len(title) < 34 else title.replace(": ", "\n", 1),
+                     fontsize=8)
+        if k in zooms:
+            zx0, zx1, zy0, zy1 = zooms[k]
+            ax.add_patch(Rectangle((zx0, zy0), zx1 - zx0, zy1 - zy0, fill=False, ec="r", lw=0.8,
+                                   zorder=6))
+            zax = zoom_axes[k]
+            zax.add_collection(PolyCollection(run.frame_nodes(k), facecolors=faces,
+                                              edgecolors="k", linewidths=0.8))
+            for nodes in run.frame_nodes(k):
+                zax.plot(nodes[:, 0], nodes[:, 1], "k.", ms=2.5)
+            zax.set_xlim(zx0, zx1)
+            zax.set_ylim(zy0, zy1)
+            zax.set_aspect("equal")
+            for side in zax.spines.values():
+                side.set_edgecolor("r")
+            zax.set_title(f"zoom: contact at t = {run.times[k]:.1f} min", fontsize=8)
+            zax.tick_params(labelsize=7)
+    for m, ax in enumerate(axes):
+        r, c = divmod(m, cols)
+        if c == 0:
             ax.set_ylabel("y (um)")
+        else:
+            ax.tick_params(labelleft=False)
+        if r == rows - 1 or m + cols >= n:
+            ax.set_xlabel("x (um)")
+        elif not zoom_rows:
+            ax.tick_params(labelbottom=False)
     labels = sorted(set(run.phenotypes.ravel()))
     handles = [Patch(facecolor=run.phenotype_colour(p), edgecolor="k", label=p) for p in labels]
     handles.append(Line2D([], [], color="k", ls="--", lw=0.6, label="initial outline"))
@@ -197,21 +484,26 @@ def shapes(run, path: Path, n_panels: int = 5) -> Path:
         handles.append(Line2D([], [], color="#1f77b4", label="wound subdomain"))
     if ch is not None:
         handles.append(Patch(facecolor="0.55", edgecolor="k", label="channel wall"))
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, frameon=False)
+    if zooms:
+        handles.append(Patch(fill=False, edgecolor="r", label="zoomed region (nodes as dots)"))
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=7,
+               frameon=False)
     fig.suptitle(f"{run.scenario.name}: cell shapes (cf. thesis Figs 7.8, 7.10-7.12)", fontsize=10)
-    fig.subplots_adjust(left=0.07, right=0.86 if image is not None else 0.97,
-                        bottom=0.9 / fig.get_figheight(), top=1 - 0.8 / fig.get_figheight(),
-                        wspace=0.08, hspace=0.35)
+    fig.subplots_adjust(left=0.8 / fig.get_figwidth(),
+                        right=1 - (1.3 if image is not None else 0.2) / fig.get_figwidth(),
+                        bottom=(0.75 + 0.2 * (len(handles) > 4)) / fig.get_figheight(),
+                        top=1 - 0.55 / fig.get_figheight(), wspace=0.08, hspace=0.5)
     if image is not None:
-        cax = fig.add_axes([0.88, 0.25, 0.015, 0.5])
+        cax = fig.add_axes([1 - 1.0 / fig.get_figwidth(), 0.25, 0.12 / fig.get_figwidth(), 0.5])
         fig.colorbar(image, cax=cax, label="c (signal unit)")
-    return _save(fig, path)
+    return _save(fig, path, options)
 
 
-def write_figures(run_dir, out=None, should_stop=None) -> list[Path]:
+def write_figures(run_dir, out=None, should_stop=None,
+                  options: FigureOptions | None = None) -> list[Path]:
     """Every figure of the run in `run_dir` (a path or a RunData), into `out` (default:
-    that directory).  `should_stop()`, checked after each figure, ends with
-    KeyboardInterrupt."""
+    that directory), in each format of `options` (default png at `DPI`).  `should_stop()`,
+    checked after each figure, ends with KeyboardInterrupt."""
     from . import rundata
 
     run = run_dir if isinstance(run_dir, rundata.RunData) else rundata.load(run_dir)
@@ -228,7 +520,7 @@ def write_figures(run_dir, out=None, should_stop=None) -> list[Path]:
         plan.append((transit, "transit.png"))
     written = []
     for draw, name in plan:
-        written.append(draw(run, out / name))
+        written += draw(run, out / name, options)
         if should_stop is not None and should_stop():
             raise KeyboardInterrupt
     return written

@@ -1,4 +1,10 @@
-"""Monte Carlo figures (Figs 7.14-7.15 and the tolerance sensitivity); after a run only."""
+"""Monte Carlo figures (Figs 7.14-7.15 and the tolerance sensitivity); after a run only.
+
+Each is drawn by a ``*_figure`` function (a `matplotlib.figure.Figure`, no pyplot, no
+backend selected) and written by its ``plot_*`` function in the formats of a
+`figures.FigureOptions`.  Variants are rows (horizontal bars and boxes, small multiples
+for the tolerance curves), so ten variants stay as readable as two.
+"""
 from __future__ import annotations
 
 from pathlib import Path
@@ -6,6 +12,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..figures import _figure as _plain_figure
+from ..figures import _save
 from ..stats import wilson_interval
 from .store import SAMPLES_FILE, read_samples
 from .summary import _by_variant, _durations, _ok
@@ -14,121 +22,185 @@ if TYPE_CHECKING:
     from .spec import MonteCarlo
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+#: The resolution of the Monte Carlo png files when no ``--dpi`` is given.
+DPI = 120
 
 
-def plot_phase3(summary: dict, path: str | Path, experiment: dict | None = None) -> Path:
-    """Fig 7.14: P(phase 3) per variant with its 95% Wilson interval and n.
+def _figure(w: float, h: float):
+    """A Figure with constrained layout: legends placed "outside" the axes."""
+    return _plain_figure(w, h, layout="constrained")
+
+
+def _row_height(n_rows: int) -> float:
+    """Figure height (in) of a horizontal chart with one row per variant."""
+    return 1.6 + 0.32 * max(n_rows, 2)
+
+
+def phase3_figure(summary: dict, experiment: dict | None = None):
+    """Fig 7.14 as a `matplotlib.figure.Figure`: P(phase 3) per variant, one horizontal
+    bar each (variants top to bottom in the file's order) with its 95% Wilson interval;
+    the number of samples n in a column right of the axes, the legend and the note on
+    the experiment below them (nothing is drawn over the bars).
 
     experiment : optional ``{"p": float, "error": float | None, "label": str,
-    "source": str}`` drawn beside the model (Mak et al. 2013 values from a cited data
-    file; None: the plot says that no experimental value was given).
+    "source": str}`` drawn as the last row (Mak et al. 2013 values from a cited data
+    file; None: a note under the plot says that no experimental value was given).
     """
-    plt = _pyplot()
+    from matplotlib.patches import Patch
+
     names = [v for v, e in summary["variants"].items() if e.get("p_phase3") is not None]
-    p = [summary["variants"][v]["p_phase3"] for v in names]
+    p = np.array([summary["variants"][v]["p_phase3"] for v in names], float)
     n = [summary["variants"][v]["n"] for v in names]
     lo, hi = np.array([wilson_interval(round(pi * ni), ni) for pi, ni in zip(p, n)]).reshape(-1, 2).T
     tols = {summary["variants"][v]["tolerance"] for v in names}
-    fig, ax = plt.subplots(figsize=(7, 4))
-    x = np.arange(len(names))
-    ax.bar(x, p, yerr=[np.asarray(p) - lo, hi - np.asarray(p)], capsize=4, color="tab:blue",
-           label="model (95% Wilson interval)")
-    for xi, ni, top in zip(x, n, hi):
-        ax.annotate(f"n = {ni}", (xi, min(top + 0.02, 0.93)), ha="center", fontsize=7)
-    labels = list(names)
+    rows = len(names) + (experiment is not None)
+    fig = _figure(7.5, _row_height(rows) + 0.4)
+    ax = fig.subplots()
+    y = np.arange(len(names))
+    ax.barh(y, p, xerr=[p - lo, hi - p], capsize=3, color="tab:blue", height=0.6)
+    labels, counts = list(names), [f"n = {ni}" for ni in n]
+    handles = [Patch(color="tab:blue", label="model (95% Wilson interval)")]
     if experiment is not None:
-        ax.bar(len(names), experiment["p"], yerr=experiment.get("error"), capsize=4,
-               color="tab:gray", hatch="//", label=experiment.get("source", "experiment"))
+        ax.barh(len(names), experiment["p"], xerr=experiment.get("error"), capsize=3,
+                color="tab:gray", hatch="//", height=0.6)
         labels.append(experiment.get("label", "experiment"))
-    else:
-        ax.text(0.99, 0.97, "experiment: no data file given", transform=ax.transAxes,
-                ha="right", va="top", fontsize=8, color="gray")
-    ax.set_xticks(np.arange(len(labels)), labels, rotation=20)
-    ax.set_ylabel("P(phase 3)")
-    ax.set_ylim(0, 1)
+        counts.append("")
+        handles.append(Patch(facecolor="tab:gray", hatch="//",
+                             label=experiment.get("source", "experiment")))
+    ax.set_yticks(np.arange(rows), labels, fontsize=8)
+    ax.set_ylim(rows - 0.5, -0.5)
+    ax.set_xlim(0, 1)
+    ax.set_xlabel("P(phase 3)")
+    ax.grid(axis="x", alpha=0.3)
+    right = ax.secondary_yaxis("right")
+    right.set_yticks(np.arange(rows), counts, fontsize=8)
+    right.tick_params(length=0)
     tol = ", ".join("drawn" if t is None else f"{t:g} um" for t in sorted(tols, key=str))
-    ax.set_title(f"{summary['name']}: probability of phase 3 (tolerance {tol})")
-    ax.legend(fontsize=8, loc="upper left")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    ax.set_title(f"{summary['name']}: probability of phase 3 (tolerance {tol})", fontsize=10)
+    note = None if experiment is not None else "experiment: no data file given"
+    fig.legend(handles=handles, loc="outside lower left", fontsize=8, frameon=False,
+               ncol=2, title=note, title_fontsize=8, alignment="left")
+    return fig
 
 
-def plot_durations(durations: dict[str, dict[str, list[float]]], path: str | Path,
-                   title: str = "") -> Path:
-    """Fig 7.15: box plots of the phase durations (min), one panel per phase.
+def plot_phase3(summary: dict, path: str | Path, experiment: dict | None = None,
+                options=None) -> Path:
+    """Fig 7.14 (`phase3_figure`) written to `path` in each format of `options`
+    (`figures.FigureOptions`; default png at `DPI`); returns the first file."""
+    return _save(phase3_figure(summary, experiment), Path(path), options, dpi=DPI)[0]
+
+
+def durations_figure(durations: dict[str, dict[str, list[float]]], title: str = ""):
+    """Fig 7.15 as a Figure: one panel per phase, a horizontal box plot (min) per
+    variant (rows shared by the panels, variants top to bottom), the number of samples
+    of each box right of its panel.
 
     durations : {variant: {"1": [...], ..., "4": [...]}}.
     """
-    plt = _pyplot()
     names = list(durations)
-    fig, axes = plt.subplots(1, 4, figsize=(13, 4), sharey=False)
+    rows = len(names)
+    fig = _figure(12.5, _row_height(rows))
+    axes = fig.subplots(1, 4, sharey=True)
+    y = np.arange(rows)
     for ax, ph in zip(axes, ("1", "2", "3", "4")):
         data = [durations[v][ph] for v in names]
         keep = [i for i, d in enumerate(data) if d]
         if keep:
-            ax.boxplot([data[i] for i in keep], positions=[i + 1 for i in keep])
-        for i, d in enumerate(data):              # the number of samples of each box
-            ax.annotate(f"n = {len(d)}", (i + 1, 1.0), xycoords=("data", "axes fraction"),
-                        xytext=(0, -10), textcoords="offset points", ha="center", fontsize=7)
-        ax.set_xticks(np.arange(1, len(names) + 1), names, rotation=30, fontsize=8)
-        ax.set_title(f"phase {ph}")
-        ax.set_ylabel("duration (min)")
-        ax.grid(alpha=0.3)
-    fig.suptitle(title or "phase durations")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+            ax.boxplot([data[i] for i in keep], positions=[y[i] for i in keep],
+                       orientation="horizontal", widths=0.6, manage_ticks=False,
+                       flierprops={"markersize": 3})
+        else:
+            ax.text(0.5, 0.5, "no samples", transform=ax.transAxes, ha="center", va="center",
+                    fontsize=8, color="gray")
+        counts = ax.secondary_yaxis("right")
+        counts.set_yticks(y, [f"n = {len(d)}" for d in data], fontsize=7)
+        counts.tick_params(length=0, pad=2)
+        ax.set_title(f"phase {ph}", fontsize=9)
+        ax.set_xlabel("duration (min)", fontsize=8)
+        ax.tick_params(labelsize=8)
+        ax.grid(axis="x", alpha=0.3)
+    axes[0].set_yticks(y, names, fontsize=8)
+    axes[0].set_ylim(rows - 0.5, -0.5)
+    fig.suptitle(title or "phase durations", fontsize=10)
+    return fig
 
 
-def plot_tolerance(summary: dict, path: str | Path) -> Path:
-    """P(phase 3) against the fall-back tolerance (um), 95% Wilson band, per variant."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for v, e in summary["variants"].items():
-        curve = e.get("phase3_vs_tolerance")
-        if not curve:
+def plot_durations(durations: dict[str, dict[str, list[float]]], path: str | Path,
+                   title: str = "", options=None) -> Path:
+    """Fig 7.15 (`durations_figure`) written to `path` in each format of `options`."""
+    return _save(durations_figure(durations, title), Path(path), options, dpi=DPI)[0]
+
+
+def tolerance_figure(summary: dict):
+    """P(phase 3) against the fall-back tolerance (um) as a Figure: one small panel per
+    variant (shared axes), its curve and 95% Wilson band in colour over the other
+    variants' curves in grey, the scenario's tolerance dashed; the legend below."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+    from matplotlib.ticker import MaxNLocator
+
+    curves = [(v, e["phase3_vs_tolerance"], e.get("tolerance"))
+              for v, e in summary["variants"].items() if e.get("phase3_vs_tolerance")]
+    k = max(len(curves), 1)
+    cols = min(k, 4)
+    rows = -(-k // cols)
+    fig = _figure(2.4 * cols + 1.0, 2.0 * rows + 1.4)
+    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)).ravel()
+    data = []
+    for _, curve, _ in curves:
+        t, p = (np.asarray(curve[key], float) for key in ("tolerance", "p"))
+        lo, hi = np.array([wilson_interval(round(pi * curve["n"]), curve["n"])
+                           for pi in p]).reshape(-1, 2).T
+        data.append((t, p, lo, hi))
+    for m, ax in enumerate(axes):
+        if m >= len(curves):
+            ax.set_visible(False)
             continue
-        t, p = (np.asarray(curve[k], float) for k in ("tolerance", "p"))
-        lo, hi = np.array([wilson_interval(round(pi * curve["n"]), curve["n"]) for pi in p]).reshape(-1, 2).T
-        line, = ax.plot(t, p, "o-", label=f"{v} (n = {curve['n']})")
-        ax.fill_between(t, lo, hi, color=line.get_color(), alpha=0.2)
-    for t in {e.get("tolerance") for e in summary["variants"].values()} - {None}:
-        ax.axvline(t, color="gray", ls="--", lw=1)
-        ax.annotate(f"scenario tolerance {t:g} um", (t, 0.95), fontsize=7, color="gray",
-                    xytext=(3, 0), textcoords="offset points")
-    ax.set_xlabel("fall-back tolerance (um)")
-    ax.set_ylabel("P(phase 3)")
-    ax.set_ylim(0, 1)
-    ax.set_title(f"{summary['name']}: sensitivity of P(phase 3) to the tolerance")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+        v, curve, tol = curves[m]
+        for other, (t, p, _, _) in enumerate(data):
+            if other != m:
+                ax.plot(t, p, color="0.75", lw=0.8)
+        t, p, lo, hi = data[m]
+        ax.fill_between(t, lo, hi, color="tab:blue", alpha=0.3, lw=0)
+        ax.plot(t, p, "o-", color="tab:blue", ms=3, lw=1.2)
+        if tol is not None:
+            ax.axvline(tol, color="k", ls="--", lw=0.8)
+        ax.set_title(f"{v} (n = {curve['n']})", fontsize=8)
+        ax.set_ylim(0, 1)
+        ax.xaxis.set_major_locator(MaxNLocator(5))
+        ax.grid(alpha=0.3)
+        ax.tick_params(labelsize=7)
+        r, c = divmod(m, cols)
+        if c == 0:
+            ax.set_ylabel("P(phase 3)", fontsize=8)
+        if m + cols >= len(curves):
+            ax.set_xlabel("fall-back tolerance (um)", fontsize=8)
+            ax.tick_params(labelbottom=True)
+    handles = [Line2D([], [], color="tab:blue", marker="o", ms=3, label="this variant"),
+               Patch(color="tab:blue", alpha=0.3, label="95% Wilson band"),
+               Line2D([], [], color="0.75", label="the other variants"),
+               Line2D([], [], color="k", ls="--", lw=0.8, label="the scenario's tolerance")]
+    fig.legend(handles=handles, loc="outside lower center", ncol={1: 1, 2: 2}.get(cols, 4),
+               fontsize=8, frameon=False)
+    fig.suptitle(f"{summary['name']}: sensitivity of P(phase 3) to the tolerance", fontsize=10)
+    return fig
+
+
+def plot_tolerance(summary: dict, path: str | Path, options=None) -> Path:
+    """P(phase 3) against the tolerance (`tolerance_figure`), in each format of `options`."""
+    return _save(tolerance_figure(summary), Path(path), options, dpi=DPI)[0]
 
 
 def write_plots(mc: MonteCarlo, summary: dict, out: Path, samples: int,
-                experiment: dict | None = None) -> list[Path]:
-    """The three figures, for the variants with phase outputs."""
+                experiment: dict | None = None, options=None) -> list[Path]:
+    """The three figures, for the variants with phase outputs, in each format of
+    `options` (`figures.FigureOptions`; default png at `DPI`); returns the png paths
+    (the first format's)."""
     written = []
     if any(e.get("p_phase3") is not None for e in summary["variants"].values()):
-        written.append(plot_phase3(summary, out / "phase3_probability.png", experiment))
+        written.append(plot_phase3(summary, out / "phase3_probability.png", experiment, options))
     if any("phase3_vs_tolerance" in e for e in summary["variants"].values()):
-        written.append(plot_tolerance(summary, out / "phase3_tolerance.png"))
+        written.append(plot_tolerance(summary, out / "phase3_tolerance.png", options))
     if "phase_durations" in mc.outputs:
         grouped = _by_variant(mc, read_samples(out / SAMPLES_FILE, variants=mc.fingerprints), samples)
         durations = {}
@@ -142,6 +214,6 @@ def write_plots(mc: MonteCarlo, summary: dict, out: Path, samples: int,
                             for ph in ("1", "2", "3", "4")}
         if durations:
             written.append(plot_durations(durations, out / "phase_durations.png",
-                                          f"{mc.name}: phase durations"))
+                                          f"{mc.name}: phase durations", options))
     return written
 
