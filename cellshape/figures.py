@@ -140,8 +140,8 @@ def csi_area(run, path: Path, options: FigureOptions | None = None) -> list[Path
     colours = cell_colours(n)
     ncol = 1 if n <= 14 else 2
     labels = [cell_label(run, i) for i in range(n)]
-    width = max(len(lab) for lab in labels) * 0.055 + 0.4      # in at fontsize 7
-    fig = _figure(6.3 + width * ncol, 5.5)
+    width = max(len(lab) for lab in labels) * 0.055 + 0.4      # in, at fontsize 7
+    fig = _figure(6.3 + width * ncol, 5.5, layout="constrained")
     ax_csi, ax_area = fig.subplots(2, 1, sharex=True)
     for i in range(n):
         t = run.column("t", i)
@@ -154,10 +154,8 @@ def csi_area(run, path: Path, options: FigureOptions | None = None) -> list[Path
         ax.grid(alpha=0.3)
     ax_csi.set_title(f"{run.scenario.name}: cell shape index and area ratio (cf. thesis Fig 7.9)",
                      fontsize=10)
-    fig.legend(*ax_csi.get_legend_handles_labels(), loc="center right", fontsize=7,
+    fig.legend(*ax_csi.get_legend_handles_labels(), loc="outside right center", fontsize=7,
                ncol=ncol, frameon=False)
-    fig.subplots_adjust(left=0.6 / fig.get_figwidth(),
-                        right=1 - (width * ncol + 0.1) / fig.get_figwidth(), hspace=0.08)
     return _save(fig, path, options)
 
 
@@ -350,37 +348,56 @@ def shape_moments(run, at: tuple[float, ...] = (), n_panels: int = 5) -> list[tu
 
 
 def _contact_zoom(run, k: int, pad: float = 1.5, near: float = 2.0):
-    """(x0, x1, y0, y1) um around the nodes of cells in contact at output k (nodes
-    within `near` um of another cell's nodes; cells whose ``contact_force`` > 0), square,
-    or None without contact."""
+    """(x0, x1, y0, y1) um, square, around the interface of the two cells most in contact
+    at output k (the pair with the most nodes within `near` um of the other cell's nodes,
+    among cells whose ``contact_force`` > 0), or None without contact."""
     touching = [i for i in range(run.n_cells) if run.column("contact_force", i)[k] > 0]
     nodes = run.frame_nodes(k)
-    pts = []
+    best = None
     for a in touching:
-        for b in range(run.n_cells):
-            if b == a:
-                continue
+        for b in range(a + 1, run.n_cells):
             d = np.linalg.norm(nodes[a][:, None, :] - nodes[b][None, :, :], axis=2)
-            pts.append(nodes[a][d.min(axis=1) <= near])
-    pts = [p for p in pts if len(p)]
-    if not pts:
+            pts = np.concatenate([nodes[a][d.min(axis=1) <= near], nodes[b][d.min(axis=0) <= near]])
+            if len(pts) and (best is None or len(pts) > len(best)):
+                best = pts
+    if best is None:
         return None
-    pts = np.concatenate(pts)
-    lo, hi = pts.min(0), pts.max(0)
+    lo, hi = best.min(0), best.max(0)
     c, half = 0.5 * (lo + hi), 0.5 * max(hi - lo) + pad
     return c[0] - half, c[0] + half, c[1] - half, c[1] + half
+
+
+def _inset_corner(ax, nodes, frame, size: float) -> list[float]:
+    """Axes-fraction bounds [x, y, w, h] of the corner of `ax` (size `size`) that covers
+    the fewest cell nodes and least of the zoomed `frame` (x0, x1, y0, y1): the inset hides
+    as little of the panel as it can."""
+    (vx0, vx1), (vy0, vy1) = ax.get_xlim(), ax.get_ylim()
+    pts = np.concatenate(nodes) if nodes else np.zeros((0, 2))
+    u = (pts[:, 0] - vx0) / (vx1 - vx0)
+    v = (pts[:, 1] - vy0) / (vy1 - vy0)
+    fx = (np.array(frame[:2]) - vx0) / (vx1 - vx0)
+    fy = (np.array(frame[2:]) - vy0) / (vy1 - vy0)
+    best = None
+    for cx, cy in ((1 - size, 1 - size), (0, 1 - size), (1 - size, 0), (0, 0)):
+        covered = np.count_nonzero((u >= cx) & (u <= cx + size) & (v >= cy) & (v <= cy + size))
+        overlap = (max(0.0, min(fx[1], cx + size) - max(fx[0], cx))
+                   * max(0.0, min(fy[1], cy + size) - max(fy[0], cy)))
+        score = covered + 1e4 * overlap
+        if best is None or score < best[0]:
+            best = (score, [cx, cy, size, size])
+    return best[1]
 
 
 def shapes(run, path: Path, options: FigureOptions | None = None,
            n_panels: int = 5) -> list[Path]:
     """The cells at the moments that matter (`shape_moments`; ``--shapes-at`` adds
     times), one panel each, titled with the event (thesis Figs 7.8, 7.10-7.12).  Where
-    cells touch, a zoom on the interface (with the nodes) sits under the panel (thesis
-    Fig 7.11), its region framed in the panel."""
+    cells touch, an inset zooms on the interface with its nodes (thesis Fig 7.11), in the
+    corner of the panel that hides the fewest nodes, its region framed in the panel."""
     from matplotlib.collections import PolyCollection
     from matplotlib.colors import PowerNorm
     from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch, Rectangle
+    from matplotlib.patches import Patch
 
     from .animation import _view, draw_walls, interpolation_matrix
 
@@ -392,28 +409,22 @@ def shapes(run, path: Path, options: FigureOptions | None = None,
              and "contact_force" in run.columns else {})
     zooms = {k: z for k, z in zooms.items() if z is not None}
     aspect = (y1 - y0) / (x1 - x0)
-    long = aspect < 0.5                        # a channel: panels stacked
+    long = aspect < 0.5                        # a channel: wide panels, two columns
     n = len(ks)
     if long:
-        cols = 1 if n <= 6 else 2
-        pw = 9.0 if cols == 1 else 6.0
+        cols = 1 if n <= 3 else 2
+        pw = 6.0 if cols == 1 else 5.0
     else:
         cols = min(n, 4)
         pw = 3.0
     rows = -(-n // cols)
-    ph = max(1.2, pw * aspect)
-    zoom_rows = bool(zooms)
-    grid_rows = rows * (2 if zoom_rows else 1)
-    fig = _figure(pw * cols + 1.2, (ph + 0.45) * rows * (2 if zoom_rows else 1) + 1.0)
-    grid = fig.add_gridspec(grid_rows, cols)
-    axes, zoom_axes = [], {}
-    for m, k in enumerate(ks):
-        r, c = divmod(m, cols)
-        ax = fig.add_subplot(grid[r * (2 if zoom_rows else 1), c],
-                             sharex=axes[0] if axes else None, sharey=axes[0] if axes else None)
-        axes.append(ax)
-        if k in zooms:
-            zoom_axes[k] = fig.add_subplot(grid[2 * r + 1, c])
+    ph = pw * aspect
+    fig = _figure(pw * cols + (1.0 if "c" in run.snaps else 0.3),
+                  (ph + 0.55) * rows + 0.9, layout="constrained")
+    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True,
+                                      squeeze=False)).ravel()
+    for ax in axes[n:]:
+        ax.set_visible(False)
     image = None
     if "c" in run.snaps:
         nx, ny = int(min(300, 2 * (x1 - x0))), int(min(300, 2 * (y1 - y0)))
@@ -448,32 +459,29 @@ def shapes(run, path: Path, options: FigureOptions | None = None,
         title = f"t = {run.times[k]:.1f} min" + (f": {what}" if what else "")
         ax.set_title(title if long or len(title) < 34 else title.replace(": ", "\n", 1),
                      fontsize=8)
+        ax.tick_params(labelsize=7)
         if k in zooms:
-            zx0, zx1, zy0, zy1 = zooms[k]
-            ax.add_patch(Rectangle((zx0, zy0), zx1 - zx0, zy1 - zy0, fill=False, ec="r", lw=0.8,
-                                   zorder=6))
-            zax = zoom_axes[k]
+            frame = zooms[k]
+            zax = ax.inset_axes(_inset_corner(ax, run.frame_nodes(k), frame, 0.4))
             zax.add_collection(PolyCollection(run.frame_nodes(k), facecolors=faces,
                                               edgecolors="k", linewidths=0.8))
             for nodes in run.frame_nodes(k):
-                zax.plot(nodes[:, 0], nodes[:, 1], "k.", ms=2.5)
-            zax.set_xlim(zx0, zx1)
-            zax.set_ylim(zy0, zy1)
+                zax.plot(nodes[:, 0], nodes[:, 1], "k.", ms=2.0)
+            zax.set_xlim(frame[0], frame[1])
+            zax.set_ylim(frame[2], frame[3])
             zax.set_aspect("equal")
+            zax.set_xticks([])
+            zax.set_yticks([])
             for side in zax.spines.values():
                 side.set_edgecolor("r")
-            zax.set_title(f"zoom: contact at t = {run.times[k]:.1f} min", fontsize=8)
-            zax.tick_params(labelsize=7)
-    for m, ax in enumerate(axes):
+            ax.indicate_inset_zoom(zax, edgecolor="r", lw=0.8, alpha=1.0)
+    for m, ax in enumerate(axes[:n]):
         r, c = divmod(m, cols)
         if c == 0:
-            ax.set_ylabel("y (um)")
-        else:
-            ax.tick_params(labelleft=False)
-        if r == rows - 1 or m + cols >= n:
-            ax.set_xlabel("x (um)")
-        elif not zoom_rows:
-            ax.tick_params(labelbottom=False)
+            ax.set_ylabel("y (um)", fontsize=8)
+        if m + cols >= n:
+            ax.set_xlabel("x (um)", fontsize=8)
+            ax.tick_params(labelbottom=True)
     labels = sorted(set(run.phenotypes.ravel()))
     handles = [Patch(facecolor=run.phenotype_colour(p), edgecolor="k", label=p) for p in labels]
     handles.append(Line2D([], [], color="k", ls="--", lw=0.6, label="initial outline"))
@@ -485,17 +493,12 @@ def shapes(run, path: Path, options: FigureOptions | None = None,
     if ch is not None:
         handles.append(Patch(facecolor="0.55", edgecolor="k", label="channel wall"))
     if zooms:
-        handles.append(Patch(fill=False, edgecolor="r", label="zoomed region (nodes as dots)"))
-    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=7,
-               frameon=False)
+        handles.append(Patch(fill=False, edgecolor="r", label="zoom on the contact (nodes as dots)"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 3 * cols),
+               fontsize=7, frameon=False)
     fig.suptitle(f"{run.scenario.name}: cell shapes (cf. thesis Figs 7.8, 7.10-7.12)", fontsize=10)
-    fig.subplots_adjust(left=0.8 / fig.get_figwidth(),
-                        right=1 - (1.3 if image is not None else 0.2) / fig.get_figwidth(),
-                        bottom=(0.75 + 0.2 * (len(handles) > 4)) / fig.get_figheight(),
-                        top=1 - 0.55 / fig.get_figheight(), wspace=0.08, hspace=0.5)
     if image is not None:
-        cax = fig.add_axes([1 - 1.0 / fig.get_figwidth(), 0.25, 0.12 / fig.get_figwidth(), 0.5])
-        fig.colorbar(image, cax=cax, label="c (signal unit)")
+        fig.colorbar(image, ax=axes[:n].tolist(), shrink=0.6, label="c (signal unit)")
     return _save(fig, path, options)
 
 

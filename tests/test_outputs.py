@@ -282,7 +282,7 @@ def test_a_figure_that_cannot_be_drawn_fails_the_run_with_its_reason(tmp_path, m
     its error is the run's, as when they are drawn in the run's own process."""
     from cellshape import figures, runner
 
-    def broken(run, path):
+    def broken(run, path, options=None):
         raise ValueError("no such axis")
 
     monkeypatch.setattr(figures, "csi_area", broken)
