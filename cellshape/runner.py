@@ -41,6 +41,7 @@ log = logging.getLogger(__name__)
 #: The `speed` column is the centre's displacement over this trailing window (min) divided
 #: by its length: a per-step speed would mostly show the random walk (sigma_rw/sqrt(dt)
 #: ~ 3.8 um/min per component for dt = 0.07), a one-minute window sigma_rw/1 um/min.
+#: Before one window of track the speed is undefined (NaN, "nan" in timeseries.csv).
 SPEED_WINDOW = 1.0
 
 
@@ -140,13 +141,13 @@ class Recorder:
         channel = sim.channel is not None
         track = sim.track
         now = track[k].tolist()                 # per cell: t, centre x, centre y, front, rear
-        back = max(0, k - int(round(SPEED_WINDOW / sim.dt)))
-        then = track[back].tolist()
+        back = k - int(round(SPEED_WINDOW / sim.dt))     # < 0: under a minute of track
+        then = track[max(back, 0)].tolist()
         rows = []
         for i, (cell, extra) in enumerate(zip(sim.cells, sim.states)):
             _, cx, cy, front, rear = now[i]
             speed = float("nan")
-            if k > back:
+            if 0 <= back < k:
                 t0, x0, y0 = then[i][:3]
                 speed = math.hypot(cx - x0, cy - y0) / (t - t0)
             a, p = area_perimeter(cell.nodes)      # the arithmetic of cell.area, .perimeter, .csi

@@ -17,7 +17,7 @@ SNB10 = ROOT / "scenarios/microtube_snb10.yaml"
 def reference_rows(sim):
     """The rows as the previous Recorder built them: each value from the cell itself
     (cell.centre, .area, .perimeter, .csi, node extremes), the speed |centre - centre 1 min
-    before| / (t - t_before) with math.hypot, and the phase by detect_phases over the whole trajectory so far
+    before| / (t - t_before) with math.hypot (NaN before 1 min), and the phase by detect_phases over the whole trajectory so far
     at each barrier: the barrier column is the last barrier whose s0 the front reached (0 before)."""
     t = sim.t
     phase = barrier = None
@@ -27,12 +27,12 @@ def reference_rows(sim):
         phase = int(per[barrier].labels[-1])
     wound_ratio = sim.wound_area_ratio()
     track = sim.track[: sim.step_index + 1]
-    back = max(0, sim.step_index - int(round(SPEED_WINDOW / sim.dt)))
+    back = sim.step_index - int(round(SPEED_WINDOW / sim.dt))     # NaN under a minute of track
     rows = []
     for i, (cell, extra) in enumerate(zip(sim.cells, sim.extra)):
         centre = cell.centre
         speed = float("nan")
-        if sim.step_index > back:
+        if 0 <= back < sim.step_index:
             d = centre - track[back, i, 1:3]
             speed = math.hypot(d[0], d[1]) / (t - track[back, i, 0])
         area = cell.area
