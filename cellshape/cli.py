@@ -20,6 +20,23 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
                         "--set cells[1].shape.R=4 (repeatable; VALUE is read as YAML)")
 
 
+def _add_figure_args(p: argparse.ArgumentParser, shapes_at: bool = True) -> None:
+    p.add_argument("--format", dest="formats", metavar="FMT[,FMT]",
+                   help="figure formats, comma-separated, of png, svg, pdf (default png)")
+    p.add_argument("--dpi", type=float, help="resolution of png figures and of the images "
+                   "inside svg/pdf (default 130; Monte Carlo plots 120)")
+    if shapes_at:
+        p.add_argument("--shapes-at", metavar="T[,T]",
+                       help="times (min) drawn in shapes.png besides the detected events")
+
+
+def _figure_options(args):
+    """The `figures.FigureOptions` of --format, --dpi (and --shapes-at)."""
+    from .figures import FigureOptions
+
+    return FigureOptions.from_text(args.formats, args.dpi, getattr(args, "shapes_at", None))
+
+
 def _limits(args):
     """The resource caps of `scenario.check_limits` from --no-limits and --max-memory."""
     import dataclasses
@@ -95,6 +112,7 @@ def _cmd_run(args) -> int:
                                 getattr(args, name))
     if args.fps <= 0:
         raise ScenarioError("--fps", "", "a number > 0", args.fps)
+    figure_options = _figure_options(args)
     limits = _limits(args)
     try:
         scenario = load(args.scenario, args.overrides, limits=limits)
@@ -121,6 +139,7 @@ def _cmd_run(args) -> int:
                          progress=None if not args.quiet else False, stop=stop,
                          gif_every=args.gif_every, fps=args.fps,
                          gif_substrate=args.gif_substrate, vtk_every=args.vtk_every,
+                         figure_options=figure_options,
                          provenance=[f"written by: {command}",
                                      "--set overrides applied: " + ("; ".join(args.overrides) or "none")])
     status = summary["status"]
@@ -169,8 +188,9 @@ def _not_running(directory: str) -> None:
 def _cmd_plot(args) -> int:
     from .figures import write_figures
 
+    options = _figure_options(args)
     _not_running(args.dir)
-    for path in write_figures(args.dir):
+    for path in write_figures(args.dir, options=options):
         print(path)
     return 0
 
@@ -208,6 +228,7 @@ def _cmd_montecarlo(args) -> int:
         raise ScenarioError("--samples", "", "an integer >= 1", args.samples)
     if args.workers is not None and args.workers < 1:
         raise ScenarioError("--workers", "", "an integer >= 1", args.workers)
+    figure_options = _figure_options(args)
     if not args.verbose:
         import distributed  # noqa: F401 - importing it sets its loggers up; quieten them after
 
@@ -223,7 +244,8 @@ def _cmd_montecarlo(args) -> int:
     try:
         summary = montecarlo.run(mc, out, samples=args.samples, workers=args.workers,
                                  scheduler=args.scheduler, variants=variants,
-                                 progress=False if args.quiet else None, plots=not args.no_plots)
+                                 progress=False if args.quiet else None, plots=not args.no_plots,
+                                 figure_options=figure_options)
     finally:
         signal.signal(signal.SIGTERM, previous)
     for name, entry in summary["variants"].items():
@@ -338,6 +360,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-limits", action="store_true",
                    help="lift the caps on steps, output rows, mesh vertices and memory")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    _add_figure_args(p)
     p.set_defaults(func=_cmd_run)
 
     for name in ("status", "check-run"):
@@ -349,6 +372,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("plot", help="draw every figure of a run from its directory's files")
     p.add_argument("dir", help="a run's output directory (finished, failed or interrupted)")
+    _add_figure_args(p)
     p.set_defaults(func=_cmd_plot)
 
     p = sub.add_parser("animate", help="draw the animation of a run from its directory's files")
@@ -373,8 +397,9 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="address of an existing Dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--variants", help="comma-separated variants to run (default: all)")
-    p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
+    p.add_argument("--no-plots", action="store_true", help="do not write the figures")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    _add_figure_args(p, shapes_at=False)
     p.set_defaults(func=_cmd_montecarlo)
 
     p = sub.add_parser("validate", help="run a verification or validation study")

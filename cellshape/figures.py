@@ -98,12 +98,15 @@ def _save(fig, path: Path, options: FigureOptions | None = None,
     resolution when `options` gives none."""
     import os
 
+    from matplotlib import rc_context
+
     options = options or FigureOptions()
     written = []
     for fmt in options.formats:
         target = Path(path).with_suffix("." + fmt)
         tmp = target.with_name(target.stem + ".tmp." + fmt)
-        fig.savefig(tmp, dpi=options.dpi or dpi, format=fmt, metadata=_METADATA.get(fmt))
+        with rc_context({"svg.hashsalt": "cellshape"}):     # svg ids not random
+            fig.savefig(tmp, dpi=options.dpi or dpi, format=fmt, metadata=_METADATA.get(fmt))
         os.replace(tmp, target)
         written.append(target)
     return written
@@ -418,9 +421,10 @@ def shapes(run, path: Path, options: FigureOptions | None = None,
         cols = min(n, 4)
         pw = 3.0
     rows = -(-n // cols)
-    ph = pw * aspect
+    # a channel's tick labels take ~0.5 in of its wide panels' width
+    ph = (pw - 0.5) * aspect if long else pw * aspect
     fig = _figure(pw * cols + (1.0 if "c" in run.snaps else 0.3),
-                  (ph + 0.55) * rows + 0.9, layout="constrained")
+                  (ph + (0.45 if long else 0.6)) * rows + 0.9, layout="constrained")
     axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True,
                                       squeeze=False)).ravel()
     for ax in axes[n:]:

@@ -77,7 +77,7 @@ SUMMARY = "summary.json"
 #: What a run writes at the top of its directory: a rerun removes these first (no stale
 #: transit.png, animation.gif or fields/ of an earlier run), nothing else.
 RUN_FILES = ("scenario.yaml", "timeseries.csv", "cells.npz", "fields.pvd", "animation.gif")
-RUN_PATTERNS = ("*.png", "*.gif")
+RUN_PATTERNS = ("*.png", "*.svg", "*.pdf", "*.gif")
 RUN_DIRS = ("fields", "snapshots")
 
 _NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)

@@ -368,8 +368,10 @@ def _advance(sim: Simulation, rec: Recorder, bar: Progress, stop) -> tuple[str, 
 
 def write_figures(run_dir: Path, out: Path, *, plots: bool = True, gif: bool = True,
                   gif_every: int = 1, fps: float = 10.0, gif_substrate: bool = False,
-                  progress: bool | None = None, should_stop=None) -> None:
-    """The PNG figures and animation.gif of the run in `run_dir`, drawn from its files
+                  progress: bool | None = None, should_stop=None,
+                  figure_options=None) -> None:
+    """The figures (in the formats and dpi of `figure_options`, a `figures.FigureOptions`;
+    default png) and animation.gif of the run in `run_dir`, drawn from its files
     (`figures`, `animation`) into `out`.
 
     `run` passes the run directory's staging folder: each file is renamed into place
@@ -394,9 +396,9 @@ def write_figures(run_dir: Path, out: Path, *, plots: bool = True, gif: bool = T
             from .figures import write_figures as figures
 
             if gif and _can_fork():       # drawn beside the animation, on an idle core
-                figures_process = _FiguresProcess(run_dir, out)
+                figures_process = _FiguresProcess(run_dir, out, figure_options)
             else:
-                figures(run_dir, out, should_stop=stop_now)
+                figures(run_dir, out, should_stop=stop_now, options=figure_options)
         if stop_now():
             raise KeyboardInterrupt
         if gif:
@@ -425,11 +427,12 @@ def _can_fork() -> bool:
 
 
 class _FiguresProcess:
-    """`figures.write_figures(run_dir, out)` in a forked process, while this one draws the
-    animation (the simulation is over: the machine's second core is free).  `result`
-    waits for it and raises what it raised; `close` ends it if it still runs."""
+    """`figures.write_figures(run_dir, out, options=options)` in a forked process, while
+    this one draws the animation (the simulation is over: the machine's second core is
+    free).  `result` waits for it and raises what it raised; `close` ends it if it still
+    runs."""
 
-    def __init__(self, run_dir, out):
+    def __init__(self, run_dir, out, options=None):
         import multiprocessing
 
         import matplotlib.figure  # noqa: F401  (imported once, before the fork, for both)
@@ -437,20 +440,20 @@ class _FiguresProcess:
 
         ctx = multiprocessing.get_context("fork")
         self._conn, child_conn = ctx.Pipe(duplex=False)
-        self.process = ctx.Process(target=self._main, args=(run_dir, out, child_conn),
+        self.process = ctx.Process(target=self._main, args=(run_dir, out, options, child_conn),
                                    daemon=True)
         self.process.start()
         child_conn.close()
 
     @staticmethod
-    def _main(run_dir, out, conn) -> None:
+    def _main(run_dir, out, options, conn) -> None:
         # the parent handles Ctrl-C and SIGTERM and ends this process
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         from .figures import write_figures as figures
 
         try:
-            figures(run_dir, out)
+            figures(run_dir, out, options=options)
             error = None
         except BaseException as err:          # noqa: BLE001 (sent to the parent, raised there)
             error = err
@@ -484,7 +487,7 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
         fast: bool = True, stop=None, gif_every: int = 1, fps: float = 10.0,
         gif_substrate: bool = False, vtk_every: int = 1,
         provenance: typing.Sequence[str] = (),
-        fields_read: bool = True) -> tuple[dict, Recorder]:
+        fields_read: bool = True, figure_options=None) -> tuple[dict, Recorder]:
     """Run `scenario` to its end, writing the result files into `out_dir` (if given).
 
     Returns (summary, recorder).  Never raises for a failure of the run or an interrupt:
@@ -504,8 +507,9 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
     The field snapshots (`snapshots`) and, with `vtk`, the VTK series (`vtk`, every
     `vtk_every`-th output time) are streamed as the run goes and put in place with the
     time series; the figures and the animation are then drawn from the directory's files
-    (`write_figures`).  `gif_every`, `fps`, `gif_substrate`: the animation's frames (every
-    K-th output time), rate and substrate panel (|u|).  `provenance`: lines written as
+    (`write_figures`, in the formats and dpi of `figure_options`, a
+    `figures.FigureOptions`; default png).  `gif_every`, `fps`, `gif_substrate`: the
+    animation's frames (every K-th output time), rate and substrate panel (|u|).  `provenance`: lines written as
     comments at the top of scenario.yaml (the CLI records its command and its ``--set``
     overrides).  `fields_read` False (no `out_dir` only): the fields that nothing in the
     step reads are not solved (`Simulation`'s ``fields_read``; the records are the same).
@@ -553,7 +557,8 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
             try:
                 write_figures(writer.dir, writer.staging, plots=plots, gif=gif,
                               gif_every=gif_every, fps=fps, gif_substrate=gif_substrate,
-                              progress=progress)      # a signal from here stops them
+                              progress=progress, figure_options=figure_options)
+                # a signal from here stops them
                 with signals_deferred():
                     writer.publish()
             except KeyboardInterrupt:

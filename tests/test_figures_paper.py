@@ -159,3 +159,218 @@ def test_bad_figure_options_name_the_option(text, key):
 def test_figure_options_parse_the_command_line():
     o = FigureOptions.from_text("SVG, pdf,svg", 300, "2,5.5")
     assert o == FigureOptions(("svg", "pdf"), 300, (2.0, 5.5))
+
+
+# --------------------------------------------------------------------------- run figures
+SCENARIOS = ROOT / "scenarios"
+
+
+def figure_stems(out):
+    """The figures `write_figures` draws for the run in `out` (without their suffix)."""
+    from cellshape import rundata
+
+    run = rundata.load(out)
+    stems = ["csi_area", "shapes"]
+    if run.scenario.wound is not None:
+        stems.append("wound_area")
+    if run.scenario.channel is not None:
+        stems.append("transit")
+    return stems
+
+
+@pytest.fixture(scope="module")
+def snb10_svg_pdf(tmp_path_factory):
+    """A whole SNB10 transit, its figures as svg and pdf at 300 dpi."""
+    from cellshape.cli import main
+
+    out = tmp_path_factory.mktemp("snb10") / "run"
+    assert main(["run", str(SCENARIOS / "microtube_snb10.yaml"), "--out", str(out),
+                 "--no-gif", "-q", "--format", "svg,pdf", "--dpi", "300",
+                 "--shapes-at", "0.5"]) == 0
+    return out
+
+
+def written_formats(out, stem):
+    return sorted(p.suffix for p in out.glob(stem + ".*"))
+
+
+def test_run_writes_every_figure_in_both_formats_asked(snb10_svg_pdf):
+    out = snb10_svg_pdf
+    stems = figure_stems(out)
+    assert "transit" in stems
+    for stem in stems:
+        assert written_formats(out, stem) == [".pdf", ".svg"], stem
+        assert (out / f"{stem}.svg").read_text().lstrip().startswith("<?xml")
+        assert (out / f"{stem}.pdf").read_bytes().startswith(b"%PDF")
+    assert not list(out.glob("*.png")) and not list(out.glob("*.tmp.*"))
+
+
+def test_plot_and_a_rerun_follow_the_formats_of_the_command(snb10_svg_pdf, tmp_path):
+    import shutil
+
+    from matplotlib.image import imread
+
+    from cellshape.cli import main
+
+    out = tmp_path / "copy"
+    shutil.copytree(snb10_svg_pdf, out)
+    assert main(["plot", str(out), "--format", "png", "--dpi", "60"]) == 0
+    for stem in figure_stems(out):
+        assert written_formats(out, stem) == [".pdf", ".png", ".svg"], stem
+    from cellshape import rundata
+
+    assert imread(out / "transit.png").shape[1] == round(7.5 * 60)     # 7.5 in at 60 dpi
+    # a rerun into the directory removes the earlier run's figures of every format
+    assert main(["run", str(SCENARIOS / "microtube_snb10.yaml"), "--out", str(out),
+                 "--no-gif", "-q", "--set", "time.t_end=0.21"]) == 0
+    for stem in figure_stems(out):
+        assert written_formats(out, stem) == [".png"], stem
+    assert rundata.load(out).n_out == 4
+
+
+def test_bad_figure_flags_exit_2_before_the_run(tmp_path, capsys):
+    from cellshape.cli import main
+
+    for flags, key in ((["--format", "png,tiff"], "--format"), (["--dpi", "0"], "--dpi"),
+                       (["--shapes-at", "a"], "--shapes-at")):
+        assert main(["run", str(SCENARIOS / "microtube_snb10.yaml"), "--out",
+                     str(tmp_path / "r"), "--no-gif", "-q"] + flags) == 2
+        assert key in capsys.readouterr().err
+        assert not (tmp_path / "r").exists()
+
+
+def test_speed_is_blank_before_one_minute_of_track(snb10_svg_pdf):
+    from cellshape import rundata
+
+    run = rundata.load(snb10_svg_pdf)
+    t, speed = run.column("t", 0), run.column("speed", 0)
+    window = round(1.0 / run.scenario.time.dt)         # the steps nearest one minute
+    early = np.arange(len(t)) < window                 # every step is an output time
+    assert early.sum() >= 10 and t[window] == pytest.approx(window * run.scenario.time.dt)
+    assert np.isnan(speed[early]).all()
+    assert np.isfinite(speed[~early]).all()
+
+
+def test_transit_phases_from_the_files_are_the_runs_at_every_barrier(tmp_path):
+    """transit.png's phases, from timeseries.csv (every step an output time), are those
+    of summary.json at each of the periodic device's barriers, and barrier_stretches is
+    the simulation's."""
+    import json
+
+    from cellshape import figures, rundata, scenario
+    from cellshape.cli import main
+    from cellshape.simulation import Simulation
+
+    out = tmp_path / "periodic"
+    assert main(["run", str(SCENARIOS / "microtube_periodic.yaml"), "--out", str(out),
+                 "--no-gif", "-q"]) == 0
+    run = rundata.load(out)
+    sim = Simulation(scenario.load(SCENARIOS / "microtube_periodic.yaml"))
+    assert figures.barrier_stretches(sim.channel) == sim.barrier_stretches()
+    summary = json.loads((out / "summary.json").read_text())
+    per_barrier = figures.transit_phases(run)
+    assert len(per_barrier) == len(summary["barriers"]) == 4
+    for ph, mine in zip(per_barrier, summary["barriers"]):
+        for key, when in mine["phase_events"].items():
+            assert ph.events[key] == pytest.approx(when, abs=1e-9), (mine["barrier"], key)
+        for key, span in mine["phase_intervals"].items():
+            assert (ph.intervals[key] is None) == (span is None)
+            if span is not None:
+                assert ph.intervals[key] == pytest.approx(span, abs=1e-9)
+    moments = " | ".join(what for _, what in figures.shape_moments(run))
+    for b, mine in enumerate(summary["barriers"]):
+        if mine["phase_events"]["s0"] is not None:
+            assert f"front reaches barrier {b}" in moments, moments
+        if mine["phase_events"]["s1"] is not None:
+            assert f"rear passes barrier {b}" in moments, moments
+        if mine["phase3"]:
+            assert f"falls back in barrier {b}" in moments, moments
+
+
+def test_shapes_are_drawn_at_the_transit_events_and_the_asked_times(snb10_svg_pdf):
+    from cellshape import figures, rundata
+
+    run = rundata.load(snb10_svg_pdf)
+    moments = figures.shape_moments(run, (0.5,))
+    said = " | ".join(what for _, what in moments)
+    for event in ("start", "enters the channel", "front reaches the barrier",
+                  "rear passes the barrier", "exits the channel", "asked: t = 0.5"):
+        assert event in said, said
+    (ph,) = figures.transit_phases(run)
+    k = dict((what, k) for k, what in moments)
+    assert abs(run.times[k["front reaches the barrier"]] - ph.events["s0"]) < 0.5 * run.scenario.time.dt + 1e-9
+    assert abs(run.times[[k for k, w in moments if "asked" in w][0]] - 0.5) <= 0.036
+
+
+def test_legend_names_each_cell_with_its_phenotype_and_E_c(tmp_path):
+    from cellshape import figures, rundata
+    from cellshape.cli import main
+
+    out = tmp_path / "d"
+    assert main(["run", str(SCENARIOS / "differentiation.yaml"), "--out", str(out),
+                 "--no-gif", "-q", "--set", "time.t_end=0.2", "--format", "svg"]) == 0
+    run = rundata.load(out)
+    labels = [figures.cell_label(run, i) for i in range(run.n_cells)]
+    assert len(set(labels)) == run.n_cells            # four cells of equal E_c told apart
+    for i, lab in enumerate(labels):
+        assert lab.startswith(f"cell {i} at (") and "fibroblast" in lab and "E_c = 5 1/min" in lab
+
+
+def test_cellshape_montecarlo_with_8_variants_draws_plots_whose_texts_stay_apart(
+        tmp_path, monkeypatch):
+    """End to end: `cellshape montecarlo` on a tiny channel with 8 variants; every figure
+    it writes is measured as above, and written in each format asked."""
+    import yaml
+
+    from cellshape.cli import main
+
+    base = {"name": "tiny_channel", "time": {"dt": 0.1, "t_end": 8.0},
+            "domain": {"width": 64, "height": 30}, "mesh": {"h": 6},
+            "signal": {"D": 200, "sources": [{"x": 60, "y": 15, "k": 2.5}]},
+            "motility": {"mechanism": "velocity", "V": 6},
+            "cell_defaults": {"n_nodes": 16},
+            "cells": [{"centre": [8, 15], "shape": {"kind": "circle", "R": 5}}],
+            "channel": {"x_start": 14, "y_axis": 15, "lc_width": 12, "snb_width": 7,
+                        "snb_length": 4, "lc_length_before": 4, "lc_length_after": 12},
+            "phases": {"tolerance": 0.25}}
+    variants = {f"V_{v}_mu_m_{m:g}".replace(".", "p"): {"set": {"motility.V": v,
+                                                                 "motility.mu_m": m}}
+                for v in (4, 6, 8, 10) for m in (0.6, 1.0)}
+    mc = {"name": "tiny_mc_8", "base": "base.yaml", "seed": 3, "samples": 2,
+          "parameters": {"channel.mu_f": {"uniform": [0.03, 0.06]}},
+          "variants": variants, "tolerances": [0.05, 0.1, 0.25, 0.5, 1.0]}
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    (tmp_path / "mc.yaml").write_text(yaml.safe_dump(mc, sort_keys=False))
+    drawn = {}
+    real_save = plots._save
+
+    def save(fig, path, options=None, dpi=100):
+        drawn[Path(path).stem] = fig
+        return real_save(fig, path, options, dpi)
+
+    monkeypatch.setattr(plots, "_save", save)
+    out = tmp_path / "out"
+    assert main(["montecarlo", str(tmp_path / "mc.yaml"), "--out", str(out), "--workers", "1",
+                 "-q", "--format", "png,svg", "--dpi", "100"]) == 0
+    assert set(drawn) == {"phase3_probability", "phase3_tolerance", "phase_durations"}
+    for stem, fig in drawn.items():
+        assert written_formats(out, stem) == [".png", ".svg"], stem
+        items = texts(fig)
+        ticks = [i for i in items if i[0] == "tick"]
+        assert sum(name in i[1] for i in ticks + items for name in variants) >= 8, stem
+        assert not overlapping(ticks), (stem, overlapping(ticks))
+        assert not overlapping(items), (stem, overlapping(items))
+        assert all(inside(b, fig) for _, _, b in items), stem
+
+
+def test_the_overlap_check_sees_the_collisions_of_vertical_bars():
+    """The measure can fail: eight long variant names under vertical bars (the earlier
+    layout, 7 x 4 in, labels turned by 20 degrees) collide."""
+    from cellshape.figures import _figure
+
+    fig = _figure(7, 4)
+    ax = fig.subplots()
+    ax.bar(range(8), np.linspace(0.1, 0.8, 8))
+    ax.set_xticks(range(8), NAMES, rotation=20)
+    fig.tight_layout()
+    assert overlapping([i for i in texts(fig) if i[0] == "tick"])

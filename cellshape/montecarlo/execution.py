@@ -104,13 +104,14 @@ def _open_client(workers: int | None, scheduler: str | None):
 def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
         workers: int | None = None, scheduler: str | None = None,
         variants: Sequence[str] | None = None, progress: bool | None = None,
-        plots: bool = True, experiment: dict | None = None) -> dict:
+        plots: bool = True, experiment: dict | None = None, figure_options=None) -> dict:
     """Run (or resume) the Monte Carlo `mc` on Dask, streaming samples to `out_dir`.
 
     samples : samples per variant (default the file's); workers : processes of the local
     cluster (default os.cpu_count()); scheduler : address of an existing Dask scheduler
     (instead of a local cluster); variants : names to run (default all).  Samples
-    already in ``out_dir/samples.jsonl`` are skipped.  Writes summary.json (and plots)
+    already in ``out_dir/samples.jsonl`` are skipped.  Writes summary.json (and plots,
+    in the formats and dpi of `figure_options`, a `figures.FigureOptions`; default png)
     from every sample in the file, also when interrupted, and returns the summary.
     """
     out = Path(out_dir)
@@ -144,7 +145,7 @@ def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
         summary = summarise(mc, read_samples(path, variants=mc.fingerprints), n)
         write_json_atomic(out / SUMMARY_FILE, summary)
         if plots:
-            write_plots(mc, summary, out, n, experiment=experiment)
+            write_plots(mc, summary, out, n, experiment=experiment, options=figure_options)
     finally:
         os.close(lock)
     if interrupted:
