@@ -228,6 +228,23 @@ def test_plot_and_a_rerun_follow_the_formats_of_the_command(snb10_svg_pdf, tmp_p
     assert rundata.load(out).n_out == 4
 
 
+def test_figures_drawn_beside_the_animation_follow_the_formats(tmp_path, monkeypatch):
+    """With the animation, on an idle core, a forked process draws the figures: in the
+    formats asked too."""
+    from cellshape import runner
+    from cellshape.cli import main
+
+    monkeypatch.setattr(runner, "_can_fork", lambda: True)
+    out = tmp_path / "two"
+    assert main(["run", str(SCENARIOS / "two_cell_contact.yaml"), "--out", str(out), "-q",
+                 "--set", "time.t_end=0.3", "--format", "pdf,svg", "--shapes-at", "0.1"]) == 0
+    stems = figure_stems(out)
+    assert stems == ["csi_area", "shapes", "wound_area"]
+    for stem in stems:
+        assert written_formats(out, stem) == [".pdf", ".svg"], stem
+    assert (out / "animation.gif").is_file()
+
+
 def test_bad_figure_flags_exit_2_before_the_run(tmp_path, capsys):
     from cellshape.cli import main
 
