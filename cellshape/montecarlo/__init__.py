@@ -61,7 +61,8 @@ Results (in the output directory):
   recomputed from each sample's ``max_fallback`` (`phases.phase3_probability`),
   statistics of the phase durations and other outputs, failures.
 * ``phase3_probability.png`` (Fig 7.14), ``phase_durations.png`` (Fig 7.15),
-  ``phase3_tolerance.png`` (the sensitivity of P(phase 3) to the tolerance).
+  ``phase3_tolerance.png`` (the sensitivity of P(phase 3) to the tolerance); one row or
+  panel per variant; with ``--format`` also (or instead) as svg and pdf.
 
 The work is a module-level function of plain data, `run_sample`, so it runs on any Dask
 worker that can import cellshape.  Units: um, min.
