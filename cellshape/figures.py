@@ -480,7 +480,7 @@ def shapes(run, path: Path, options: FigureOptions | None = None,
                 side.set_edgecolor("r")
             ax.indicate_inset_zoom(zax, edgecolor="r", lw=0.8, alpha=1.0)
     for m, ax in enumerate(axes[:n]):
-        r, c = divmod(m, cols)
+        c = m % cols
         if c == 0:
             ax.set_ylabel("y (um)", fontsize=8)
         if m + cols >= n:

@@ -314,9 +314,11 @@ def test_shapes_are_drawn_at_the_transit_events_and_the_asked_times(snb10_svg_pd
                   "rear passes the barrier", "exits the channel", "asked: t = 0.5"):
         assert event in said, said
     (ph,) = figures.transit_phases(run)
-    k = dict((what, k) for k, what in moments)
-    assert abs(run.times[k["front reaches the barrier"]] - ph.events["s0"]) < 0.5 * run.scenario.time.dt + 1e-9
-    assert abs(run.times[[k for k, w in moments if "asked" in w][0]] - 0.5) <= 0.036
+    at = {what: k for k, what in moments}
+    dt = run.scenario.time.dt
+    assert abs(run.times[at["front reaches the barrier"]] - ph.events["s0"]) < 0.5 * dt + 1e-9
+    asked = next(k for k, what in moments if "asked" in what)
+    assert abs(run.times[asked] - 0.5) <= 0.5 * dt + 1e-9
 
 
 def test_legend_names_each_cell_with_its_phenotype_and_E_c(tmp_path):

@@ -170,7 +170,7 @@ def tolerance_figure(summary: dict):
         ax.xaxis.set_major_locator(MaxNLocator(5))
         ax.grid(alpha=0.3)
         ax.tick_params(labelsize=7)
-        r, c = divmod(m, cols)
+        c = m % cols
         if c == 0:
             ax.set_ylabel("P(phase 3)", fontsize=8)
         if m + cols >= len(curves):
