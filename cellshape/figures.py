@@ -270,9 +270,15 @@ def transit(run, path: Path, options: FigureOptions | None = None) -> list[Path]
     axes[-1].set_xlabel("t (min)")
     handles = [Patch(facecolor=PHASE_COLOURS[k], edgecolor="k", lw=0.4, label=PHASE_NAMES[k])
                for k in (1, 2, 3, 4)]
+    if changes:
+        from matplotlib.lines import Line2D
+
+        handles.append(Line2D([], [], color="k", ls=":", lw=0.8,
+                              label="front reaches the next barrier (shading: its phases)"))
     fig.legend(handles=handles, loc="lower center", ncol=2, fontsize=7, frameon=False)
+    legend_rows = -(-len(handles) // 2)
     fig.subplots_adjust(left=0.15, right=0.97, top=1 - 0.45 / fig.get_figheight(),
-                        bottom=1.0 / fig.get_figheight())
+                        bottom=(0.7 + 0.16 * legend_rows) / fig.get_figheight())
     return _save(fig, path, options)
 
 
