@@ -393,3 +393,32 @@ def test_the_overlap_check_sees_the_collisions_of_vertical_bars():
     ax.set_xticks(range(8), NAMES, rotation=20)
     fig.tight_layout()
     assert overlapping([i for i in texts(fig) if i[0] == "tick"])
+
+
+def test_run_figures_keep_their_texts_apart(snb10_svg_pdf, tmp_path, monkeypatch):
+    """Titles, tick labels, axis labels and legends of the run figures (SNB10 with six
+    event panels, two touching cells with contact insets) neither overlap nor leave the
+    figure."""
+    from cellshape import figures
+    from cellshape.cli import main
+
+    two = tmp_path / "two"
+    assert main(["run", str(SCENARIOS / "two_cell_contact.yaml"), "--out", str(two), "-q",
+                 "--no-gif", "--set", "time.t_end=1"]) == 0
+    drawn = {}
+    real_save = figures._save
+
+    def save(fig, path, options=None, dpi=figures.DPI):
+        drawn[Path(path).stem] = fig
+        return real_save(fig, path, options, dpi)
+
+    monkeypatch.setattr(figures, "_save", save)
+    for out in (snb10_svg_pdf, two):
+        drawn.clear()
+        (tmp_path / f"{out.name}-figures").mkdir()
+        figures.write_figures(out, tmp_path / f"{out.name}-figures")
+        assert set(drawn) == set(figure_stems(out))
+        for stem, fig in drawn.items():
+            items = texts(fig)
+            assert not overlapping(items), (out.name, stem, overlapping(items))
+            assert all(inside(b, fig) for _, _, b in items), (out.name, stem)
