@@ -20,6 +20,23 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
                         "--set cells[1].shape.R=4 (repeatable; VALUE is read as YAML)")
 
 
+def _add_figure_args(p: argparse.ArgumentParser, shapes_at: bool = True) -> None:
+    p.add_argument("--format", dest="formats", metavar="FMT[,FMT]",
+                   help="figure formats, comma-separated, of png, svg, pdf (default png)")
+    p.add_argument("--dpi", type=float, help="resolution of png figures and of the images "
+                   "inside svg/pdf (default 130; Monte Carlo plots 120)")
+    if shapes_at:
+        p.add_argument("--shapes-at", metavar="T[,T]",
+                       help="times (min) drawn in shapes.png besides the detected events")
+
+
+def _figure_options(args):
+    """The `figures.FigureOptions` of --format, --dpi (and --shapes-at)."""
+    from .figures import FigureOptions
+
+    return FigureOptions.from_text(args.formats, args.dpi, getattr(args, "shapes_at", None))
+
+
 def _limits(args):
     """The resource caps of `scenario.check_limits` from --no-limits and --max-memory."""
     import dataclasses
@@ -91,6 +108,7 @@ def _cmd_run(args) -> int:
                                 getattr(args, name))
     if args.fps <= 0:
         raise ScenarioError("--fps", "", "a number > 0", args.fps)
+    figure_options = _figure_options(args)
     limits = _limits(args)
     try:
         scenario = load(args.scenario, args.overrides, limits=limits)
@@ -117,6 +135,7 @@ def _cmd_run(args) -> int:
                          progress=None if not args.quiet else False, stop=stop,
                          gif_every=args.gif_every, fps=args.fps,
                          gif_substrate=args.gif_substrate, vtk_every=args.vtk_every,
+                         figure_options=figure_options,
                          provenance=[f"written by: {command}",
                                      "--set overrides applied: " + ("; ".join(args.overrides) or "none")])
     status = summary["status"]
@@ -179,14 +198,15 @@ def _cmd_plot(args) -> int:
     from .figures import write_figures
     from .montecarlo.store import is_store
 
+    options = _figure_options(args)
     if is_store(args.dir):                  # a Monte Carlo, sweep or sensitivity directory
         from .montecarlo.redraw import redraw
 
-        for path in redraw(args.dir):
+        for path in redraw(args.dir, options):
             print(path)
         return 0
     _not_running(args.dir)
-    for path in write_figures(args.dir):
+    for path in write_figures(args.dir, options=options):
         print(path)
     return 0
 
@@ -226,6 +246,7 @@ def _cmd_montecarlo(args) -> int:
         raise ScenarioError("--samples", "", "an integer >= 1", args.samples)
     if args.workers is not None and args.workers < 1:
         raise ScenarioError("--workers", "", "an integer >= 1", args.workers)
+    figure_options = _figure_options(args)
     if not args.verbose:
         import distributed  # noqa: F401 - importing it sets its loggers up; quieten them after
 
@@ -242,7 +263,7 @@ def _cmd_montecarlo(args) -> int:
         summary = montecarlo.run(mc, out, samples=args.samples, workers=args.workers,
                                  scheduler=args.scheduler, variants=variants,
                                  progress=False if args.quiet else None, plots=not args.no_plots,
-                                 repair=args.repair)
+                                 repair=args.repair, figure_options=figure_options)
     finally:
         signal.signal(signal.SIGTERM, previous)
     for name, entry in summary["variants"].items():
@@ -294,6 +315,7 @@ def _cmd_sensitivity(args) -> int:
     from .montecarlo import sensitivity
 
     study = sensitivity.load(args.file)
+    figure_options = _figure_options(args)
     if args.workers is not None and args.workers < 1:
         raise ScenarioError("--workers", "", "an integer >= 1", args.workers)
     if not args.verbose:
@@ -311,7 +333,7 @@ def _cmd_sensitivity(args) -> int:
     try:
         results = sensitivity.run(study, out, workers=args.workers, scheduler=args.scheduler,
                                   progress=False if args.quiet else None,
-                                  plots=not args.no_plots)
+                                  plots=not args.no_plots, figure_options=figure_options)
     finally:
         signal.signal(signal.SIGTERM, previous)
     print(f"{study.method}: {results['runs']} runs over {len(study.problem['names'])} "
@@ -419,6 +441,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-limits", action="store_true",
                    help="lift the caps on steps, output rows, mesh vertices and memory")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    _add_figure_args(p)
     p.set_defaults(func=_cmd_run)
 
     for name in ("status", "check-run"):
@@ -431,6 +454,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("plot", help="draw every figure of a run from its directory's files")
     p.add_argument("dir", help="a run's output directory (finished, failed or interrupted)")
+    _add_figure_args(p)
     p.set_defaults(func=_cmd_plot)
 
     p = sub.add_parser("animate", help="draw the animation of a run from its directory's files")
@@ -455,7 +479,7 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="address of an existing Dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--variants", help="comma-separated variants to run (default: all)")
-    p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
+    p.add_argument("--no-plots", action="store_true", help="do not write the figures")
     p.add_argument("--repair", action="store_true",
                    help="drop the bad records of DIR's samples.jsonl (damaged, changed, "
                         "duplicated, of a wrong seed) and run their samples again")
@@ -463,6 +487,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run that sample alone again (same seed and drawn values) to a full run "
                         "directory --out; MC may then be the Monte Carlo directory")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    _add_figure_args(p, shapes_at=False)
     p.set_defaults(func=_cmd_montecarlo)
 
     p = sub.add_parser("sensitivity", help="Sobol indices or Morris screening of a study's "
@@ -476,6 +501,7 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="address of an existing Dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--no-plots", action="store_true", help="do not write the bar charts")
+    _add_figure_args(p, shapes_at=False)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=_cmd_sensitivity)
 

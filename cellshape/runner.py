@@ -41,6 +41,7 @@ log = logging.getLogger(__name__)
 #: The `speed` column is the centre's displacement over this trailing window (min) divided
 #: by its length: a per-step speed would mostly show the random walk (sigma_rw/sqrt(dt)
 #: ~ 3.8 um/min per component for dt = 0.07), a one-minute window sigma_rw/1 um/min.
+#: Before one window of track the speed is undefined (NaN, "nan" in timeseries.csv).
 SPEED_WINDOW = 1.0
 
 
@@ -141,13 +142,13 @@ class Recorder:
         channel = sim.channel is not None
         track = sim.track
         now = track[k].tolist()                 # per cell: t, centre x, centre y, front, rear
-        back = max(0, k - int(round(SPEED_WINDOW / sim.dt)))
-        then = track[back].tolist()
+        back = k - int(round(SPEED_WINDOW / sim.dt))     # < 0: under a minute of track
+        then = track[max(back, 0)].tolist()
         rows = []
         for i, (cell, extra) in enumerate(zip(sim.cells, sim.states)):
             _, cx, cy, front, rear = now[i]
             speed = float("nan")
-            if k > back:
+            if 0 <= back < k:
                 t0, x0, y0 = then[i][:3]
                 speed = math.hypot(cx - x0, cy - y0) / (t - t0)
             a, p = area_perimeter(cell.nodes)      # the arithmetic of cell.area, .perimeter, .csi
@@ -400,8 +401,10 @@ def _advance(sim: Simulation, rec: Recorder, bar: Progress, stop) -> tuple[str, 
 
 def write_figures(run_dir: Path, out: Path, *, plots: bool = True, gif: bool = True,
                   gif_every: int = 1, fps: float = 10.0, gif_substrate: bool = False,
-                  progress: bool | None = None, should_stop=None) -> None:
-    """The PNG figures and animation.gif of the run in `run_dir`, drawn from its files
+                  progress: bool | None = None, should_stop=None,
+                  figure_options=None) -> None:
+    """The figures (in the formats and dpi of `figure_options`, a `figures.FigureOptions`;
+    default png) and animation.gif of the run in `run_dir`, drawn from its files
     (`figures`, `animation`) into `out`.
 
     `run` passes the run directory's staging folder: each file is renamed into place
@@ -426,9 +429,9 @@ def write_figures(run_dir: Path, out: Path, *, plots: bool = True, gif: bool = T
             from .figures import write_figures as figures
 
             if gif and _can_fork():       # drawn beside the animation, on an idle core
-                figures_process = _FiguresProcess(run_dir, out)
+                figures_process = _FiguresProcess(run_dir, out, figure_options)
             else:
-                figures(run_dir, out, should_stop=stop_now)
+                figures(run_dir, out, should_stop=stop_now, options=figure_options)
         if stop_now():
             raise KeyboardInterrupt
         if gif:
@@ -457,11 +460,12 @@ def _can_fork() -> bool:
 
 
 class _FiguresProcess:
-    """`figures.write_figures(run_dir, out)` in a forked process, while this one draws the
-    animation (the simulation is over: the machine's second core is free).  `result`
-    waits for it and raises what it raised; `close` ends it if it still runs."""
+    """`figures.write_figures(run_dir, out, options=options)` in a forked process, while
+    this one draws the animation (the simulation is over: the machine's second core is
+    free).  `result` waits for it and raises what it raised; `close` ends it if it still
+    runs."""
 
-    def __init__(self, run_dir, out):
+    def __init__(self, run_dir, out, options=None):
         import multiprocessing
 
         import matplotlib.figure  # noqa: F401  (imported once, before the fork, for both)
@@ -469,20 +473,20 @@ class _FiguresProcess:
 
         ctx = multiprocessing.get_context("fork")
         self._conn, child_conn = ctx.Pipe(duplex=False)
-        self.process = ctx.Process(target=self._main, args=(run_dir, out, child_conn),
+        self.process = ctx.Process(target=self._main, args=(run_dir, out, options, child_conn),
                                    daemon=True)
         self.process.start()
         child_conn.close()
 
     @staticmethod
-    def _main(run_dir, out, conn) -> None:
+    def _main(run_dir, out, options, conn) -> None:
         # the parent handles Ctrl-C and SIGTERM and ends this process
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         from .figures import write_figures as figures
 
         try:
-            figures(run_dir, out)
+            figures(run_dir, out, options=options)
             error = None
         except BaseException as err:          # noqa: BLE001 (sent to the parent, raised there)
             error = err
@@ -516,7 +520,7 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
         fast: bool = True, stop=None, gif_every: int = 1, fps: float = 10.0,
         gif_substrate: bool = False, vtk_every: int = 1,
         provenance: typing.Sequence[str] = (),
-        fields_read: bool = True) -> tuple[dict, Recorder]:
+        fields_read: bool = True, figure_options=None) -> tuple[dict, Recorder]:
     """Run `scenario` to its end, writing the result files into `out_dir` (if given).
 
     Returns (summary, recorder).  Never raises for a failure of the run or an interrupt:
@@ -536,8 +540,9 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
     The field snapshots (`snapshots`) and, with `vtk`, the VTK series (`vtk`, every
     `vtk_every`-th output time) are streamed as the run goes and put in place with the
     time series; the figures and the animation are then drawn from the directory's files
-    (`write_figures`).  `gif_every`, `fps`, `gif_substrate`: the animation's frames (every
-    K-th output time), rate and substrate panel (|u|).  `provenance`: lines written as
+    (`write_figures`, in the formats and dpi of `figure_options`, a
+    `figures.FigureOptions`; default png).  `gif_every`, `fps`, `gif_substrate`: the
+    animation's frames (every K-th output time), rate and substrate panel (|u|).  `provenance`: lines written as
     comments at the top of scenario.yaml (the CLI records its command and its ``--set``
     overrides).  `fields_read` False (no `out_dir` only): the fields that nothing in the
     step reads are not solved (`Simulation`'s ``fields_read``; the records are the same).
@@ -585,7 +590,8 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
             try:
                 write_figures(writer.dir, writer.staging, plots=plots, gif=gif,
                               gif_every=gif_every, fps=fps, gif_substrate=gif_substrate,
-                              progress=progress)      # a signal from here stops them
+                              progress=progress, figure_options=figure_options)
+                # a signal from here stops them
                 with signals_deferred():
                     writer.publish()
             except KeyboardInterrupt:

@@ -110,7 +110,8 @@ def _open_client(workers: int | None, scheduler: str | None):
 def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
         workers: int | None = None, scheduler: str | None = None,
         variants: Sequence[str] | None = None, progress: bool | None = None,
-        plots: bool = True, experiment: dict | None = None, repair: bool = False) -> dict:
+        plots: bool = True, experiment: dict | None = None, repair: bool = False,
+        figure_options=None) -> dict:
     """Run (or resume) the Monte Carlo `mc` on Dask, streaming samples to `out_dir`.
 
     samples : samples per variant (default the file's); workers : processes of the local
@@ -119,7 +120,8 @@ def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
     be absent, empty or a store of this Monte Carlo (`store.check_out`: nothing is
     written otherwise).  Samples already in ``out_dir/samples.jsonl`` are verified and
     skipped; a bad record stops the run (`OutputError`) unless ``repair``: then the bad
-    records are dropped and their samples run again.  Writes summary.json (and plots)
+    records are dropped and their samples run again.  Writes summary.json (and plots,
+    in the formats and dpi of `figure_options`, a `figures.FigureOptions`; default png)
     from every sample in the file, also when interrupted, and returns the summary.
     """
     out = Path(out_dir)
@@ -162,7 +164,8 @@ def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
         try:
             write_json_atomic(out / SUMMARY_FILE, {"kind": MC_KIND, **summary})
             if plots:
-                write_plots(mc, summary, out, n, experiment=experiment)
+                write_plots(mc, summary, out, n, experiment=experiment,
+                            options=figure_options)
         except OSError as err:
             raise output_error(err) from None
     finally:

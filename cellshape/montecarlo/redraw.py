@@ -35,8 +35,9 @@ def definition(path: str | Path):
     return sensitivity.load(path).mc if isinstance(raw, dict) and "method" in raw else load(path)
 
 
-def redraw(directory: str | Path) -> list[Path]:
-    """Draw the directory's figures again; return their paths."""
+def redraw(directory: str | Path, options=None) -> list[Path]:
+    """Draw the directory's figures again (in the formats and dpi of `options`, a
+    `figures.FigureOptions`); return their paths."""
     from . import sensitivity
     from .plots import write_plots
     from .summary import summarise
@@ -52,9 +53,9 @@ def redraw(directory: str | Path) -> list[Path]:
     summary = read_json_nofollow(out / SUMMARY_FILE)
     samples = summary.get("samples") if isinstance(summary.get("samples"), int) else mc.samples
     records = read_samples(out / SAMPLES_FILE, variants=mc.fingerprints, root_seed=mc.seed)
-    written = write_plots(mc, summarise(mc, records, samples), out, samples)
+    written = write_plots(mc, summarise(mc, records, samples), out, samples, options=options)
     if (out / sensitivity.RESULTS_FILE).is_file():
         from .sensitivity_plots import plot_indices
 
-        written += plot_indices(sensitivity.read_results(out), out)
+        written += plot_indices(sensitivity.read_results(out), out, options)
     return written

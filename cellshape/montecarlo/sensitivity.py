@@ -206,7 +206,8 @@ def outputs(study: Study, records: list[dict]) -> dict[str, np.ndarray]:
 
 
 def run(study: Study, out_dir: str | Path, *, workers: int | None = None,
-        scheduler: str | None = None, progress: bool | None = None, plots: bool = True) -> dict:
+        scheduler: str | None = None, progress: bool | None = None, plots: bool = True,
+        figure_options=None) -> dict:
     """Run (or resume) the study's samples on Dask, then analyse and write the results."""
     from .execution import run as run_montecarlo
     from .store import SAMPLES_FILE, read_samples
@@ -233,7 +234,7 @@ def run(study: Study, out_dir: str | Path, *, workers: int | None = None,
     if plots:
         from .sensitivity_plots import plot_indices
 
-        plot_indices(results, out)
+        plot_indices(results, out, figure_options)
     return results
 
 

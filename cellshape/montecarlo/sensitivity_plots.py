@@ -12,7 +12,10 @@ from pathlib import Path
 import numpy as np
 
 
-def plot_indices(results: dict, out: str | Path) -> list[Path]:
+def plot_indices(results: dict, out: str | Path, options=None) -> list[Path]:
+    """Write ``sensitivity_<output>.png`` per analysed output (in the formats and dpi of
+    `options`, a `figures.FigureOptions`); return the paths."""
+    from ..figures import _save
     from .plots import _pyplot
 
     plt = _pyplot()
@@ -43,10 +46,6 @@ def plot_indices(results: dict, out: str | Path) -> list[Path]:
         ax.set_title(f"{results['name']}: {output} ({results['runs']} runs, 95% intervals)",
                      fontsize=9)
         ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1), fontsize=8, frameon=False)
-        path = out / f"sensitivity_{output}.png"
-        tmp = path.with_name(f"{path.stem}.tmp.png")
-        fig.savefig(tmp, dpi=120)
+        written += _save(fig, out / f"sensitivity_{output}.png", options, dpi=120)
         plt.close(fig)
-        tmp.replace(path)
-        written.append(path)
     return written

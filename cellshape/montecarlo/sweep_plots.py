@@ -78,8 +78,10 @@ def _numeric(values: list) -> bool:
     return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
 
 
-def plot_sweep(summary: dict, out: str | Path) -> list[Path]:
-    """Write ``sweep_<quantity>.png`` for every quantity; return the paths."""
+def plot_sweep(summary: dict, out: str | Path, options=None) -> list[Path]:
+    """Write ``sweep_<quantity>.png`` for every quantity (in the formats and dpi of
+    `options`, a `figures.FigureOptions`); return the paths."""
+    from ..figures import _save
     from .plots import _pyplot
 
     sweep = summary.get("sweep")
@@ -95,12 +97,8 @@ def plot_sweep(summary: dict, out: str | Path) -> list[Path]:
             fig = _line(plt, keys[0], sweep["values"][keys[0]], groups, label, get)
         else:
             fig = _heat(plt, keys, sweep["values"], groups, label, get)
-        path = out / f"sweep_{stem}.png"
-        tmp = path.with_name(f"{path.stem}.tmp.png")
-        fig.savefig(tmp, dpi=120)
+        written += _save(fig, out / f"sweep_{stem}.png", options, dpi=120)
         plt.close(fig)
-        tmp.replace(path)
-        written.append(path)
     return written
 
 
