@@ -49,7 +49,7 @@ import numpy as np
 
 from . import behaviours
 from . import cells as cellmod
-from . import contact, coupling, forces, geometry, shapes
+from . import cell_step, contact, coupling, forces, geometry, shapes
 from . import channel as channelmod
 from .mesh import GridMesh, graded_grid, uniform_grid
 from .phases import PhaseTracker, detect_phases
@@ -300,23 +300,28 @@ class Simulation:
         return grad_c, v_nodes
 
     def _node_steps(self, grad_c: np.ndarray | None, v_nodes: np.ndarray | None) -> list[np.ndarray]:
-        """Each cell's node step of Eq 7.12 (`cells.node_step`), with the walls on its nodes
-        (`channel.constrain_step`, Eq 7.13-7.14, last step's wall forces for the friction)."""
+        """Each cell's node step of Eq 7.12 with the walls on its nodes (Eq 7.13-7.14, last
+        step's wall forces for the friction), one compiled pass a cell
+        (`cell_step.walled_node_step`: `cells.node_step`, then `channel.constrain_step`)."""
         s, dt, mot, offsets = self.scenario, self.dt, self.scenario.motility, self._offsets
         z = [None] * len(self.cells)
         for i in self._draw_order:      # the random-walk blocks, in the cells' canonical order
             z[i] = self.rng.standard_normal((1, 2) if mot.noise == "per_cell"
                                             else (self.cells[i].n_nodes, 2))
+        single = len(self.cells) == 1
         displacements = []
         for i, cell in enumerate(self.cells):
             rows = slice(offsets[i], offsets[i + 1])
-            active = cellmod.active_rate(cell, self.mechanism, None if grad_c is None else grad_c[rows])
-            dx = cellmod.node_step(cell, dt, active, None if v_nodes is None else v_nodes[rows],
-                                   mot.sigma_rw, None, mot.noise, z=z[i])
-            if self.channel is not None:
+            g = None if grad_c is None else (grad_c if single else grad_c[rows])
+            v = None if v_nodes is None else (v_nodes if single else v_nodes[rows])
+            if self.channel is None:
+                dx = cell_step.walled_node_step(cell, self.mechanism, g, v, dt, mot.sigma_rw,
+                                                mot.noise, z[i])
+            else:
                 st = self.states[i]
-                dx = channelmod.constrain_step(self.channel, cell.nodes, dx, st.wall_node_force,
-                                               s.channel.mu_f, corner=st.corner)
+                dx = cell_step.walled_node_step(cell, self.mechanism, g, v, dt, mot.sigma_rw,
+                                                mot.noise, z[i], self.channel, st.wall_node_force,
+                                                s.channel.mu_f, st.corner)
             displacements.append(dx)
         return displacements
 
@@ -446,14 +451,8 @@ class Simulation:
                     corners.append(self.states[i].corner)
                     ok.append(True)
                     continue
-                dx = displacements[i] if lv is None else fractions[lv][:, None] * displacements[i]
-                held = True
-                corner = None
-                if ch is not None:     # constrain_step clamped the full step
-                    x = starts[i] + dx if lv is None else channelmod.clamp(ch, starts[i] + dx)
-                    x, corner, held = channelmod.hold_edges(ch, x)
-                else:
-                    x = starts[i] + dx
+                # constrain_step clamped the full step; a backed-off one is clamped here
+                x, corner, held = cell_step.propose(starts[i], displacements[i], lv, fractions, ch)
                 proposed.append(x)
                 corners.append(corner)
                 ok.append(held)
@@ -468,12 +467,18 @@ class Simulation:
             bad_cell = [False] * n
             bad_nodes = [None] * n
             for i in range(n):
-                if not ok[i] or not self._valid_polygon(proposed[i], moved=bool(pairs)):
+                if not ok[i]:
                     bad_cell[i] = True
                     continue
-                sharp = geometry.sharpened(starts[i], proposed[i], self.MAX_TURN, cells[i].xhat)
-                if sharp.any():                    # nodes j-1, j, j+1 shape the angle at j
-                    bad_nodes[i] = sharp | np.roll(sharp, 1) | np.roll(sharp, -1)
+                # simple (the compiled `geometry.is_simple`: 3.8 us for 40 nodes against
+                # shapely's 10.6-19.9 us), counter-clockwise, clear of the walls if the
+                # contact moved it; nodes j-1, j, j+1 of a sharpened angle at j
+                verdict, grow = cell_step.check(starts[i], proposed[i], cells[i].xhat,
+                                                self.MAX_TURN, ch, moved=bool(pairs))
+                if verdict == cell_step.BAD_CELL:
+                    bad_cell[i] = True
+                elif verdict == cell_step.BAD_NODES:
+                    bad_nodes[i] = grow
             for i, k in pairs:
                 if not (bad_cell[i] or bad_cell[k]) and contact.overlap(proposed[i], proposed[k]):
                     bad_cell[i] = bad_cell[k] = True
@@ -505,17 +510,6 @@ class Simulation:
         for i, cell in enumerate(cells):
             cell.nodes = proposed[i]
             self.states[i].corner = corners[i]
-
-    def _valid_polygon(self, x: np.ndarray, moved: bool) -> bool:
-        """A proposed cell polygon (N, 2) is simple, counter-clockwise and (if `moved` by
-        the contact resolution after `hold_edges`) clear of the walls.
-
-        Called for every cell every step, so the compiled `geometry.is_simple` (3.8 us for
-        40 nodes) rather than shapely (`LinearRing.is_simple` 10.6 us, `Polygon.is_valid`
-        19.9 us; measured with timeit on the 2-core machine, 2026-12-15)."""
-        if not geometry.extent(x)[4] > 0.0 or not geometry.is_simple(x):
-            return False
-        return not moved or self.channel is None or channelmod.edges_clear(self.channel, x)
 
     # ---------------------------------------------------------------- forces
     def _frames(self) -> list["Frame"]:

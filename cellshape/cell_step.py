@@ -1,0 +1,207 @@
+"""A cell's membrane step in compiled passes: the node step with the walls on its nodes,
+then each proposal's placement and acceptance checks (the time loop's `_move_cells`).
+
+- :func:`walled_node_step`: the active rate (chemotaxis in the same pass, any other
+  mechanism through its ``rate``), the Euler-Maruyama step of Eq 7.12
+  (:func:`cells.node_step`) and the walls on the nodes, Eq 7.13-7.14
+  (:func:`channel.constrain_step`), in one call.
+- :func:`propose`: x + f dx (f the back-off fraction of each node), clamped to the channel
+  when backed off (:func:`channel.clamp`) and with the edges held off the wall corners
+  (:func:`channel.hold_edges`).
+- :func:`check`: the acceptance test of a proposal: positive area (counter-clockwise,
+  :func:`geometry.extent`), simple (:func:`geometry.is_simple`), clear of the walls if the
+  contact resolution moved it (:func:`channel.edges_clear`), and the nodes whose turning
+  angle a step sharpened past the limit (:func:`geometry.sharpened`) with their neighbours.
+
+Each calls the kernels of those functions, in their order, so the results are theirs bit
+for bit (tests/test_cell_step.py); what is saved is the Python between them (argument
+checks, conversions, a dispatch per kernel).  Units: um, min.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import kernel
+from .cells import Cell, _area_step, _euler_step
+from .channel import Channel
+from .channel.kernels import (_clamp_node, _constrain_kernel, _edges_clear_kernel,
+                              _hold_edges_kernel)
+from .geometry import _extent, _ring_simple, _sharpened
+from .motility import Chemotaxis, _chemotaxis_rate, _sample, active_rate
+from .tolerances import WALL_CLEAR_TOL, WALL_CONTACT_TOL
+
+_NONE_F = np.zeros(1)
+_NONE_2 = np.zeros((1, 2))
+_NONE_B = np.zeros(1, dtype=np.bool_)
+_NONE_I = np.zeros(1, dtype=np.int64)
+
+#: `hold_edges`'s default number of sweeps.
+MAX_SWEEPS = 64
+
+
+def _walls(channel: Channel | None) -> tuple:
+    """(walled, y_axis, edges, half_pad, half_end) of a channel (dummies without one)."""
+    if channel is None:
+        return False, 0.0, _NONE_F, _NONE_F, _NONE_F
+    return True, float(channel.y_axis), channel._edges, channel._half_pad, channel._half_pad_end
+
+
+def walled_node_step(cell: Cell, mechanism, grad_c, substrate_velocity, dt: float,
+                     sigma_rw: float, noise: str, z: np.ndarray, channel: Channel | None = None,
+                     wall_force=None, mu_f: float = 0.0, corner=None) -> np.ndarray:
+    """dx of one step of Eq 7.12 for `cell` (um, (N, 2)), with the walls of `channel` on
+    its nodes (Eq 7.13-7.14) if given.
+
+    The value of ``constrain_step(channel, x, node_step(cell, dt, active_rate(cell,
+    mechanism, grad_c), substrate_velocity, sigma_rw, None, noise, z=z), wall_force, mu_f,
+    corner=corner)`` (or the node step alone without a channel), bit for bit.  grad_c and
+    substrate_velocity: (N, 2) arrays at the nodes or None; z: the standard-normal block,
+    (1, 2) for ``noise="per_cell"``, (N, 2) per node; wall_force: |f_j| (N,) or a scalar
+    (kg/min^2); mu_f: the friction coefficient; corner: the segments resting on a wall
+    corner (N,) bool or None.
+    """
+    if not dt > 0.0:
+        raise ValueError(f"dt must be positive (min); got {dt!r}")
+    x = cell.nodes
+    n = x.shape[0]
+    z = np.ascontiguousarray(z, dtype=float)
+    if z.shape != ((1, 2) if noise == "per_cell" else (n, 2)):
+        raise ValueError(f"z for noise {noise!r} must have shape "
+                         f"{(1, 2) if noise == 'per_cell' else (n, 2)}; got {z.shape}")
+    g, active, kind, beta_mu, gamma = _NONE_2, _NONE_2, 2, 0.0, 0.0
+    if type(mechanism) is Chemotaxis:
+        if grad_c is None:
+            raise ValueError("chemotaxis needs grad_c at the cell's nodes (array or callable)")
+        if not mechanism.gamma > 0.0:
+            raise ValueError(f"gamma must be a small positive constant; got {mechanism.gamma!r}")
+        g = np.ascontiguousarray(_sample(grad_c, x, "grad_c"))
+        kind, beta_mu, gamma = 1, float(mechanism.beta_0 * cell.mu_m), float(mechanism.gamma)
+    else:
+        active = np.ascontiguousarray(_sample(active_rate(cell, mechanism, grad_c), x, "active"))
+    has_v = substrate_velocity is not None
+    v = np.ascontiguousarray(_sample(substrate_velocity, x, "substrate_velocity")) if has_v \
+        else _NONE_2
+    walled, y_axis, edges, half_pad, half_end = _walls(channel)
+    if walled:
+        f = np.ascontiguousarray(np.broadcast_to(np.asarray(wall_force, dtype=float), (n,)))
+        c = np.zeros(n, dtype=np.bool_) if corner is None else np.ascontiguousarray(corner, np.bool_)
+    else:
+        f, c = _NONE_F, _NONE_B
+    dx = np.empty_like(x)
+    _walled_step(x, cell.xhat, float(cell.E_c), float(cell.k_A), float(cell.area_0),
+                 float(cell.csi_0), kind, g, beta_mu, gamma, active, v, has_v, z,
+                 float(sigma_rw), float(dt), walled, f, float(mu_f), y_axis,
+                 float(WALL_CONTACT_TOL), edges, half_pad, half_end, c, dx)
+    return dx
+
+
+@kernel
+def _walled_step(x, xhat, E_c, k_A, area_0, csi_0, kind, g, beta_mu, gamma, active, v, has_v,
+                 z, sigma, dt, walled, forces_mag, mu_f, y_axis, tol, edges, half_pad,
+                 half_end, corner, dx):
+    """drift = a + v (kind 1: a of chemotaxis from g, 2: the given active rate), then
+    `_euler_step`, `_area_step` (k_A != 0) and `_constrain_kernel` (walled) on dx."""
+    n = x.shape[0]
+    drift = np.empty((n, 2))
+    if kind == 1:
+        _chemotaxis_rate(x, g, beta_mu, csi_0, area_0, gamma, drift)
+    else:
+        for j in range(n):
+            drift[j, 0] = active[j, 0]
+            drift[j, 1] = active[j, 1]
+    if has_v:
+        for j in range(n):
+            drift[j, 0] = drift[j, 0] + v[j, 0]
+            drift[j, 1] = drift[j, 1] + v[j, 1]
+    _euler_step(x, xhat, E_c, math.nan, drift, z, sigma, dt, dx)
+    if k_A != 0.0:
+        _area_step(x, k_A, area_0, dt, dx)
+    if walled:
+        mu = np.empty(1)
+        mu[0] = mu_f
+        _constrain_kernel(x, dx, forces_mag, mu, y_axis, tol, edges, half_pad, half_end, corner)
+
+
+def propose(start: np.ndarray, dx: np.ndarray, levels: np.ndarray | None,
+            fractions: np.ndarray, channel: Channel | None) -> tuple[np.ndarray, np.ndarray | None, bool]:
+    """(x, corner, held): the proposal x = start + f dx (f = fractions[levels], 1 if
+    levels is None), clamped to the channel if backed off and held off its corners
+    (``hold_edges``; corner None and held True without a channel)."""
+    walled, y_axis, edges, half_pad, half_end = _walls(channel)
+    x = np.empty_like(start)
+    corner = np.zeros(start.shape[0], dtype=np.bool_) if walled else _NONE_B
+    use = levels is not None
+    held = _propose(start, dx, levels if use else _NONE_I, fractions, use, walled, y_axis,
+                    float(WALL_CONTACT_TOL), edges, half_pad, half_end, MAX_SWEEPS, x, corner)
+    return x, (corner if walled else None), bool(held)
+
+
+@kernel
+def _propose(start, dx, levels, fractions, use_levels, walled, y_axis, tol, edges, half_pad,
+             half_end, max_sweeps, x, corner):
+    n = start.shape[0]
+    for j in range(n):
+        if use_levels:
+            f = fractions[levels[j]]
+            x[j, 0] = start[j, 0] + f * dx[j, 0]
+            x[j, 1] = start[j, 1] + f * dx[j, 1]
+        else:
+            x[j, 0] = start[j, 0] + dx[j, 0]
+            x[j, 1] = start[j, 1] + dx[j, 1]
+    if not walled:
+        return True
+    if use_levels:                  # channel.clamp: the nodes in the channel
+        x_lo = edges[0]
+        x_hi = edges[edges.shape[0] - 1]
+        for j in range(n):
+            if x[j, 0] >= x_lo and x[j, 0] <= x_hi:
+                _clamp_node(x, j, y_axis, edges, half_pad, half_end)
+    return _hold_edges_kernel(x, corner, y_axis, tol, edges, half_pad, half_end, max_sweeps)
+
+
+#: `check`'s verdicts.
+ACCEPTED, BAD_CELL, BAD_NODES = 0, 1, 2
+
+
+def check(start: np.ndarray, x: np.ndarray, template: np.ndarray, max_turn_deg: float,
+          channel: Channel | None, moved: bool) -> tuple[int, np.ndarray | None]:
+    """(verdict, nodes): BAD_CELL if the proposal x of the polygon `start` is not
+    counter-clockwise, not simple or (if `moved` after hold_edges, with a channel) not
+    clear of the walls; else BAD_NODES with the nodes to back off (those where the step
+    sharpened the turning angle past `max_turn_deg` or the template's, and their two
+    neighbours), or ACCEPTED (nodes None).  A non-finite node raises ValueError (as
+    ``geometry.is_simple``)."""
+    walled, y_axis, edges, half_pad, half_end = _walls(channel)
+    grow = np.empty(start.shape[0], dtype=np.bool_)
+    code = _check(start, x, template, math.radians(max_turn_deg), walled and moved, y_axis,
+                  float(WALL_CLEAR_TOL), edges, half_pad, half_end, grow)
+    if code < 0:
+        raise ValueError("is_simple: node positions must be finite (got NaN or inf)")
+    return code, (grow if code == BAD_NODES else None)
+
+
+@kernel
+def _check(start, x, template, limit, clear, y_axis, tol, edges, half_pad, half_end, grow):
+    ext = np.empty(7)
+    _extent(x, ext)
+    if not ext[4] > 0.0:
+        return 1
+    simple = _ring_simple(x)
+    if simple < 0:
+        return -1
+    if simple == 0:
+        return 1
+    if clear and not _edges_clear_kernel(x, y_axis, tol, edges, half_pad, half_end):
+        return 1
+    n = x.shape[0]
+    sharp = np.empty(n, dtype=np.bool_)
+    _sharpened(start, x, template, limit, True, sharp)
+    anything = False
+    for j in range(n):
+        h = j - 1 if j > 0 else n - 1
+        k = j + 1 if j + 1 < n else 0
+        grow[j] = sharp[j] or sharp[h] or sharp[k]
+        anything = anything or sharp[j]
+    return 2 if anything else 0
