@@ -20,6 +20,7 @@ checks, conversions, a dispatch per kernel).  Units: um, min.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -62,6 +63,17 @@ def walled_node_step(cell: Cell, mechanism, grad_c, substrate_velocity, dt: floa
     (kg/min^2); mu_f: the friction coefficient; corner: the segments resting on a wall
     corner (N,) bool or None.
     """
+    args = _node_args(cell, mechanism, grad_c, substrate_velocity, dt, sigma_rw, noise, z,
+                      channel, wall_force, mu_f, corner)
+    dx = np.empty_like(cell.nodes)
+    _walled_step(*args, dx)
+    return dx
+
+
+def _node_args(cell: Cell, mechanism, grad_c, substrate_velocity, dt: float, sigma_rw: float,
+               noise: str, z: np.ndarray, channel: Channel | None, wall_force, mu_f: float,
+               corner) -> tuple:
+    """The arguments of `_walled_step` before dx, checked and converted."""
     if not dt > 0.0:
         raise ValueError(f"dt must be positive (min); got {dt!r}")
     x = cell.nodes
@@ -89,12 +101,10 @@ def walled_node_step(cell: Cell, mechanism, grad_c, substrate_velocity, dt: floa
         c = np.zeros(n, dtype=np.bool_) if corner is None else np.ascontiguousarray(corner, np.bool_)
     else:
         f, c = _NONE_F, _NONE_B
-    dx = np.empty_like(x)
-    _walled_step(x, cell.xhat, float(cell.E_c), float(cell.k_A), float(cell.area_0),
-                 float(cell.csi_0), kind, g, beta_mu, gamma, active, v, has_v, z,
-                 float(sigma_rw), float(dt), walled, f, float(mu_f), y_axis,
-                 float(WALL_CONTACT_TOL), edges, half_pad, half_end, c, dx)
-    return dx
+    return (x, cell.xhat, float(cell.E_c), float(cell.k_A), float(cell.area_0),
+            float(cell.csi_0), kind, g, beta_mu, gamma, active, v, has_v, z, float(sigma_rw),
+            float(dt), walled, f, float(mu_f), y_axis, float(WALL_CONTACT_TOL), edges, half_pad,
+            half_end, c)
 
 
 @kernel
@@ -205,3 +215,121 @@ def _check(start, x, template, limit, clear, y_axis, tol, edges, half_pad, half_
         grow[j] = sharp[j] or sharp[h] or sharp[k]
         anything = anything or sharp[j]
     return 2 if anything else 0
+
+
+#: `step_alone`'s codes: the full step taken, a backed-off one, the previous polygon kept
+#: though it fails the checks (the time loop warns), dx not finite (nothing moved; the
+#: caller moves every cell by its dx, and the step's node check stops the run), a
+#: non-finite proposal (``geometry.is_simple`` raises).
+FULL, BACKED_OFF, KEPT_INVALID, DX_NOT_FINITE, NOT_FINITE = 0, 1, 2, -1, -2
+
+
+class Moved(NamedTuple):
+    """What `step_alone` did to one cell: `code` (FULL, ...), the new nodes x (N, 2) um,
+    the corner segments (None without a channel; not set if `kept`), `kept` (x is the
+    start polygon: the cell sat the step out and keeps its corner marks) and the
+    (wall-constrained) node step dx (N, 2) um."""
+    code: int
+    x: np.ndarray
+    corner: np.ndarray | None
+    kept: bool
+    dx: np.ndarray
+
+
+def step_alone(cell: Cell, mechanism, grad_c, substrate_velocity, dt: float, sigma_rw: float,
+               noise: str, z: np.ndarray, fractions: np.ndarray, max_turn_deg: float,
+               channel: Channel | None = None, wall_force=None, mu_f: float = 0.0,
+               corner=None) -> Moved:
+    """A cell's whole membrane step in one compiled pass, for a cell that touches no other
+    (no contact resolution between the proposal and its checks): the node step with the
+    walls (:func:`walled_node_step`), then the proposals x_j + f_j dx_j (:func:`propose`,
+    f_j = fractions[level_j]) and their checks (:func:`check`, ``moved=False``), the nodes
+    of a failed check going to the next level of `fractions` (all nodes for a bad cell),
+    until one passes; when no level changes, the whole cell goes to the last level (0: the
+    start polygon), and if that fails too it is kept (KEPT_INVALID).
+
+    The loop of ``Simulation._move_cells`` for one cell, in the same order and with the
+    same kernels, so the result is its bit for bit; the arguments are those of
+    :func:`walled_node_step` plus `fractions` (the back-off fractions, the last 0) and
+    `max_turn_deg` (the turning-angle limit of :func:`check`, deg).
+    """
+    args = _node_args(cell, mechanism, grad_c, substrate_velocity, dt, sigma_rw, noise, z,
+                      channel, wall_force, mu_f, corner)
+    x = cell.nodes
+    n = x.shape[0]
+    dx = np.empty_like(x)
+    out = np.empty_like(x)
+    out_corner = np.zeros(n, dtype=np.bool_)
+    code, kept = _step_alone(*args, dx, cell.xhat, math.radians(max_turn_deg),
+                             float(WALL_CLEAR_TOL), fractions, MAX_SWEEPS,
+                             np.zeros(n, dtype=np.int64), np.empty(n, dtype=np.bool_), out,
+                             out_corner)
+    return Moved(int(code), out, out_corner if args[16] else None, bool(kept), dx)
+
+
+@kernel
+def _step_alone(x, xhat, E_c, k_A, area_0, csi_0, kind, g, beta_mu, gamma, active, v, has_v,
+                z, sigma, dt, walled, forces_mag, mu_f, y_axis, tol, edges, half_pad,
+                half_end, corner, dx, template, limit, clear_tol, fractions, max_sweeps,
+                levels, grow, out, out_corner):
+    """`_walled_step` into dx, then the back-off loop of :func:`step_alone` into out and
+    out_corner (levels, grow: work arrays); returns (code, kept)."""
+    _walled_step(x, xhat, E_c, k_A, area_0, csi_0, kind, g, beta_mu, gamma, active, v, has_v,
+                 z, sigma, dt, walled, forces_mag, mu_f, y_axis, tol, edges, half_pad,
+                 half_end, corner, dx)
+    n = x.shape[0]
+    for j in range(n):
+        if not (math.isfinite(dx[j, 0]) and math.isfinite(dx[j, 1])):
+            return -1, False
+    last = fractions.shape[0] - 1
+    use = False                       # levels in use (a back-off needed)
+    while True:
+        kept = use and _lowest(levels) == last
+        if kept:                      # the start polygon (its corner marks stay)
+            for j in range(n):
+                out[j, 0] = x[j, 0]
+                out[j, 1] = x[j, 1]
+            held = True
+        else:
+            for j in range(n):
+                out_corner[j] = False
+            held = _propose(x, dx, levels, fractions, use, walled, y_axis, tol, edges,
+                            half_pad, half_end, max_sweeps, out, out_corner)
+        bad_cell = not held
+        bad_nodes = False
+        if held:
+            verdict = _check(x, out, template, limit, False, y_axis, clear_tol, edges,
+                             half_pad, half_end, grow)
+            if verdict < 0:
+                return -2, kept
+            bad_cell = verdict == 1
+            bad_nodes = verdict == 2
+        if not (bad_cell or bad_nodes):
+            return (1 if use else 0), kept
+        if not use:
+            for j in range(n):
+                levels[j] = 0
+            use = True
+        stuck = True
+        if not (bad_cell and _lowest(levels) == last):
+            for j in range(n):
+                if bad_cell or grow[j]:
+                    up = levels[j] + 1 if levels[j] < last else last
+                    if up != levels[j]:
+                        stuck = False
+                        levels[j] = up
+        if stuck:
+            if _lowest(levels) < last:
+                for j in range(n):
+                    levels[j] = last
+            else:
+                return 2, kept
+
+
+@kernel(inline=True)
+def _lowest(levels):
+    m = levels[0]
+    for j in range(1, levels.shape[0]):
+        if levels[j] < m:
+            m = levels[j]
+    return m

@@ -266,7 +266,10 @@ class Simulation:
         lap = _Laps(self.timings)
         grad_c, v_nodes = self._sense()                                    # 1
         lap("sense")
-        self._move_cells(self._node_steps(grad_c, v_nodes), self._touching)  # 2, 3
+        if self._touching:
+            self._move_cells(self._node_steps(grad_c, v_nodes), True)        # 2, 3
+        else:
+            self._move_alone(grad_c, v_nodes)                                # 2, 3
         lap("cells_contact")
         frames = self._frames()
         self._check_nodes(frames)
@@ -326,6 +329,46 @@ class Simulation:
         return displacements
 
     # ---------------------------------------------------------------- 5-6: the fields
+    def _move_alone(self, grad_c: np.ndarray | None, v_nodes: np.ndarray | None) -> None:
+        """`_node_steps` then `_move_cells` for cells that do not touch (one cell, or the
+        contact off), one compiled pass a cell (`cell_step.step_alone`), with their result."""
+        s, dt, mot, offsets = self.scenario, self.dt, self.scenario.motility, self._offsets
+        z = [None] * len(self.cells)
+        for i in self._draw_order:      # the random-walk blocks, in the cells' canonical order
+            z[i] = self.rng.standard_normal((1, 2) if mot.noise == "per_cell"
+                                            else (self.cells[i].n_nodes, 2))
+        single = len(self.cells) == 1
+        fractions = np.array(self.BACKOFF)
+        moves = []
+        for i, cell in enumerate(self.cells):
+            rows = slice(offsets[i], offsets[i + 1])
+            g = None if grad_c is None else (grad_c if single else grad_c[rows])
+            v = None if v_nodes is None else (v_nodes if single else v_nodes[rows])
+            if self.channel is None:
+                moves.append(cell_step.step_alone(cell, self.mechanism, g, v, dt, mot.sigma_rw,
+                                                  mot.noise, z[i], fractions, self.MAX_TURN))
+            else:
+                st = self.states[i]
+                moves.append(cell_step.step_alone(cell, self.mechanism, g, v, dt, mot.sigma_rw,
+                                                  mot.noise, z[i], fractions, self.MAX_TURN,
+                                                  self.channel, st.wall_node_force,
+                                                  s.channel.mu_f, st.corner))
+        codes = [m.code for m in moves]
+        if cell_step.DX_NOT_FINITE in codes:    # as _move_cells: no back-off hides it
+            for cell, m in zip(self.cells, moves):
+                cell.nodes = cell.nodes + m.dx
+            return
+        if cell_step.NOT_FINITE in codes:
+            raise ValueError("is_simple: node positions must be finite (got NaN or inf)")
+        for cell, st, m in zip(self.cells, self.states, moves):
+            if m.code == cell_step.KEPT_INVALID:
+                log.warning("step %d: a cell's previous polygon is not valid", self.step_index + 1)
+            if m.code != cell_step.FULL:
+                self.backoffs += 1
+            if not m.kept:
+                cell.nodes = m.x
+                st.corner = m.corner
+
     def _solve_substrate(self, points: np.ndarray, point_forces: np.ndarray,
                          loc_points: coupling.Located | None) -> np.ndarray | None:
         """The substrate's step (Eq 7.2-7.3) under the cells' point forces; its new nodal
