@@ -97,7 +97,10 @@ def _node_args(cell: Cell, mechanism, grad_c, substrate_velocity, dt: float, sig
         else _NONE_2
     walled, y_axis, edges, half_pad, half_end = _walls(channel)
     if walled:
-        f = np.ascontiguousarray(np.broadcast_to(np.asarray(wall_force, dtype=float), (n,)))
+        f = wall_force
+        if not (type(f) is np.ndarray and f.shape == (n,) and f.dtype == np.float64
+                and f.flags.c_contiguous):     # the time loop's |f_j| needs no conversion
+            f = np.ascontiguousarray(np.broadcast_to(np.asarray(f, dtype=float), (n,)))
         c = np.zeros(n, dtype=np.bool_) if corner is None else np.ascontiguousarray(corner, np.bool_)
     else:
         f, c = _NONE_F, _NONE_B
