@@ -13,9 +13,13 @@ then each proposal's placement and acceptance checks (the time loop's `_move_cel
   contact resolution moved it (:func:`channel.edges_clear`), and the nodes whose turning
   angle a step sharpened past the limit (:func:`geometry.sharpened`) with their neighbours.
 
+- :func:`step_alone`: all of it for a cell that touches no other (one cell, or the contact
+  off: nothing acts between a proposal and its check): the node step with the walls, then
+  proposals and checks with the back-off of the failing nodes, until one is accepted.
+
 Each calls the kernels of those functions, in their order, so the results are theirs bit
 for bit (tests/test_cell_step.py); what is saved is the Python between them (argument
-checks, conversions, a dispatch per kernel).  Units: um, min.
+checks, conversions, a dispatch per kernel, the back-off loop).  Units: um, min.
 """
 from __future__ import annotations
 

@@ -3,7 +3,8 @@
 One step of length dt (thesis section 7.2, docs/model.md sections 1-5), data flowing one way:
 
 1. sense: sample grad c and the substrate velocity v at every cell node;
-2. move: the node step of Eq 7.12 for every cell (`cells.node_step`);
+2. move: the node step of Eq 7.12 for every cell (`cells.node_step`; with 3 in one
+   compiled pass a cell, `cell_step`, when no two cells can touch);
 3. contact (`_move_cells`, issue 13): microtube walls on the nodes (`channel.constrain_step`,
    Eq 7.13-7.14, with last step's repelling node forces for the friction) and on the edges
    (`channel.hold_edges`: no edge cuts a wall corner), other cells together on shared flat

@@ -30,6 +30,14 @@ _WARM_UP_SCENARIO = {
     "channel": {"x_start": 15, "y_axis": 30},
 }
 
+#: Two cells that may touch, without walls: the membrane step of cells that can touch
+#: (`cell_step`'s passes called one by one around the contact resolution), which the
+#: one-cell scenario takes in one pass.
+_TWO_CELLS = {**{k: v for k, v in _WARM_UP_SCENARIO.items() if k != "channel"},
+              "time": {"dt": 0.07, "t_end": 0.14},
+              "cells": [{"centre": [30, 30], "shape": {"kind": "circle", "R": 7.5}},
+                        {"centre": [48, 30], "shape": {"kind": "circle", "R": 7.5}}]}
+
 
 def warm_up(notify=None) -> None:
     """Load (or, on a new installation, compile) the kernels of a step, once a process.
@@ -68,6 +76,8 @@ def warm_up(notify=None) -> None:
             implicit = {**_WARM_UP_SCENARIO, "substrate": {"scheme": "implicit"},
                         "time": {"dt": 0.07, "t_end": 0.14}}      # its operator's kernel
             run(from_data(implicit, "<jit warm-up>"), None, seed=0, gif=False, plots=False,
+                progress=False)
+            run(from_data(_TWO_CELLS, "<jit warm-up>"), None, seed=0, gif=False, plots=False,
                 progress=False)
         finally:
             if fcntl is not None:
