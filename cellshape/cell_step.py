@@ -262,32 +262,29 @@ def step_alone(cell: Cell, mechanism, grad_c, substrate_velocity, dt: float, sig
     """
     args = _node_args(cell, mechanism, grad_c, substrate_velocity, dt, sigma_rw, noise, z,
                       channel, wall_force, mu_f, corner)
-    x = cell.nodes
-    n = x.shape[0]
-    dx = np.empty_like(x)
-    out = np.empty_like(x)
-    out_corner = np.zeros(n, dtype=np.bool_)
-    code, kept = _step_alone(*args, dx, cell.xhat, math.radians(max_turn_deg),
-                             float(WALL_CLEAR_TOL), fractions, MAX_SWEEPS,
-                             np.zeros(n, dtype=np.int64), np.empty(n, dtype=np.bool_), out,
-                             out_corner)
+    code, kept, dx, out, out_corner = _step_alone(*args, cell.xhat, math.radians(max_turn_deg),
+                                                  float(WALL_CLEAR_TOL), fractions, MAX_SWEEPS)
     return Moved(int(code), out, out_corner if args[16] else None, bool(kept), dx)
 
 
 @kernel
 def _step_alone(x, xhat, E_c, k_A, area_0, csi_0, kind, g, beta_mu, gamma, active, v, has_v,
                 z, sigma, dt, walled, forces_mag, mu_f, y_axis, tol, edges, half_pad,
-                half_end, corner, dx, template, limit, clear_tol, fractions, max_sweeps,
-                levels, grow, out, out_corner):
+                half_end, corner, template, limit, clear_tol, fractions, max_sweeps):
     """`_walled_step` into dx, then the back-off loop of :func:`step_alone` into out and
-    out_corner (levels, grow: work arrays); returns (code, kept)."""
+    out_corner; returns (code, kept, dx, out, out_corner)."""
+    n = x.shape[0]
+    dx = np.empty((n, 2))
+    out = np.empty((n, 2))
+    out_corner = np.zeros(n, dtype=np.bool_)
+    levels = np.zeros(n, dtype=np.int64)
+    grow = np.empty(n, dtype=np.bool_)
     _walled_step(x, xhat, E_c, k_A, area_0, csi_0, kind, g, beta_mu, gamma, active, v, has_v,
                  z, sigma, dt, walled, forces_mag, mu_f, y_axis, tol, edges, half_pad,
                  half_end, corner, dx)
-    n = x.shape[0]
     for j in range(n):
         if not (math.isfinite(dx[j, 0]) and math.isfinite(dx[j, 1])):
-            return -1, False
+            return -1, False, dx, out, out_corner
     last = fractions.shape[0] - 1
     use = False                       # levels in use (a back-off needed)
     while True:
@@ -308,11 +305,11 @@ def _step_alone(x, xhat, E_c, k_A, area_0, csi_0, kind, g, beta_mu, gamma, activ
             verdict = _check(x, out, template, limit, False, y_axis, clear_tol, edges,
                              half_pad, half_end, grow)
             if verdict < 0:
-                return -2, kept
+                return -2, kept, dx, out, out_corner
             bad_cell = verdict == 1
             bad_nodes = verdict == 2
         if not (bad_cell or bad_nodes):
-            return (1 if use else 0), kept
+            return (1 if use else 0), kept, dx, out, out_corner
         if not use:
             for j in range(n):
                 levels[j] = 0
@@ -330,7 +327,7 @@ def _step_alone(x, xhat, E_c, k_A, area_0, csi_0, kind, g, beta_mu, gamma, activ
                 for j in range(n):
                     levels[j] = last
             else:
-                return 2, kept
+                return 2, kept, dx, out, out_corner
 
 
 @kernel(inline=True)
