@@ -3,7 +3,8 @@
 One step of length dt (thesis section 7.2, docs/model.md sections 1-5), data flowing one way:
 
 1. sense: sample grad c and the substrate velocity v at every cell node;
-2. move: the node step of Eq 7.12 for every cell (`cells.node_step`);
+2. move: the node step of Eq 7.12 for every cell (`cells.node_step`; with 3 in one
+   compiled pass a cell, `cell_step`, when no two cells can touch);
 3. contact (`_move_cells`, issue 13): microtube walls on the nodes (`channel.constrain_step`,
    Eq 7.13-7.14, with last step's repelling node forces for the friction) and on the edges
    (`channel.hold_edges`: no edge cuts a wall corner), other cells together on shared flat
@@ -49,7 +50,7 @@ import numpy as np
 
 from . import behaviours
 from . import cells as cellmod
-from . import contact, coupling, forces, geometry, shapes
+from . import cell_step, contact, coupling, forces, geometry, shapes
 from . import channel as channelmod
 from .mesh import GridMesh, graded_grid, uniform_grid
 from .phases import PhaseTracker, detect_phases
@@ -266,7 +267,10 @@ class Simulation:
         lap = _Laps(self.timings)
         grad_c, v_nodes = self._sense()                                    # 1
         lap("sense")
-        self._move_cells(self._node_steps(grad_c, v_nodes), self._touching)  # 2, 3
+        if self._touching:
+            self._move_cells(self._node_steps(grad_c, v_nodes), True)        # 2, 3
+        else:
+            self._move_alone(grad_c, v_nodes)                                # 2, 3
         lap("cells_contact")
         frames = self._frames()
         self._check_nodes(frames)
@@ -300,27 +304,72 @@ class Simulation:
         return grad_c, v_nodes
 
     def _node_steps(self, grad_c: np.ndarray | None, v_nodes: np.ndarray | None) -> list[np.ndarray]:
-        """Each cell's node step of Eq 7.12 (`cells.node_step`), with the walls on its nodes
-        (`channel.constrain_step`, Eq 7.13-7.14, last step's wall forces for the friction)."""
+        """Each cell's node step of Eq 7.12 with the walls on its nodes (Eq 7.13-7.14, last
+        step's wall forces for the friction), one compiled pass a cell
+        (`cell_step.walled_node_step`: `cells.node_step`, then `channel.constrain_step`)."""
         s, dt, mot, offsets = self.scenario, self.dt, self.scenario.motility, self._offsets
         z = [None] * len(self.cells)
         for i in self._draw_order:      # the random-walk blocks, in the cells' canonical order
             z[i] = self.rng.standard_normal((1, 2) if mot.noise == "per_cell"
                                             else (self.cells[i].n_nodes, 2))
+        single = len(self.cells) == 1
         displacements = []
         for i, cell in enumerate(self.cells):
             rows = slice(offsets[i], offsets[i + 1])
-            active = cellmod.active_rate(cell, self.mechanism, None if grad_c is None else grad_c[rows])
-            dx = cellmod.node_step(cell, dt, active, None if v_nodes is None else v_nodes[rows],
-                                   mot.sigma_rw, None, mot.noise, z=z[i])
-            if self.channel is not None:
+            g = None if grad_c is None else (grad_c if single else grad_c[rows])
+            v = None if v_nodes is None else (v_nodes if single else v_nodes[rows])
+            if self.channel is None:
+                dx = cell_step.walled_node_step(cell, self.mechanism, g, v, dt, mot.sigma_rw,
+                                                mot.noise, z[i])
+            else:
                 st = self.states[i]
-                dx = channelmod.constrain_step(self.channel, cell.nodes, dx, st.wall_node_force,
-                                               s.channel.mu_f, corner=st.corner)
+                dx = cell_step.walled_node_step(cell, self.mechanism, g, v, dt, mot.sigma_rw,
+                                                mot.noise, z[i], self.channel, st.wall_node_force,
+                                                s.channel.mu_f, st.corner)
             displacements.append(dx)
         return displacements
 
     # ---------------------------------------------------------------- 5-6: the fields
+    def _move_alone(self, grad_c: np.ndarray | None, v_nodes: np.ndarray | None) -> None:
+        """`_node_steps` then `_move_cells` for cells that do not touch (one cell, or the
+        contact off), one compiled pass a cell (`cell_step.step_alone`), with their result."""
+        s, dt, mot, offsets = self.scenario, self.dt, self.scenario.motility, self._offsets
+        z = [None] * len(self.cells)
+        for i in self._draw_order:      # the random-walk blocks, in the cells' canonical order
+            z[i] = self.rng.standard_normal((1, 2) if mot.noise == "per_cell"
+                                            else (self.cells[i].n_nodes, 2))
+        single = len(self.cells) == 1
+        fractions = np.array(self.BACKOFF)
+        moves = []
+        for i, cell in enumerate(self.cells):
+            rows = slice(offsets[i], offsets[i + 1])
+            g = None if grad_c is None else (grad_c if single else grad_c[rows])
+            v = None if v_nodes is None else (v_nodes if single else v_nodes[rows])
+            if self.channel is None:
+                moves.append(cell_step.step_alone(cell, self.mechanism, g, v, dt, mot.sigma_rw,
+                                                  mot.noise, z[i], fractions, self.MAX_TURN))
+            else:
+                st = self.states[i]
+                moves.append(cell_step.step_alone(cell, self.mechanism, g, v, dt, mot.sigma_rw,
+                                                  mot.noise, z[i], fractions, self.MAX_TURN,
+                                                  self.channel, st.wall_node_force,
+                                                  s.channel.mu_f, st.corner))
+        codes = [m.code for m in moves]
+        if cell_step.DX_NOT_FINITE in codes:    # as _move_cells: no back-off hides it
+            for cell, m in zip(self.cells, moves):
+                cell.nodes = cell.nodes + m.dx
+            return
+        if cell_step.NOT_FINITE in codes:
+            raise ValueError("is_simple: node positions must be finite (got NaN or inf)")
+        for cell, st, m in zip(self.cells, self.states, moves):
+            if m.code == cell_step.KEPT_INVALID:
+                log.warning("step %d: a cell's previous polygon is not valid", self.step_index + 1)
+            if m.code != cell_step.FULL:
+                self.backoffs += 1
+            if not m.kept:
+                cell.nodes = m.x
+                st.corner = m.corner
+
     def _solve_substrate(self, points: np.ndarray, point_forces: np.ndarray,
                          loc_points: coupling.Located | None) -> np.ndarray | None:
         """The substrate's step (Eq 7.2-7.3) under the cells' point forces; its new nodal
@@ -446,14 +495,8 @@ class Simulation:
                     corners.append(self.states[i].corner)
                     ok.append(True)
                     continue
-                dx = displacements[i] if lv is None else fractions[lv][:, None] * displacements[i]
-                held = True
-                corner = None
-                if ch is not None:     # constrain_step clamped the full step
-                    x = starts[i] + dx if lv is None else channelmod.clamp(ch, starts[i] + dx)
-                    x, corner, held = channelmod.hold_edges(ch, x)
-                else:
-                    x = starts[i] + dx
+                # constrain_step clamped the full step; a backed-off one is clamped here
+                x, corner, held = cell_step.propose(starts[i], displacements[i], lv, fractions, ch)
                 proposed.append(x)
                 corners.append(corner)
                 ok.append(held)
@@ -468,12 +511,18 @@ class Simulation:
             bad_cell = [False] * n
             bad_nodes = [None] * n
             for i in range(n):
-                if not ok[i] or not self._valid_polygon(proposed[i], moved=bool(pairs)):
+                if not ok[i]:
                     bad_cell[i] = True
                     continue
-                sharp = geometry.sharpened(starts[i], proposed[i], self.MAX_TURN, cells[i].xhat)
-                if sharp.any():                    # nodes j-1, j, j+1 shape the angle at j
-                    bad_nodes[i] = sharp | np.roll(sharp, 1) | np.roll(sharp, -1)
+                # simple (the compiled `geometry.is_simple`: 3.8 us for 40 nodes against
+                # shapely's 10.6-19.9 us), counter-clockwise, clear of the walls if the
+                # contact moved it; nodes j-1, j, j+1 of a sharpened angle at j
+                verdict, grow = cell_step.check(starts[i], proposed[i], cells[i].xhat,
+                                                self.MAX_TURN, ch, moved=bool(pairs))
+                if verdict == cell_step.BAD_CELL:
+                    bad_cell[i] = True
+                elif verdict == cell_step.BAD_NODES:
+                    bad_nodes[i] = grow
             for i, k in pairs:
                 if not (bad_cell[i] or bad_cell[k]) and contact.overlap(proposed[i], proposed[k]):
                     bad_cell[i] = bad_cell[k] = True
@@ -505,17 +554,6 @@ class Simulation:
         for i, cell in enumerate(cells):
             cell.nodes = proposed[i]
             self.states[i].corner = corners[i]
-
-    def _valid_polygon(self, x: np.ndarray, moved: bool) -> bool:
-        """A proposed cell polygon (N, 2) is simple, counter-clockwise and (if `moved` by
-        the contact resolution after `hold_edges`) clear of the walls.
-
-        Called for every cell every step, so the compiled `geometry.is_simple` (3.8 us for
-        40 nodes) rather than shapely (`LinearRing.is_simple` 10.6 us, `Polygon.is_valid`
-        19.9 us; measured with timeit on the 2-core machine, 2026-12-15)."""
-        if not geometry.extent(x)[4] > 0.0 or not geometry.is_simple(x):
-            return False
-        return not moved or self.channel is None or channelmod.edges_clear(self.channel, x)
 
     # ---------------------------------------------------------------- forces
     def _frames(self) -> list["Frame"]:

@@ -33,6 +33,14 @@ _WARM_UP_SCENARIO = {
     "channel": {"x_start": 15, "y_axis": 30},
 }
 
+#: Two cells that may touch, without walls: the membrane step of cells that can touch
+#: (`cell_step`'s passes called one by one around the contact resolution), which the
+#: one-cell scenario takes in one pass.
+_TWO_CELLS = {**{k: v for k, v in _WARM_UP_SCENARIO.items() if k != "channel"},
+              "time": {"dt": 0.07, "t_end": 0.14},
+              "cells": [{"centre": [30, 30], "shape": {"kind": "circle", "R": 7.5}},
+                        {"centre": [48, 30], "shape": {"kind": "circle", "R": 7.5}}]}
+
 
 def warm_up(notify=None) -> None:
     """Load (or, on a new installation, compile) the kernels of a step, once a process.
@@ -64,6 +72,8 @@ def warm_up(notify=None) -> None:
                     "time": {"dt": 0.07, "t_end": 0.14}}      # its operator's kernel
         run(from_data(implicit, "<jit warm-up>"), None, seed=0, gif=False, plots=False,
             progress=False)
+        run(from_data(_TWO_CELLS, "<jit warm-up>"), None, seed=0, gif=False, plots=False,
+            progress=False)                               # the touching cells' kernels
     finally:
         if lock is not None:
             os.close(lock)                    # closing the descriptor releases the lock
