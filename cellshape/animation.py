@@ -463,7 +463,7 @@ class GifStream:
         self._pal = Image.new("P", (1, 1))
         flat = palette.reshape(-1).tolist()
         self._pal.putpalette(flat + [0] * (768 - len(flat)))
-        self._fh = open(self.path, "wb")
+        self._fh = _create(self.path)
         self._pool = ThreadPoolExecutor(max_workers=1)
         self._pending = []
         self._header = not whole
@@ -554,9 +554,17 @@ class _PillowAll:
     def close(self) -> None:
         if self.images:
             extra = {"lossless": False, "quality": 90} if self.fmt == "WEBP" else {}
-            self.images[0].save(self.path, format=self.fmt, save_all=True,
-                                append_images=self.images[1:], duration=round(1000 / self.fps),
-                                loop=0, **extra)
+            with _create(self.path) as fh:
+                self.images[0].save(fh, format=self.fmt, save_all=True,
+                                    append_images=self.images[1:],
+                                    duration=round(1000 / self.fps), loop=0, **extra)
+
+
+def _create(path: Path):
+    """A new binary file at `path`: a file or symlink there is replaced, never followed."""
+    from .output import create_new
+
+    return os.fdopen(create_new(path), "wb")
 
 
 def frame_indices(n_out: int, every: int = 1, max_frames: int | None = None) -> np.ndarray:
@@ -747,7 +755,7 @@ def _write_gif_parallel(run, indices, tmp: Path, fps, substrate, n_proc, show, s
                     stream.write(f"\rwriting {name}: frame {done}/{len(indices)}  "
                                  f"{wallclock.perf_counter() - start:5.1f}s ({n_proc} processes)")
                     stream.flush()
-        with open(tmp, "wb") as fh:
+        with _create(tmp) as fh:
             for block in GifStream.header(results[0][0], pal):
                 fh.write(block)
             for part in parts:

@@ -118,6 +118,7 @@ def _cmd_run(args) -> int:
     stop = StopRequest()
     with stop.installed():
         summary, _ = run(scenario, out, seed=args.seed, gif=not args.no_gif, vtk=args.vtk,
+                         overwrite=args.overwrite,
                          progress=None if not args.quiet else False, stop=stop,
                          gif_every=args.gif_every, fps=args.fps,
                          gif_substrate=args.gif_substrate, vtk_every=args.vtk_every,
@@ -167,26 +168,68 @@ def _not_running(directory: str) -> None:
 
 
 def _cmd_plot(args) -> int:
+    from . import rundata
     from .figures import write_figures
+    from .interrupts import call_interruptibly
+    from .output import DirectoryUpdate
 
     _not_running(args.dir)
-    for path in write_figures(args.dir):
-        print(path)
+    run = rundata.load(args.dir)
+    with DirectoryUpdate(args.dir, "plot") as update:
+        drawn = _drawn(call_interruptibly, write_figures, run, update.staging)
+        for path in update.publish([p.name for p in drawn]):
+            print(path)
     return 0
 
 
-def _cmd_animate(args) -> int:
-    from pathlib import Path
+def _drawn(call, *args, **kwargs):
+    """call(*args, **kwargs), an OSError from writing the files as a one-line OutputError."""
+    from .output import output_error
 
+    try:
+        return call(*args, **kwargs)
+    except OSError as err:
+        raise output_error(err) from None
+
+
+def _animation_name(name: str) -> str:
+    """`animate --file`: one file name in DIR (no directory part) with a known extension."""
+    from pathlib import PurePath
+
+    from .manifest import valid_name
+
+    expected = "a file name in DIR (no directory part) ending in .gif, .webp, .png or .apng"
+    if (not valid_name(name) or PurePath(name).name != name or name.startswith(".")
+            or PurePath(name).suffix.lower() not in (".gif", ".webp", ".png", ".apng")):
+        raise ScenarioError("--file", "", expected, name)
+    return name
+
+
+def _animate(run, path, **kwargs):
+    """write_animation's path and frame count (the pixels stay in the drawing process)."""
     from .animation import write_animation
+
+    path, n, _ = write_animation(run, path, **kwargs)
+    return path, n
+
+
+def _cmd_animate(args) -> int:
+    from . import rundata
+    from .interrupts import call_interruptibly
+    from .output import DirectoryUpdate
 
     if args.every < 1:
         raise ScenarioError("--every", "", "an integer >= 1", args.every)
+    if args.fps <= 0:
+        raise ScenarioError("--fps", "", "a number > 0", args.fps)
+    name = _animation_name(args.file)
     _not_running(args.dir)
-    path = Path(args.dir) / args.file
-    path, n, _ = write_animation(args.dir, path, every=args.every, fps=args.fps,
-                                 substrate=args.substrate,
-                                 progress=False if args.quiet else None)
+    run = rundata.load(args.dir)
+    with DirectoryUpdate(args.dir, "animate") as update:
+        _, n = _drawn(call_interruptibly, _animate, run, update.staging / name,
+                      every=args.every, fps=args.fps, substrate=args.substrate,
+                      progress=False if args.quiet else None)
+        path, = update.publish([name])
     print(f"{path}: {n} frames at {args.fps:g} fps")
     return 0
 
@@ -322,6 +365,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run a scenario and write its result files")
     _add_scenario_args(p)
     p.add_argument("--out", help="output directory (default results/<scenario name>)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the run in --out (the files cellshape wrote there go, "
+                        "other files stay); without it a run directory is left as it is")
     p.add_argument("--seed", type=int, help="seed of the run (default: the scenario's seed)")
     p.add_argument("--no-gif", action="store_true", help="do not write animation.gif")
     p.add_argument("--gif-every", type=int, default=1, metavar="K",
@@ -359,7 +405,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--substrate", action="store_true",
                    help="add a panel of the substrate displacement |u| (um)")
     p.add_argument("--file", default="animation.gif",
-                   help="file name in DIR; .gif, .webp or .png (animated PNG) (default animation.gif)")
+                   help="file name in DIR (no directory part); .gif, .webp, .png or .apng "
+                        "(animated PNG) (default animation.gif)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress line")
     p.set_defaults(func=_cmd_animate)
 
@@ -434,6 +481,15 @@ def main(argv: list[str] | None = None) -> int:
 
     default_showwarning = warnings.showwarning
     warnings.showwarning = one_line
+    import signal
+
+    def on_term(signum, frame):           # SIGTERM as Ctrl-C: exit 130, wherever it lands
+        raise KeyboardInterrupt
+
+    import threading
+
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous_term = signal.signal(signal.SIGTERM, on_term) if main_thread else None
     try:
         if args.func in (_cmd_validate, _cmd_bench):   # `run`: after its scenario is checked
             from .warmup import warm_up
@@ -450,6 +506,9 @@ def main(argv: list[str] | None = None) -> int:
         print("cellshape: error: out of memory (the estimate of README, Limits, was passed: "
               "lower mesh.h, time.t_end or the outputs)", file=sys.stderr)
         return 1
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous_term)
 
 
 if __name__ == "__main__":  # pragma: no cover

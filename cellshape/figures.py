@@ -31,12 +31,11 @@ def _figure(w: float, h: float):
 
 
 def _save(fig, path: Path) -> Path:
-    """Write under a temporary name, then rename (a reader never sees half a PNG)."""
-    import os
+    """Write under a temporary name, then rename (a reader never sees half a PNG); a
+    symlink planted at either name is replaced, never followed (`output.write_atomic`)."""
+    from .output import write_atomic
 
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=DPI)
-    os.replace(tmp, path)
+    write_atomic(path, lambda fh: fig.savefig(fh, format="png", dpi=DPI))
     return path
 
 

@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from ._version import __version__
+from . import manifest
 from .errors import OutputConflictError, OutputError
 
 log = logging.getLogger(__name__)
@@ -69,16 +70,11 @@ def _package_versions() -> dict[str, str]:
 
 #: Marks a single run's summary.json (a Monte Carlo directory's summary has another kind).
 RUN_KIND = "cellshape run"
-#: The exclusive lock a run holds on its directory (as the Monte Carlo's).
-LOCK_FILE = ".cellshape.lock"
-#: Where a run writes every file before renaming it into place (same file system).
-STAGING = ".cellshape-tmp"
-SUMMARY = "summary.json"
-#: What a run writes at the top of its directory: a rerun removes these first (no stale
-#: transit.png, animation.gif or fields/ of an earlier run), nothing else.
-RUN_FILES = ("scenario.yaml", "timeseries.csv", "cells.npz", "fields.pvd", "animation.gif")
-RUN_PATTERNS = ("*.png", "*.gif")
-RUN_DIRS = ("fields", "snapshots")
+#: The exclusive lock a command writing the directory holds (as the Monte Carlo's).
+LOCK_FILE = manifest.LOCK_FILE
+#: Where a command writes every file before renaming it into place (same file system).
+STAGING = manifest.STAGING
+SUMMARY = manifest.SUMMARY
 
 _NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
 _CLOEXEC = getattr(os, "O_CLOEXEC", 0)
@@ -228,16 +224,64 @@ def run_status(directory: str | Path) -> tuple[str, dict]:
     return str(status), summary
 
 
+def lock_directory(directory: Path, command: str) -> int:
+    """Take the exclusive lock of `directory` (``flock`` on ``.cellshape.lock``, which then
+    holds the holder's pid and command) for `command` (``run``, ``plot``, ``animate``);
+    returns its file descriptor (closing it releases the lock).  Raises
+    OutputConflictError, naming the holder, when another process holds it."""
+    import fcntl
+
+    fd = os.open(Path(directory) / LOCK_FILE, os.O_RDWR | os.O_CREAT | _NOFOLLOW | _CLOEXEC,
+                 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        try:
+            holder = os.pread(fd, 200, 0).decode("utf-8", "replace").split()
+        except OSError:
+            holder = []
+        os.close(fd)
+        raise OutputConflictError(str(directory), _busy(Path(directory), holder, command)) from None
+    except BaseException:
+        os.close(fd)
+        raise
+    with contextlib.suppress(OSError):
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()} {command}\n".encode(), 0)
+    return fd
+
+
+def _busy(directory: Path, holder: list[str], command: str) -> str:
+    """What a command refused by a held lock is told (`lock_directory`)."""
+    other = holder[1] if len(holder) >= 2 and holder[1] in ("run", "plot", "animate") else "run"
+    if other == "run":
+        owner = read_json_nofollow(directory / SUMMARY) or {}
+        pid = owner.get("pid") if isinstance(owner, dict) else None
+    else:
+        pid = holder[0]
+    if command == "run":
+        where = f" (pid {pid})" if pid else ""
+        if other == "run":
+            return f"another cellshape run is writing to this directory{where}; choose another --out"
+        return (f"a cellshape {other}{where} is writing to this directory; wait until it ends "
+                "or choose another --out")
+    where = f" (pid {pid})" if pid else ""
+    return f"a cellshape {other}{where} is still writing this directory; wait until it ends"
+
+
 class RunWriter:
     """A run directory as a small transactional store.
 
     On creation: the directory is made, locked (an exclusive ``flock`` on
-    ``.cellshape.lock``: a second run into it stops with an OutputError), checked (empty,
-    or a cellshape run: any other non-empty directory is refused, its files untouched),
-    marked ``running`` in summary.json (pid, host, start time, seed), and the files of an
-    earlier run in it are removed.  Every file is then written in the staging directory
-    ``.cellshape-tmp/`` (the CSV streamed there) and renamed into place when complete;
-    `commit` writes summary.json last, with the run's true status, and releases the lock.
+    ``.cellshape.lock``: a second run into it stops with an OutputConflictError), checked
+    (empty; or a cellshape run, replaced only with `overwrite`: without it, and for any
+    other non-empty directory, an OutputConflictError, the directory untouched), marked
+    ``running`` in summary.json (pid, host, start time, seed), and the entries an earlier
+    cellshape command wrote there (`manifest.to_replace`) are moved to the trash folder
+    (`empty_trash` deletes it); the user's own files stay.  Every file is then written in
+    the staging directory ``.cellshape-tmp/`` (the CSV streamed there), listed in the
+    manifest and renamed into place when complete (`publish`); `commit` writes
+    summary.json last, with the run's true status, and releases the lock.
     A run killed outright leaves summary.json ``running``: `run_status` reports ``killed``.
     Every OSError is raised as a one-line OutputError.
     """
@@ -249,8 +293,9 @@ class RunWriter:
 
     def __init__(self, out_dir: str | Path, columns: list[str], scenario_yaml: str, *,
                  seed: int | None = None, scenario_name: str | None = None,
-                 steps_planned: int | None = None):
+                 steps_planned: int | None = None, overwrite: bool = False):
         self.dir = Path(out_dir)
+        self.overwrite = overwrite
         self.columns = columns
         self.previous: str | None = None          # status of the run this one replaces
         self._lock_fd: int | None = None
@@ -289,36 +334,23 @@ class RunWriter:
         if not self.dir.is_dir():
             raise OutputError(str(self.dir), "exists and is not a directory")
         self._check_reuse(locked=False)           # before the lock file: a foreign
-        self._lock()                              # directory is left untouched
+        self._lock_fd = lock_directory(self.dir, "run")   # directory is left untouched
         self._check_reuse(locked=True)            # and again under the lock
         write_json_atomic(self.dir / SUMMARY, {
             "kind": RUN_KIND, "status": "running", "reason": None, "scenario": scenario_name,
             **self.started, "cellshape_version": __version__, "steps_planned": steps_planned})
         self._marked = True
-        self._remove_old_outputs()
+        self._move_old_outputs()
         self.staging = self.dir / STAGING
         os.mkdir(self.staging, 0o755)             # fresh: nothing planted in it
+        manifest.write(self.dir, ["scenario.yaml"])      # before it appears
         write_atomic(self.dir / "scenario.yaml", lambda fh: fh.write(scenario_yaml.encode("utf-8")))
         self._csv_file = os.fdopen(create_new(self.staging / "timeseries.csv"), "wb")
         self._ends[0] = self._write([self.columns])
         self.flush()
 
-    def _lock(self) -> None:
-        import fcntl
-
-        fd = os.open(self.dir / LOCK_FILE, os.O_RDWR | os.O_CREAT | _NOFOLLOW | _CLOEXEC, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            owner = read_json_nofollow(self.dir / SUMMARY) or {}
-            pid = f" (pid {owner['pid']})" if isinstance(owner, dict) and owner.get("pid") else ""
-            raise OutputConflictError(str(self.dir), f"another cellshape run is writing to this "
-                                             f"directory{pid}; choose another --out") from None
-        self._lock_fd = fd
-
     def _check_reuse(self, locked: bool) -> None:
-        entries = [e for e in os.listdir(self.dir) if e not in (LOCK_FILE, STAGING)]
+        entries = [e for e in os.listdir(self.dir) if e not in manifest.CONTROL - {SUMMARY}]
         if not entries:
             return
         summary = read_json_nofollow(self.dir / SUMMARY)
@@ -327,17 +359,43 @@ class RunWriter:
                                              f"{SUMMARY} of a run; {len(entries)} entries); "
                                              "refusing to write into it: choose another --out")
         self.previous = summary.get("status")
-        if self.previous == "running" and locked:  # we hold the lock: its run is dead
+        if self.previous == "running" and not locked and _locked(self.dir):
+            return                                # a live run: the lock says who
+        if self.previous == "running":            # nobody holds the lock: its run is dead
             self.previous = "killed"
+        if not self.overwrite:
+            raise OutputConflictError(str(self.dir), f"holds a cellshape run ({self.previous}); "
+                                      "pass --overwrite to replace it (the files cellshape "
+                                      "wrote there go, other files stay), or choose another "
+                                      "--out")
+        if self.previous == "killed" and locked:
             log.warning("%s: the previous run (pid %s, started %s) was killed; replacing it",
                         self.dir, summary.get("pid"), summary.get("started"))
 
-    def _remove_old_outputs(self) -> None:
-        names = set(RUN_FILES) | {STAGING}
-        for pattern in RUN_PATTERNS:
-            names |= {p.name for p in self.dir.glob(pattern)}
-        for name in sorted(names | set(RUN_DIRS)):
-            _remove(self.dir / name)
+    def _move_old_outputs(self) -> None:
+        """Move the entries cellshape wrote here before, and an old staging folder, into
+        the trash folder (renames: quick, whatever their size); `empty_trash` deletes it."""
+        names = sorted(manifest.to_replace(self.dir))
+        if os.path.lexists(self.dir / STAGING):
+            names.append(STAGING)
+        if not names:
+            return
+        trash = self.dir / manifest.TRASH
+        if os.path.lexists(trash) and not stat.S_ISDIR(os.lstat(trash).st_mode):
+            os.unlink(trash)                      # a symlink or a file planted there
+        os.makedirs(trash, exist_ok=True)
+        tag = f"{os.getpid()}-{time.monotonic_ns()}"
+        for name in names:
+            os.rename(self.dir / name, trash / f"{tag}-{name}")
+
+    def empty_trash(self) -> None:
+        """Delete what the run replaced (`_move_old_outputs`); may take a while (a large
+        fields/ folder): a signal meanwhile leaves the rest in the trash folder, which
+        the next run into the directory deletes."""
+        try:
+            _remove(self.dir / manifest.TRASH)
+        except OSError as err:
+            raise output_error(err) from None
 
     # ----------------------------------------------------------------- streaming
     def _write(self, rows) -> int:
@@ -391,6 +449,7 @@ class RunWriter:
     def finish_data(self) -> None:
         """Complete the CSV (rename it into place) and write cells.npz."""
         try:
+            manifest.add(self.dir, ["timeseries.csv", "cells.npz"])   # before they appear
             if self._csv_file is not None and not self._csv_file.closed:
                 self._complete()
                 self._csv_file.flush()
@@ -405,7 +464,9 @@ class RunWriter:
         """Move every complete file (and folder) written in the staging directory into place."""
         moved = []
         try:
-            for entry in sorted(os.listdir(self.staging)):
+            entries = sorted(os.listdir(self.staging))
+            manifest.add(self.dir, entries)       # listed before they appear
+            for entry in entries:
                 src, dst = self.staging / entry, self.dir / entry
                 _remove(dst)                       # a folder (fields/) or a planted symlink
                 os.replace(src, dst)
@@ -459,6 +520,74 @@ class RunWriter:
         if self._lock_fd is not None:
             os.close(self._lock_fd)                # releases the flock
             self._lock_fd = None
+
+
+class DirectoryUpdate:
+    """``cellshape plot`` and ``animate`` adding files to a run directory, as a run does.
+
+    On creation: the directory must be a run's (a readable run summary.json, else
+    OutputError), its lock is taken (`lock_directory`: a run or another plot/animate
+    writing it: OutputConflictError) and a fresh staging folder ``.cellshape-tmp/`` is
+    made (anything left there by a command that died is removed).  The files are drawn
+    into `staging`; `publish` lists them in the manifest and renames them into place;
+    `close` (also on an exception or an interrupt) deletes what is left in the staging
+    folder and releases the lock.  Nothing is written through a symlink.
+    """
+
+    def __init__(self, directory: str | Path, command: str):
+        from .interrupts import signals_deferred
+
+        self.dir = Path(directory)
+        self.staging = self.dir / STAGING
+        if not self.dir.is_dir() or not is_run_summary(read_json_nofollow(self.dir / SUMMARY)):
+            raise OutputError(str(self.dir), f"not a cellshape run directory (no readable "
+                                             f"{SUMMARY} of a run)")
+        self._fd = None
+        with signals_deferred():
+            try:
+                self._fd = lock_directory(self.dir, command)
+                _remove(self.staging)
+                os.mkdir(self.staging, 0o755)
+            except OSError as err:
+                self.close()
+                raise output_error(err) from None
+            except BaseException:
+                self.close()
+                raise
+
+    def publish(self, names) -> list[Path]:
+        """Move the staged entries `names` into the directory (manifest first)."""
+        from .interrupts import signals_deferred
+
+        names = [str(n) for n in names]
+        moved = []
+        with signals_deferred():
+            try:
+                manifest.add(self.dir, names)
+                for name in names:
+                    dst = self.dir / name
+                    _remove(dst)                  # a folder or a planted symlink
+                    os.replace(self.staging / name, dst)
+                    moved.append(dst)
+            except OSError as err:
+                raise output_error(err) from None
+        return moved
+
+    def close(self) -> None:
+        from .interrupts import signals_deferred
+
+        with signals_deferred():
+            if self._fd is not None:
+                with contextlib.suppress(OSError):
+                    _remove(self.staging)
+                os.close(self._fd)
+                self._fd = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 def _remove(path: Path) -> None:

@@ -28,6 +28,7 @@ import numpy as np
 from ._version import __version__
 from .geometry import area_perimeter
 from .errors import OutputError
+from .interrupts import call_interruptibly, signals_deferred
 from .output import RunWriter, output_error, package_versions
 from .progress import Progress
 from .snapshots import SnapshotWriter
@@ -290,9 +291,10 @@ class StopRequest:
 
     In the time loop the first signal asks the run to end after the step in progress
     (`is_set`, checked after every step: the files then end at a complete output time);
-    while the figures are drawn (`at_once`, set by `run`) and at a second signal the
-    handler raises `Interrupted` at once.  Either way `run` records ``interrupted`` and
-    leaves a consistent directory (a figure cut off is discarded, never half-written).
+    outside it (`at_once`, set by `run`: the set-up, the deletion of a replaced run's
+    files, the figures) and at a second signal the handler raises `Interrupted` at once.
+    Either way `run` records ``interrupted`` and leaves a consistent directory (a figure
+    cut off is discarded, never half-written).
     """
 
     def __init__(self) -> None:
@@ -322,26 +324,28 @@ class StopRequest:
                 signal.signal(sig, handler)
 
 
-@contextlib.contextmanager
-def signals_deferred():
-    """SIGINT and SIGTERM held back (delivered on exit) around the short commits of a run
-    directory, so that no signal cuts the final summary off."""
-    sigs = {signal.SIGINT, signal.SIGTERM}
-    try:
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
-    except (AttributeError, OSError, ValueError):     # not POSIX
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+def _at_once(stop, value: bool) -> None:
+    if hasattr(stop, "at_once"):
+        stop.at_once = value
 
 
-def _advance(sim: Simulation, rec: Recorder, bar: Progress, stop) -> tuple[str, str | None,
-                                                                          OutputError | None]:
-    """The time loop: (status, reason, output error); records any exception, never raises."""
+def _stopped(stop) -> bool:
+    return stop is not None and bool(stop.is_set())
+
+
+def _advance(sim: Simulation, rec: Recorder, bar: Progress, stop,
+             writer: RunWriter | None = None) -> tuple[str, str | None, OutputError | None]:
+    """The time loop: (status, reason, output error); records any exception, never raises.
+
+    First the files of a run `writer` replaced are deleted (a signal meanwhile stops at
+    once)."""
     try:
+        if writer is not None:
+            _at_once(stop, True)
+            writer.empty_trash()
+            _at_once(stop, False)
+        if _stopped(stop):
+            raise Interrupted()
         rec()
         while sim.step_index < sim.n_steps:
             sim.step()
@@ -483,7 +487,7 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
         fast: bool = True, stop=None, gif_every: int = 1, fps: float = 10.0,
         gif_substrate: bool = False, vtk_every: int = 1,
         provenance: typing.Sequence[str] = (),
-        fields_read: bool = True) -> tuple[dict, Recorder]:
+        fields_read: bool = True, overwrite: bool = False) -> tuple[dict, Recorder]:
     """Run `scenario` to its end, writing the result files into `out_dir` (if given).
 
     Returns (summary, recorder).  Never raises for a failure of the run or an interrupt:
@@ -491,39 +495,45 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
     exception's class and message for any exception, ``interrupted``).  An output
     directory that cannot be used or written (locked by another run, not a run,
     permission, disk full) raises `OutputError`, after recording ``failed`` in its
-    summary.json when that can still be written.
+    summary.json when that can still be written; a directory that holds a run is
+    replaced only with `overwrite` (`output.RunWriter`).
 
     The directory is a transactional store (`output.RunWriter`): summary.json says
     ``running`` from before the first step, every file is written under a temporary name
     and renamed into place when complete, and summary.json is written last with the true
     status.  `stop` (e.g. a `StopRequest` installed as the signal handler, or a
     `threading.Event`) is checked after every step: the run then ends there, between two
-    complete output times.
+    complete output times.  With a `StopRequest`, a signal outside the time loop stops
+    the run at once; an interrupted run draws no figures.
 
     The field snapshots (`snapshots`) and, with `vtk`, the VTK series (`vtk`, every
     `vtk_every`-th output time) are streamed as the run goes and put in place with the
     time series; the figures and the animation are then drawn from the directory's files
-    (`write_figures`).  `gif_every`, `fps`, `gif_substrate`: the animation's frames (every
+    (`write_figures`, in a forked process that a signal ends at once:
+    `interrupts.call_interruptibly`).  `gif_every`, `fps`, `gif_substrate`: the animation's frames (every
     K-th output time), rate and substrate panel (|u|).  `provenance`: lines written as
     comments at the top of scenario.yaml (the CLI records its command and its ``--set``
     overrides).  `fields_read` False (no `out_dir` only): the fields that nothing in the
     step reads are not solved (`Simulation`'s ``fields_read``; the records are the same).
     """
     start = wallclock.perf_counter()
+    _at_once(stop, True)                   # a signal in the set-up: nothing written yet
     sim = Simulation(scenario, seed=seed, fast=fast, fields_read=fields_read or out_dir is not None)
     resolved = scenario.replace(seed=sim.seed)
     writer = snaps = fields = None
+    _at_once(stop, False)                  # noted, acted on before the first step
     with signals_deferred():
         if out_dir is not None:
             header = "".join(f"# {line}\n" for line in provenance)
             writer = RunWriter(out_dir, columns_for(scenario), header + resolved.dump(),
                                seed=sim.seed, scenario_name=scenario.name,
-                               steps_planned=sim.n_steps)
+                               steps_planned=sim.n_steps, overwrite=overwrite)
             snaps = SnapshotWriter(writer.staging)
             fields = VtkWriter(writer.staging, sim, vtk_every) if vtk else None
         rec = Recorder(sim, writer, keep_fields=False, snapshots=snaps, vtk=fields)
         bar = Progress(sim.n_steps, progress)
     summary, error, data_done = None, None, False
+    stage = "at the end of the time loop"
 
     def finish_data() -> None:
         """CSV and NPZ complete, snapshots and VTK written: all of it put in place."""
@@ -536,7 +546,8 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
             raise output_error(err) from None
         writer.publish()               # the data the figures are drawn from
     try:
-        status, reason, error = _advance(sim, rec, bar, stop)
+        status, reason, error = _advance(sim, rec, bar, stop, writer)
+        _at_once(stop, True)               # from here a signal stops at once
         with signals_deferred():
             bar.close()
             summary = summarise(sim, rec, status, reason, wallclock.perf_counter() - start)
@@ -546,19 +557,27 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
             with signals_deferred():
                 finish_data()
                 data_done = True
-        if error is None and rec.times and (plots or gif):
-            if hasattr(stop, "at_once"):
-                stop.at_once = True        # from here a signal stops at once
+        draw = error is None and bool(rec.times) and (plots or gif)
+        if status == "interrupted":
+            if draw:
+                summary["reason"] = (f"{reason} (figures not drawn: `cellshape plot DIR` and "
+                                     "`cellshape animate DIR` draw them)")
+        elif _stopped(stop):               # a signal after the last step
+            raise Interrupted()
+        elif draw:
+            stage = "while the figures were drawn"
             try:
-                write_figures(writer.dir, writer.staging, plots=plots, gif=gif,
-                              gif_every=gif_every, fps=fps, gif_substrate=gif_substrate,
-                              progress=progress)      # a signal from here stops them
+                call_interruptibly(write_figures, writer.dir, writer.staging, plots=plots,
+                                   gif=gif, gif_every=gif_every, fps=fps,
+                                   gif_substrate=gif_substrate, progress=progress)
                 with signals_deferred():
                     writer.publish()
             except KeyboardInterrupt:
-                _interrupted(summary, status)
+                _interrupted(summary, status, stage)
             except OutputError:
                 raise
+            except OSError as err:         # the directory (disk full), not the figures
+                raise output_error(err) from None
             except Exception as err:       # a figure that cannot be drawn: the run says so
                 summary["status"] = "failed"
                 summary["reason"] = f"figures: {type(err).__name__}: {err}"
@@ -573,7 +592,7 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
                 summary = summarise(sim, rec, "interrupted", "interrupted by signal",
                                     wallclock.perf_counter() - start)
             else:
-                _interrupted(summary, summary["status"])
+                _interrupted(summary, summary["status"], stage)
     with signals_deferred():               # the commit: summary.json last, whatever came
         if error is None and not data_done:
             try:
@@ -593,9 +612,9 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
     return summary, rec
 
 
-def _interrupted(summary: dict, status: str) -> None:
-    """Record an interrupt that came after the time loop (while the figures were drawn)."""
+def _interrupted(summary: dict, status: str, stage: str) -> None:
+    """Record an interrupt that came after the time loop (`stage`: when)."""
     summary["status"] = "interrupted"
     if status == "completed":
-        summary["reason"] = ("interrupted by signal while the figures were drawn (time series "
-                             "complete, figures not written)")
+        summary["reason"] = (f"interrupted by signal {stage} (time series complete, figures "
+                             "not written)")
