@@ -461,7 +461,54 @@ def _single_threaded_blas() -> None:
         os.environ.setdefault(name, "1")
 
 
+def _on_term(signum, frame):
+    """SIGTERM as Ctrl-C: KeyboardInterrupt, exit 130, wherever it lands."""
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
+    import signal
+    import threading
+
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous_term = signal.signal(signal.SIGTERM, _on_term) if main_thread else None
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:            # before or after the command's own handling
+        print("cellshape: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous_term)
+
+
+def console() -> None:
+    """The `cellshape` program: `main`, then exit.  An interrupted command (exit 130)
+    leaves at once, without the interpreter's clean-up of its modules (~0.5 s of CPU with
+    numba, scipy and matplotlib loaded, seconds on a busy machine): its files are already
+    closed and its directory committed.  A signal during the clean-up of any other
+    command ends it at once with the command's exit code."""
+    import os
+    import signal
+
+    code = main()
+
+    def leave(signum=None, frame=None):
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code)
+
+    if code == EXIT_INTERRUPTED:
+        leave()
+    for sig in (signal.SIGINT, signal.SIGTERM):     # the clean-up cut short, same code
+        signal.signal(sig, leave)
+    sys.exit(code)
+
+
+def _main(argv: list[str] | None) -> int:
     _single_threaded_blas()
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -481,15 +528,6 @@ def main(argv: list[str] | None = None) -> int:
 
     default_showwarning = warnings.showwarning
     warnings.showwarning = one_line
-    import signal
-
-    def on_term(signum, frame):           # SIGTERM as Ctrl-C: exit 130, wherever it lands
-        raise KeyboardInterrupt
-
-    import threading
-
-    main_thread = threading.current_thread() is threading.main_thread()
-    previous_term = signal.signal(signal.SIGTERM, on_term) if main_thread else None
     try:
         if args.func in (_cmd_validate, _cmd_bench):   # `run`: after its scenario is checked
             from .warmup import warm_up
@@ -506,10 +544,7 @@ def main(argv: list[str] | None = None) -> int:
         print("cellshape: error: out of memory (the estimate of README, Limits, was passed: "
               "lower mesh.h, time.t_end or the outputs)", file=sys.stderr)
         return 1
-    finally:
-        if main_thread:
-            signal.signal(signal.SIGTERM, previous_term)
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    console()

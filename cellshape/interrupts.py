@@ -1,7 +1,7 @@
 """SIGINT and SIGTERM around the parts of a command that write a directory.
 
 - `signals_deferred`: both held back around a short commit (renames, summary.json), and
-  delivered when it ends;
+  delivered when it ends (`signal_pending`: one is waiting);
 - `call_interruptibly`: a long part that cannot be stopped at any instant from inside
   (matplotlib drawing, a GIF encoder, a pool of processes) runs in a forked child in its
   own process group; at a signal the parent kills the whole group (within ~0.05 s) and
@@ -35,6 +35,14 @@ def signals_deferred():
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def signal_pending() -> bool:
+    """True if a SIGINT or SIGTERM is held back (`signals_deferred`) and not yet delivered."""
+    try:
+        return bool(signal.sigpending() & set(SIGNALS))
+    except (AttributeError, OSError):
+        return False
 
 
 def can_fork() -> bool:

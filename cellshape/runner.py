@@ -28,7 +28,7 @@ import numpy as np
 from ._version import __version__
 from .geometry import area_perimeter
 from .errors import OutputError
-from .interrupts import call_interruptibly, signals_deferred
+from .interrupts import call_interruptibly, signal_pending, signals_deferred
 from .output import RunWriter, output_error, package_versions
 from .progress import Progress
 from .snapshots import SnapshotWriter
@@ -342,6 +342,8 @@ def _advance(sim: Simulation, rec: Recorder, bar: Progress, stop,
     try:
         if writer is not None:
             _at_once(stop, True)
+            if _stopped(stop):             # noted while the directory was set up
+                raise Interrupted()
             writer.empty_trash()
             _at_once(stop, False)
         if _stopped(stop):
@@ -572,6 +574,7 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
                                    gif_substrate=gif_substrate, progress=progress)
                 with signals_deferred():
                     writer.publish()
+                    stage = "after the figures were written"
             except KeyboardInterrupt:
                 _interrupted(summary, status, stage)
             except OutputError:
@@ -593,20 +596,25 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
                                     wallclock.perf_counter() - start)
             else:
                 _interrupted(summary, summary["status"], stage)
-    with signals_deferred():               # the commit: summary.json last, whatever came
-        if error is None and not data_done:
+    try:
+        with signals_deferred():           # the commit: summary.json last, whatever came
+            if error is None and not data_done:
+                try:
+                    finish_data()
+                except OutputError as err:
+                    error = err
+            if error is not None:
+                summary["status"], summary["reason"] = "failed", f"OutputError: {error}"
+                writer.abort()
+            elif summary["status"] == "completed" and signal_pending():   # held back
+                _interrupted(summary, summary["status"], stage)
+            summary["wall_time_s"] = wallclock.perf_counter() - start
             try:
-                finish_data()
+                writer.commit(summary)
             except OutputError as err:
-                error = err
-        if error is not None:
-            summary["status"], summary["reason"] = "failed", f"OutputError: {error}"
-            writer.abort()
-        summary["wall_time_s"] = wallclock.perf_counter() - start
-        try:
-            writer.commit(summary)
-        except OutputError as err:
-            error = error or err
+                error = error or err
+    except KeyboardInterrupt:              # came during the commit itself: the run is
+        pass                               # recorded as it ended, the command ends now
     if error is not None:
         raise error
     return summary, rec
@@ -616,5 +624,6 @@ def _interrupted(summary: dict, status: str, stage: str) -> None:
     """Record an interrupt that came after the time loop (`stage`: when)."""
     summary["status"] = "interrupted"
     if status == "completed":
-        summary["reason"] = (f"interrupted by signal {stage} (time series complete, figures "
-                             "not written)")
+        done = ("every file complete" if stage == "after the figures were written" else
+                "time series complete, figures not written")
+        summary["reason"] = f"interrupted by signal {stage} ({done})"

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cellshape import output, scenario
+from cellshape import manifest, output, scenario
 from cellshape.cli import main
 from cellshape.errors import OutputError
 from cellshape.output import read_timeseries
@@ -103,7 +103,8 @@ def test_an_exception_in_a_step_is_failed_without_a_traceback(tmp_path):
     summary = _consistent(out, "failed")
     assert summary["reason"] == "RuntimeError: injected at step 3"
     assert output.run_status(out)[0] == "failed"
-    proc = subprocess.run([sys.executable, "-c", BROKEN_STEP, "-v", *args], capture_output=True,
+    proc = subprocess.run([sys.executable, "-c", BROKEN_STEP, "-v", *args, "--overwrite"],
+                          capture_output=True,
                           text=True, timeout=300, cwd=ROOT, env=ENV)
     assert proc.returncode == 1 and "Traceback" in proc.stderr       # -v shows where
 
@@ -136,7 +137,8 @@ def test_sigkill_during_a_rerun_over_a_completed_run_is_reported_killed(tmp_path
     assert _cli("run", TWO_CELLS, "--out", str(out), "--set", "time.t_end=1", "--no-gif",
                 "-q").returncode == 0
     assert _cli("status", str(out)).returncode == 0
-    proc = _start("run", MIGRATION, "--out", str(out), "--set", "time.t_end=5000", "--no-gif", "-q")
+    proc = _start("run", MIGRATION, "--out", str(out), "--set", "time.t_end=5000", "--no-gif", "-q",
+                  "--overwrite")
     try:
         _wait_for(lambda: _streamed_rows(out) > 40, "the rerun streamed rows")
         proc.send_signal(signal.SIGKILL)
@@ -151,7 +153,8 @@ def test_sigkill_during_a_rerun_over_a_completed_run_is_reported_killed(tmp_path
     assert status.returncode == 1
     assert status.stdout.startswith(f"{out}: killed (summary.json says running: pid {proc.pid}")
     assert _cli("check-run", str(out)).stdout.split()[1] == "killed"
-    again = _cli("run", TWO_CELLS, "--out", str(out), "--set", "time.t_end=0.5", "--no-gif", "-q")
+    again = _cli("run", TWO_CELLS, "--out", str(out), "--set", "time.t_end=0.5", "--no-gif", "-q",
+                 "--overwrite")
     assert again.returncode == 0
     assert "the previous run (pid" in again.stderr and "was killed" in again.stderr
     _consistent(out, "completed")
@@ -201,7 +204,7 @@ def test_symlinks_planted_in_the_directory_are_replaced_not_followed(tmp_path):
     (out / "fields").symlink_to(elsewhere)
     (out / STAGING).symlink_to(elsewhere)     # a planted staging directory, too
     assert main(["run", TWO_CELLS, "--out", str(out), "--set", "time.t_end=0.5", "--no-gif",
-                 "-q", "--vtk"]) == 0
+                 "-q", "--vtk", "--overwrite"]) == 0
     for name, target in victims.items():
         assert target.read_text() == "precious\n", name
         assert not (out / name).is_symlink() and (out / name).is_file()
@@ -238,12 +241,14 @@ def test_a_rerun_replaces_the_old_files_without_stale_ones(tmp_path):
     assert main(["run", TWO_CELLS, "--out", str(out), "--set", "time.t_end=0.5", "-q", "--vtk"]) == 0
     assert (out / "animation.gif").is_file() and (out / "fields").is_dir()
     (out / "transit.png").write_bytes(b"an old channel run's figure")
+    manifest.add(out, ["transit.png"])        # as the channel run that drew it listed it
     (out / "notes.txt").write_text("the user's own file\n")
     assert main(["run", TWO_CELLS, "--out", str(out), "--set", "time.dt=0.1", "--set", "time.output_every=1", "--set", "time.t_end=0.3",
-                 "--no-gif", "-q"]) == 0
+                 "--no-gif", "-q", "--overwrite"]) == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == [".cellshape.lock", "cells.npz", "csi_area.png", "notes.txt", "scenario.yaml",
-                     "shapes.png", "snapshots", "summary.json", "timeseries.csv", "wound_area.png"]
+    assert names == [".cellshape-manifest", ".cellshape.lock", "cells.npz", "csi_area.png",
+                     "notes.txt", "scenario.yaml", "shapes.png", "snapshots", "summary.json",
+                     "timeseries.csv", "wound_area.png"]
     assert _consistent(out, "completed")["steps"] == 3
 
 
@@ -293,8 +298,8 @@ def test_disk_full_while_streaming_is_one_line_exit_3_and_a_failed_summary(tmp_p
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "failed"
     assert summary["reason"] == f"OutputError: {out / 'timeseries.csv'}: No space left on device"
-    assert sorted(p.name for p in out.iterdir()) == [".cellshape.lock", "scenario.yaml",
-                                                     "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".cellshape-manifest", ".cellshape.lock",
+                                                     "scenario.yaml", "summary.json"]
     assert output.run_status(out)[0] == "failed"
 
 
@@ -386,7 +391,8 @@ def test_an_output_error_after_the_running_mark_records_failed(tmp_path, monkeyp
         raise PermissionError(errno.EACCES, "Permission denied", str(path))
 
     monkeypatch.setattr(output, "_remove", denied)      # the old files cannot be removed
-    assert main(["run", TWO_CELLS, "--out", str(out), "--set", "time.t_end=0.3", "-q"]) == 3
+    assert main(["run", TWO_CELLS, "--out", str(out), "--set", "time.t_end=0.3", "-q",
+                 "--overwrite"]) == 3
     assert _one_line(capsys.readouterr().err).endswith(": Permission denied")
     status, summary = output.run_status(out)
     assert status == "failed" and summary["reason"].startswith("OutputError: ")
