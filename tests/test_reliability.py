@@ -108,16 +108,25 @@ def test_sigterm_leaves_a_consistent_interrupted_result(tmp_path):
             time.sleep(0.2)
         else:
             pytest.fail("the run wrote no rows in 120 s")
+        sent = time.monotonic()
         proc.send_signal(signal.SIGTERM)
         stdout, stderr = proc.communicate(timeout=120)
+        took = time.monotonic() - sent
     finally:
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr
     assert stdout.startswith("interrupted")
+    assert took < 1.0                       # no figures drawn: `cellshape plot DIR` does it
     summary = _check_partial_files(out, "interrupted")
     assert 20 <= summary["steps"] < summary["steps_planned"]
+    assert summary["reason"] == ("interrupted by signal (figures not drawn: `cellshape plot "
+                                 "DIR` and `cellshape animate DIR` draw them)")
+    assert not (out / "csi_area.png").exists()
+    from cellshape.cli import main
+
+    assert main(["plot", str(out)]) == 0
     assert (out / "csi_area.png").is_file()
 
 

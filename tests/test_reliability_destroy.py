@@ -300,3 +300,23 @@ def test_a_signal_during_the_deletion_of_a_replaced_run_stops_at_once(a_run, sig
     assert again.returncode == 0, again.stderr
     assert not (a_run / ".cellshape-trash").exists()
     _consistent(a_run, "completed")
+
+
+def test_disk_full_while_plot_draws_is_one_line_exit_3_and_the_old_figures_stay(a_run, capsys,
+                                                                                monkeypatch):
+    import errno
+
+    from cellshape import figures
+
+    def full(fig, path):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(figures, "_save", full)        # inherited by the drawing process
+    before = _tree(a_run)
+    assert main(["plot", str(a_run)]) == 3
+    line = _one_line(capsys.readouterr().err)
+    assert line.startswith("cellshape: error: ") and line.endswith(": No space left on device")
+    after = _tree(a_run)
+    after.pop(".cellshape.lock")
+    before.pop(".cellshape.lock", None)
+    assert after == before
