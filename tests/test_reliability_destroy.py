@@ -320,3 +320,68 @@ def test_disk_full_while_plot_draws_is_one_line_exit_3_and_the_old_figures_stay(
     after.pop(".cellshape.lock")
     before.pop(".cellshape.lock", None)
     assert after == before
+
+
+# ------------------------------------------------------------------ montecarlo: signals
+TINY_BASE = {
+    "name": "tiny_channel",
+    "time": {"dt": 0.1, "t_end": 8.0},
+    "domain": {"width": 64, "height": 30},
+    "mesh": {"h": 6},
+    "signal": {"D": 200, "sources": [{"x": 60, "y": 15, "k": 2.5}]},
+    "motility": {"mechanism": "velocity", "V": 6},
+    "cell_defaults": {"n_nodes": 16},
+    "cells": [{"centre": [8, 15], "shape": {"kind": "circle", "R": 5}}],
+    "channel": {"x_start": 14, "y_axis": 15, "lc_width": 12, "snb_width": 7, "snb_length": 4,
+                "lc_length_before": 4, "lc_length_after": 12},
+    "phases": {"tolerance": 0.25},
+}
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_during_a_monte_carlo_exits_130_within_1s_and_it_resumes(tmp_path, sig):
+    import yaml
+
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(TINY_BASE))
+    (tmp_path / "mc.yaml").write_text(yaml.safe_dump({
+        "name": "tiny_mc", "base": "base.yaml", "seed": 11, "samples": 400,
+        "parameters": {"motility.V": {"uniform": [3, 8]}},
+        "variants": {"slow": {"set": {}}}}, sort_keys=False))
+    out = tmp_path / "out"
+    samples = out / "samples.jsonl"
+    proc = subprocess.Popen([sys.executable, "-m", "cellshape", "montecarlo",
+                             str(tmp_path / "mc.yaml"), "--out", str(out), "--workers", "1",
+                             "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=ROOT, env=ENV, start_new_session=True)
+    try:
+        _wait_for(lambda: samples.exists() and samples.read_bytes().count(b"\n") >= 3,
+                  "3 samples streamed", proc)
+        took = _signal_and_wait(proc, sig)
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline:     # the workers went with it
+            try:
+                os.killpg(proc.pid, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.05)
+        else:
+            pytest.fail("worker processes outlived the interrupted montecarlo")
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    stderr = proc.stderr.read()
+    assert proc.returncode == 130, stderr
+    assert _one_line(stderr) == "cellshape: interrupted"
+    assert took < 1.0
+    lines = samples.read_text().splitlines()
+    assert len(lines) >= 3 and all(json.loads(line)["variant"] == "slow" for line in lines)
+    assert json.loads((out / "summary.json").read_text())
+    assert not list(out.glob("*.png"))            # drawn by the run that completes
+    again = _cli("montecarlo", str(tmp_path / "mc.yaml"), "--out", str(out), "--workers", "1",
+                 "--samples", "3", "-q")
+    assert again.returncode == 0, again.stderr
+    assert samples.read_text().splitlines() == lines      # resumed: nothing run again

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import copy
 import logging
 import os
@@ -111,7 +112,8 @@ def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
     cluster (default os.cpu_count()); scheduler : address of an existing Dask scheduler
     (instead of a local cluster); variants : names to run (default all).  Samples
     already in ``out_dir/samples.jsonl`` are skipped.  Writes summary.json (and plots)
-    from every sample in the file, also when interrupted, and returns the summary.
+    from every sample in the file, and returns the summary; when interrupted, the
+    summary.json only (the local workers killed), then raises KeyboardInterrupt.
     """
     out = Path(out_dir)
     names = list(mc.variants) if variants is None else list(variants)
@@ -143,7 +145,7 @@ def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
                                    failed)
         summary = summarise(mc, read_samples(path, variants=mc.fingerprints), n)
         write_json_atomic(out / SUMMARY_FILE, summary)
-        if plots:
+        if plots and not interrupted:      # seconds of drawing: a re-run draws them
             write_plots(mc, summary, out, n, experiment=experiment)
     finally:
         os.close(lock)
@@ -164,6 +166,7 @@ def _execute(mc: MonteCarlo, todo: list, path: Path, workers, scheduler, bar: Pr
     noise = _ReconnectNoise()            # a lost scheduler gives our one line, not Dask's
     logging.getLogger("distributed.client").addFilter(noise)
     pending = iter(todo)
+    interrupted = False
     meta: dict[str, Sample] = {}
     ac = as_completed()
 
@@ -211,14 +214,33 @@ def _execute(mc: MonteCarlo, todo: list, path: Path, workers, scheduler, bar: Pr
             submit()
         return False
     except KeyboardInterrupt:
+        interrupted = True
         return True
     finally:
         bar.close()
         appender.close()
+        if interrupted and cluster is not None:
+            _kill_local_workers(cluster)   # their samples are redone on resume
         client.close()
         logging.getLogger("distributed.client").removeFilter(noise)
         if cluster is not None:
             cluster.close()
+
+
+def _kill_local_workers(cluster) -> None:
+    """SIGKILL the worker processes of this process's local cluster (its only children),
+    their nannies told first not to restart them: the cluster's close after an interrupt
+    then takes ~0.1 s instead of 2-4 s."""
+    import multiprocessing
+
+    for nanny in list(getattr(cluster, "workers", {}).values()):
+        with contextlib.suppress(Exception):
+            nanny.close_gracefully(reason="cellshape-interrupted")
+    children = multiprocessing.active_children()
+    for child in children:
+        child.kill()
+    for child in children:
+        child.join(1)
 
 
 class _ReconnectNoise(logging.Filter):
