@@ -112,6 +112,7 @@ def _cmd_run(args) -> int:
         scenario = scenario.replace(name=named_with_overrides(scenario.name, args.overrides))
     command = " ".join(["cellshape run", args.scenario] +
                        [f"--set {o}" for o in args.overrides])
+    _refused_early(out, args.overwrite)
     from .warmup import warm_up
 
     warm_up(_notify)   # the compiled kernels, under a lock (see cellshape.warmup)
@@ -131,6 +132,20 @@ def _cmd_run(args) -> int:
         print(f"cellshape: run failed: {summary['reason']}", file=sys.stderr)
         return 1
     return EXIT_INTERRUPTED if status == "interrupted" else 0
+
+
+def _refused_early(out: str, overwrite: bool) -> None:
+    """An --out that `run` will refuse (a run without --overwrite, a foreign folder) is
+    refused before the kernels and the simulation are set up; the rest `RunWriter` says."""
+    import os
+
+    from .output import check_reuse
+
+    try:
+        if os.path.isdir(out) and not os.path.islink(out):
+            check_reuse(out, overwrite)
+    except OSError:
+        pass                                  # unreadable: RunWriter says so, exit 3
 
 
 def _cmd_status(args) -> int:

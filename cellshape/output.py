@@ -269,6 +269,36 @@ def _busy(directory: Path, holder: list[str], command: str) -> str:
     return f"a cellshape {other}{where} is still writing this directory; wait until it ends"
 
 
+def check_reuse(directory: str | Path, overwrite: bool,
+                locked: bool = False) -> tuple[str | None, dict]:
+    """Whether `cellshape run` may write into the existing directory `directory`:
+    (status of the run it holds or None when empty, its summary).  Raises
+    OutputConflictError for a non-empty directory that is not a run, and for a run
+    without `overwrite`; a live run (its lock held, `locked` False) passes, for the lock
+    to name it.  Reads only: `cellshape run` calls it before its set-up, then
+    `RunWriter` again before and under the lock."""
+    directory = Path(directory)
+    entries = [e for e in os.listdir(directory) if e not in manifest.CONTROL - {SUMMARY}]
+    if not entries:
+        return None, {}
+    summary = read_json_nofollow(directory / SUMMARY)
+    if not is_run_summary(summary):
+        raise OutputConflictError(str(directory), f"is not empty and not a cellshape run (no "
+                                  f"{SUMMARY} of a run; {len(entries)} entries); "
+                                  "refusing to write into it: choose another --out")
+    previous = summary.get("status")
+    if previous == "running" and not locked and _locked(directory):
+        return previous, summary                  # a live run: the lock says who
+    if previous == "running":                     # nobody holds the lock: its run is dead
+        previous = "killed"
+    if not overwrite:
+        raise OutputConflictError(str(directory), f"holds a cellshape run ({previous}); "
+                                  "pass --overwrite to replace it (the files cellshape "
+                                  "wrote there go, other files stay), or choose another "
+                                  "--out")
+    return previous, summary
+
+
 class RunWriter:
     """A run directory as a small transactional store.
 
@@ -350,24 +380,7 @@ class RunWriter:
         self.flush()
 
     def _check_reuse(self, locked: bool) -> None:
-        entries = [e for e in os.listdir(self.dir) if e not in manifest.CONTROL - {SUMMARY}]
-        if not entries:
-            return
-        summary = read_json_nofollow(self.dir / SUMMARY)
-        if not is_run_summary(summary):
-            raise OutputConflictError(str(self.dir), f"is not empty and not a cellshape run (no "
-                                             f"{SUMMARY} of a run; {len(entries)} entries); "
-                                             "refusing to write into it: choose another --out")
-        self.previous = summary.get("status")
-        if self.previous == "running" and not locked and _locked(self.dir):
-            return                                # a live run: the lock says who
-        if self.previous == "running":            # nobody holds the lock: its run is dead
-            self.previous = "killed"
-        if not self.overwrite:
-            raise OutputConflictError(str(self.dir), f"holds a cellshape run ({self.previous}); "
-                                      "pass --overwrite to replace it (the files cellshape "
-                                      "wrote there go, other files stay), or choose another "
-                                      "--out")
+        self.previous, summary = check_reuse(self.dir, self.overwrite, locked)
         if self.previous == "killed" and locked:
             log.warning("%s: the previous run (pid %s, started %s) was killed; replacing it",
                         self.dir, summary.get("pid"), summary.get("started"))
