@@ -126,12 +126,14 @@ def _cmd_run(args) -> int:
         scenario = scenario.replace(name=named_with_overrides(scenario.name, args.overrides))
     command = " ".join(["cellshape run", args.scenario] +
                        [f"--set {o}" for o in args.overrides])
+    _refused_early(out, args.overwrite)
     from .warmup import warm_up
 
     warm_up(_notify)   # the compiled kernels, under a lock (see cellshape.warmup)
     stop = StopRequest()
     with stop.installed():
         summary, _ = run(scenario, out, seed=args.seed, gif=not args.no_gif, vtk=args.vtk,
+                         overwrite=args.overwrite,
                          progress=None if not args.quiet else False, stop=stop,
                          gif_every=args.gif_every, fps=args.fps,
                          gif_substrate=args.gif_substrate, vtk_every=args.vtk_every,
@@ -146,6 +148,20 @@ def _cmd_run(args) -> int:
         print(f"cellshape: run failed: {summary['reason']}", file=sys.stderr)
         return 1
     return EXIT_INTERRUPTED if status == "interrupted" else 0
+
+
+def _refused_early(out: str, overwrite: bool) -> None:
+    """An --out that `run` will refuse (a run without --overwrite, a foreign folder) is
+    refused before the kernels and the simulation are set up; the rest `RunWriter` says."""
+    import os
+
+    from .output import check_reuse
+
+    try:
+        if os.path.isdir(out) and not os.path.islink(out):
+            check_reuse(out, overwrite)
+    except OSError:
+        pass                                  # unreadable: RunWriter says so, exit 3
 
 
 def _cmd_status(args) -> int:
@@ -195,7 +211,10 @@ def _not_running(directory: str) -> None:
 
 
 def _cmd_plot(args) -> int:
+    from . import rundata
     from .figures import write_figures
+    from .interrupts import call_interruptibly
+    from .output import DirectoryUpdate
     from .montecarlo.store import is_store
 
     options = _figure_options(args)
@@ -206,23 +225,63 @@ def _cmd_plot(args) -> int:
             print(path)
         return 0
     _not_running(args.dir)
-    for path in write_figures(args.dir, options=options):
-        print(path)
+    run = rundata.load(args.dir)
+    with DirectoryUpdate(args.dir, "plot") as update:
+        drawn = _drawn(call_interruptibly, write_figures, run, update.staging,
+                       options=options)
+        for path in update.publish([p.name for p in drawn]):
+            print(path)
     return 0
 
 
-def _cmd_animate(args) -> int:
-    from pathlib import Path
+def _drawn(call, *args, **kwargs):
+    """call(*args, **kwargs), an OSError from writing the files as a one-line OutputError."""
+    from .output import output_error
 
+    try:
+        return call(*args, **kwargs)
+    except OSError as err:
+        raise output_error(err) from None
+
+
+def _animation_name(name: str) -> str:
+    """`animate --file`: one file name in DIR (no directory part) with a known extension."""
+    from pathlib import PurePath
+
+    from .manifest import valid_name
+
+    expected = "a file name in DIR (no directory part) ending in .gif, .webp, .png or .apng"
+    if (not valid_name(name) or PurePath(name).name != name or name.startswith(".")
+            or PurePath(name).suffix.lower() not in (".gif", ".webp", ".png", ".apng")):
+        raise ScenarioError("--file", "", expected, name)
+    return name
+
+
+def _animate(run, path, **kwargs):
+    """write_animation's path and frame count (the pixels stay in the drawing process)."""
     from .animation import write_animation
+
+    path, n, _ = write_animation(run, path, **kwargs)
+    return path, n
+
+
+def _cmd_animate(args) -> int:
+    from . import rundata
+    from .interrupts import call_interruptibly
+    from .output import DirectoryUpdate
 
     if args.every < 1:
         raise ScenarioError("--every", "", "an integer >= 1", args.every)
+    if args.fps <= 0:
+        raise ScenarioError("--fps", "", "a number > 0", args.fps)
+    name = _animation_name(args.file)
     _not_running(args.dir)
-    path = Path(args.dir) / args.file
-    path, n, _ = write_animation(args.dir, path, every=args.every, fps=args.fps,
-                                 substrate=args.substrate,
-                                 progress=False if args.quiet else None)
+    run = rundata.load(args.dir)
+    with DirectoryUpdate(args.dir, "animate") as update:
+        _, n = _drawn(call_interruptibly, _animate, run, update.staging / name,
+                      every=args.every, fps=args.fps, substrate=args.substrate,
+                      progress=False if args.quiet else None)
+        path, = update.publish([name])
     print(f"{path}: {n} frames at {args.fps:g} fps")
     return 0
 
@@ -425,6 +484,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run a scenario and write its result files")
     _add_scenario_args(p)
     p.add_argument("--out", help="output directory (default results/<scenario name>)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the run in --out (the files cellshape wrote there go, "
+                        "other files stay); without it a run directory is left as it is")
     p.add_argument("--seed", type=int, help="seed of the run (default: the scenario's seed)")
     p.add_argument("--no-gif", action="store_true", help="do not write animation.gif")
     p.add_argument("--gif-every", type=int, default=1, metavar="K",
@@ -465,7 +527,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--substrate", action="store_true",
                    help="add a panel of the substrate displacement |u| (um)")
     p.add_argument("--file", default="animation.gif",
-                   help="file name in DIR; .gif, .webp or .png (animated PNG) (default animation.gif)")
+                   help="file name in DIR (no directory part); .gif, .webp, .png or .apng "
+                        "(animated PNG) (default animation.gif)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress line")
     p.set_defaults(func=_cmd_animate)
 
@@ -542,7 +605,54 @@ def _single_threaded_blas() -> None:
         os.environ.setdefault(name, "1")
 
 
+def _on_term(signum, frame):
+    """SIGTERM as Ctrl-C: KeyboardInterrupt, exit 130, wherever it lands."""
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
+    import signal
+    import threading
+
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous_term = signal.signal(signal.SIGTERM, _on_term) if main_thread else None
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:            # before or after the command's own handling
+        print("cellshape: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous_term)
+
+
+def console() -> None:
+    """The `cellshape` program: `main`, then exit.  An interrupted command (exit 130)
+    leaves at once, without the interpreter's clean-up of its modules (~0.5 s of CPU with
+    numba, scipy and matplotlib loaded, seconds on a busy machine): its files are already
+    closed and its directory committed.  A signal during the clean-up of any other
+    command ends it at once with the command's exit code."""
+    import os
+    import signal
+
+    code = main()
+
+    def leave(signum=None, frame=None):
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code)
+
+    if code == EXIT_INTERRUPTED:
+        leave()
+    for sig in (signal.SIGINT, signal.SIGTERM):     # the clean-up cut short, same code
+        signal.signal(sig, leave)
+    sys.exit(code)
+
+
+def _main(argv: list[str] | None) -> int:
     _single_threaded_blas()
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -585,4 +695,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    console()

@@ -94,20 +94,20 @@ _METADATA = {"svg": {"Date": None}, "pdf": {"CreationDate": None}}
 def _save(fig, path: Path, options: FigureOptions | None = None,
           dpi: float = DPI) -> list[Path]:
     """Write `fig` as `path` in each format of `options` (the suffix replaced), each under
-    a temporary name, then renamed (a reader never sees half a file).  `dpi`: the
+    a temporary name, then renamed (a reader never sees half a file; a symlink planted at
+    either name is replaced, never followed: `output.write_atomic`).  `dpi`: the
     resolution when `options` gives none."""
-    import os
-
     from matplotlib import rc_context
+
+    from .output import write_atomic
 
     options = options or FigureOptions()
     written = []
     for fmt in options.formats:
         target = Path(path).with_suffix("." + fmt)
-        tmp = target.with_name(target.stem + ".tmp." + fmt)
         with rc_context({"svg.hashsalt": "cellshape"}):     # svg ids not random
-            fig.savefig(tmp, dpi=options.dpi or dpi, format=fmt, metadata=_METADATA.get(fmt))
-        os.replace(tmp, target)
+            write_atomic(target, lambda fh: fig.savefig(
+                fh, dpi=options.dpi or dpi, format=fmt, metadata=_METADATA.get(fmt)))
         written.append(target)
     return written
 
