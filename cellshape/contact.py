@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
+from ._jit import kernel
 from .tolerances import CELL_CONTACT_TOL, OVERLAP_AREA_TOL
 
 
@@ -38,18 +39,116 @@ def _next(x: np.ndarray) -> np.ndarray:
     return np.concatenate((x[1:], x[:1]))
 
 
+def boxes(nodes: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Bounding boxes (n, 2, 2) of the cells whose nodes are rows offsets[i]:offsets[i+1]
+    of `nodes` (um): [i, 0] = (x_min, y_min), [i, 1] = the maxima (one compiled pass)."""
+    box = np.empty((len(offsets) - 1, 2, 2))
+    _boxes(np.ascontiguousarray(nodes, dtype=float), np.asarray(offsets, dtype=np.int64), box)
+    return box
+
+
+@kernel
+def _boxes(x, offsets, box):
+    for i in range(offsets.shape[0] - 1):
+        lo0 = hi0 = x[offsets[i], 0]
+        lo1 = hi1 = x[offsets[i], 1]
+        for j in range(offsets[i] + 1, offsets[i + 1]):
+            lo0 = min(lo0, x[j, 0])
+            hi0 = max(hi0, x[j, 0])
+            lo1 = min(lo1, x[j, 1])
+            hi1 = max(hi1, x[j, 1])
+        box[i, 0, 0] = lo0
+        box[i, 0, 1] = lo1
+        box[i, 1, 0] = hi0
+        box[i, 1, 1] = hi1
+
+
+def box_neighbours(box: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
+    """For each cell i, the other cells k whose bounding box, grown by pad (um), meets its
+    own, as compressed rows: k in ``index[start[i]:start[i+1]]``, ascending.
+
+    box (n, 2, 2): [i, 0] = (x_min, y_min), [i, 1] = the maxima (um).  Found by a sweep
+    over the boxes sorted by x_min (sort and prune): each box is compared only with the
+    boxes that start before it ends in x, so n cells spread over a domain cost
+    O(n log n + pairs), not n^2 tests.  The test of a pair is the same comparisons as
+    ``lo_i - pad <= hi_k and lo_k - pad <= hi_i`` in x and y.
+    """
+    box = np.ascontiguousarray(box, dtype=float)
+    n = len(box)
+    order = np.argsort(box[:, 0, 0], kind="stable")
+    start = np.zeros(n + 1, dtype=np.int64)
+    pairs = _sweep(box, order.astype(np.int64), float(pad))
+    index = _rows(pairs, n, start)
+    return start, index
+
+
+@kernel
+def _sweep(box, order, pad):
+    """The pairs (i, k) (each once, as rows of an (m, 2) array) whose padded boxes meet."""
+    n = order.shape[0]
+    cap = 4 * n + 4
+    out = np.empty((cap, 2), dtype=np.int64)
+    m = 0
+    for a in range(n):
+        i = order[a]
+        for b in range(a + 1, n):
+            k = order[b]
+            if box[k, 0, 0] - pad > box[i, 1, 0]:
+                break                     # every later box starts farther right in x
+            if (box[i, 0, 0] - pad <= box[k, 1, 0] and box[i, 0, 1] - pad <= box[k, 1, 1]
+                    and box[k, 0, 0] - pad <= box[i, 1, 0] and box[k, 0, 1] - pad <= box[i, 1, 1]):
+                if m == cap:
+                    cap *= 2
+                    grown = np.empty((cap, 2), dtype=np.int64)
+                    grown[:m] = out[:m]
+                    out = grown
+                out[m, 0] = i
+                out[m, 1] = k
+                m += 1
+    return out[:m]
+
+
+@kernel
+def _rows(pairs, n, start):
+    """Both directions of every pair as compressed rows (start (n + 1,) filled in place),
+    each row's entries ascending."""
+    count = np.zeros(n, dtype=np.int64)
+    for p in range(pairs.shape[0]):
+        count[pairs[p, 0]] += 1
+        count[pairs[p, 1]] += 1
+    for i in range(n):
+        start[i + 1] = start[i] + count[i]
+    index = np.empty(start[n], dtype=np.int64)
+    fill = start[:n].copy()
+    for p in range(pairs.shape[0]):
+        i, k = pairs[p, 0], pairs[p, 1]
+        index[fill[i]] = k
+        fill[i] += 1
+        index[fill[k]] = i
+        fill[k] += 1
+    for i in range(n):
+        index[start[i]:start[i + 1]] = np.sort(index[start[i]:start[i + 1]])
+    return index
+
+
 def near_pairs(box: np.ndarray, pad: float) -> list[list[int]]:
-    """For each cell, the other cells whose bounding box, grown by pad (um), meets its own.
+    """For each cell, the other cells whose bounding box, grown by pad (um), meets its own
+    (ascending; :func:`box_neighbours` as lists).
 
     box (n, 2, 2): [i, 0] = (x_min, y_min), [i, 1] = the maxima (um).  The contact
     functions make the same test first and do nothing for other pairs, so skipping those
     pairs changes nothing; it only saves their calls.
     """
-    lo, hi = box[:, 0], box[:, 1]
-    meet = np.all(lo[:, None, :] - pad <= hi[None, :, :], axis=2)
-    meet &= meet.T
-    np.fill_diagonal(meet, False)
-    return [np.flatnonzero(row).tolist() for row in meet]
+    start, index = box_neighbours(box, pad)
+    return [index[start[i]:start[i + 1]].tolist() for i in range(len(start) - 1)]
+
+
+def box_pairs(box: np.ndarray, pad: float) -> list[tuple[int, int]]:
+    """The pairs (i, k), i < k, whose boxes grown by pad (um) meet, in the order of i
+    then k (:func:`box_neighbours`)."""
+    start, index = box_neighbours(box, pad)
+    return [(i, int(k)) for i in range(len(start) - 1)
+            for k in index[start[i]:start[i + 1]] if i < k]
 
 
 def hertz_modulus(E_1: float, nu_1: float, E_2: float = np.inf, nu_2: float = 0.0) -> float:
@@ -113,15 +212,86 @@ def _in_box(points: np.ndarray, polygon: np.ndarray, pad: float) -> np.ndarray:
 
 
 def contact_nodes(nodes_i: np.ndarray, nodes_k: np.ndarray, tol: float = CELL_CONTACT_TOL) -> np.ndarray:
-    """Mask of cell i's nodes within `tol` of cell k's polygon (or inside it)."""
-    mask = np.zeros(len(nodes_i), dtype=bool)
-    if not _bbox_overlap(nodes_i, nodes_k, tol):
-        return mask
-    near = _in_box(nodes_i, nodes_k, tol)   # the others are neither within tol nor inside
-    if len(near):
-        _, dist = nearest_on_polygon(nodes_i[near], nodes_k)
-        mask[near] = (dist <= tol) | inside(nodes_i[near], nodes_k)
+    """Mask of cell i's nodes within `tol` of cell k's polygon (or inside it).
+
+    One compiled pass (:func:`_contact_mask`): only the nodes inside k's bounding box
+    grown by tol are tested (the others are neither within tol nor inside), each by its
+    distance to k's nearest segment (the arithmetic of :func:`nearest_on_polygon`) and,
+    if farther than tol, by the even-odd ray-crossing rule.  A node farther than tol
+    (1e-3 um) from every segment of k is not near k's boundary on the scale of the
+    rounding (1e-13 um), so that rule decides it as GEOS's ``contains`` (:func:`inside`)
+    does for the simple polygons of cells (tests/test_contact.py compares them).
+    """
+    mask = np.zeros(len(nodes_i), dtype=np.bool_)
+    _contact_mask(np.ascontiguousarray(nodes_i, dtype=float),
+                  np.ascontiguousarray(nodes_k, dtype=float), float(tol), mask)
     return mask
+
+
+@kernel(inline=True)
+def _box_meets(a, b, pad):
+    """Whether the bounding boxes of point sets a and b, grown by pad, meet (_bbox_overlap)."""
+    alo0 = ahi0 = a[0, 0]
+    alo1 = ahi1 = a[0, 1]
+    for j in range(1, a.shape[0]):
+        alo0 = min(alo0, a[j, 0])
+        ahi0 = max(ahi0, a[j, 0])
+        alo1 = min(alo1, a[j, 1])
+        ahi1 = max(ahi1, a[j, 1])
+    blo0 = bhi0 = b[0, 0]
+    blo1 = bhi1 = b[0, 1]
+    for j in range(1, b.shape[0]):
+        blo0 = min(blo0, b[j, 0])
+        bhi0 = max(bhi0, b[j, 0])
+        blo1 = min(blo1, b[j, 1])
+        bhi1 = max(bhi1, b[j, 1])
+    return (alo0 - pad <= bhi0 and alo1 - pad <= bhi1
+            and blo0 - pad <= ahi0 and blo1 - pad <= ahi1), blo0, blo1, bhi0, bhi1
+
+
+@kernel
+def _contact_mask(xi, xk, tol, mask):
+    """mask[j] = node j of xi within tol of polygon xk or inside it (see contact_nodes)."""
+    meets, lo0, lo1, hi0, hi1 = _box_meets(xi, xk, tol)
+    if not meets:
+        return
+    lo0 -= tol
+    lo1 -= tol
+    hi0 += tol
+    hi1 += tol
+    m = xk.shape[0]
+    for j in range(xi.shape[0]):
+        px = xi[j, 0]
+        py = xi[j, 1]
+        if not (px >= lo0 and px <= hi0 and py >= lo1 and py <= hi1):
+            continue
+        best = np.inf
+        for s in range(m):
+            t = s + 1 if s + 1 < m else 0
+            ax = xk[s, 0]
+            ay = xk[s, 1]
+            abx = xk[t, 0] - ax
+            aby = xk[t, 1] - ay
+            ab2 = abx * abx + aby * aby
+            r = ((px - ax) * abx + (py - ay) * aby) / (ab2 if ab2 > 0 else 1.0)
+            r = min(max(r, 0.0), 1.0)
+            dx = px - (ax + r * abx)
+            dy = py - (ay + r * aby)
+            best = min(best, dx * dx + dy * dy)
+        if np.sqrt(best) <= tol:
+            mask[j] = True
+            continue
+        crossings = False                     # even-odd rule, a ray in +x from the node
+        for s in range(m):
+            t = s + 1 if s + 1 < m else 0
+            ay = xk[s, 1]
+            by = xk[t, 1]
+            if (ay > py) != (by > py):
+                ax = xk[s, 0]
+                x_cross = ax + (py - ay) * (xk[t, 0] - ax) / (by - ay)
+                if px < x_cross:
+                    crossings = not crossings
+        mask[j] = crossings
 
 
 def contact_segments(node_mask: np.ndarray) -> np.ndarray:
@@ -132,16 +302,28 @@ def contact_segments(node_mask: np.ndarray) -> np.ndarray:
 def ray_extent(offsets: np.ndarray, direction: np.ndarray) -> float:
     """Distance from the origin to a star-shaped polygon `offsets` (M, 2) along `direction`."""
     u = direction / np.linalg.norm(direction)
-    a = offsets
-    b = _next(offsets)
-    # Solve s u = a + r (b - a) for s >= 0, r in [0, 1] (2x2 systems, vectorised).
-    e = b - a
-    det = u[0] * (-e[:, 1]) - u[1] * (-e[:, 0])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = (a[:, 0] * (-e[:, 1]) - a[:, 1] * (-e[:, 0])) / det
-        r = (u[0] * a[:, 1] - u[1] * a[:, 0]) / det
-    ok = (np.abs(det) > 1e-15) & (s >= 0) & (r >= -1e-12) & (r <= 1 + 1e-12)
-    return float(s[ok].max()) if ok.any() else 0.0
+    return _ray_extent(np.ascontiguousarray(offsets, dtype=float), float(u[0]), float(u[1]))
+
+
+@kernel
+def _ray_extent(a, ux, uy):
+    """Largest s >= 0 with s u on a segment a_j + r (a_{j+1} - a_j), r in [0, 1] (each a
+    2x2 system by Cramer's rule; segments parallel to u, |det| <= 1e-15, skipped); 0.0 if
+    none."""
+    m = a.shape[0]
+    best = -np.inf
+    for j in range(m):
+        k = j + 1 if j + 1 < m else 0
+        ex = a[k, 0] - a[j, 0]
+        ey = a[k, 1] - a[j, 1]
+        det = ux * (-ey) - uy * (-ex)
+        if not abs(det) > 1e-15:
+            continue
+        s = (a[j, 0] * (-ey) - a[j, 1] * (-ex)) / det
+        r = (ux * a[j, 1] - uy * a[j, 0]) / det
+        if s >= 0 and r >= -1e-12 and r <= 1 + 1e-12:
+            best = max(best, s)
+    return best if best > -np.inf else 0.0
 
 
 def penetration_depth(centre_i, equilibrium_i, centre_k, equilibrium_k) -> float:

@@ -29,3 +29,69 @@ def test_box_preselection_equals_all_nodes():
         checked += 1
         touched += brute_contact_nodes(a, b).any()
     assert checked == 200 and touched > 50
+
+
+def all_pairs_near(box, pad):
+    """Every pair tested (the n^2 oracle of the sweep)."""
+    lo, hi = box[:, 0], box[:, 1]
+    meet = np.all(lo[:, None, :] - pad <= hi[None, :, :], axis=2)
+    meet &= meet.T
+    np.fill_diagonal(meet, False)
+    return [np.flatnonzero(row).tolist() for row in meet]
+
+
+def test_sweep_finds_the_pairs_of_all_pairs():
+    rng = np.random.default_rng(5)
+    found = 0
+    for trial in range(300):
+        n = int(rng.integers(1, 80))
+        lo = rng.uniform(0.0, 100.0, (n, 2))
+        size = rng.uniform(0.0, 15.0, (n, 2))
+        if trial % 3 == 0:          # on a grid: equal x_min, boxes that exactly touch
+            lo = np.round(lo / 10.0) * 10.0
+            size = np.full((n, 2), 10.0)
+        box = np.stack([lo, lo + size], axis=1)
+        for pad in (0.0, CELL_CONTACT_TOL, 3.0):
+            ref = all_pairs_near(box, pad)
+            assert contact.near_pairs(box, pad) == ref
+            assert contact.box_pairs(box, pad) == [(i, k) for i in range(n) for k in ref[i] if i < k]
+            found += sum(map(len, ref))
+    assert found > 1000
+
+
+def test_boxes_are_the_cells_extremes():
+    rng = np.random.default_rng(6)
+    sizes = rng.integers(3, 30, 7)
+    nodes = rng.normal(0.0, 10.0, (sizes.sum(), 2))
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    box = contact.boxes(nodes, offsets)
+    for i in range(7):
+        part = nodes[offsets[i]:offsets[i + 1]]
+        np.testing.assert_array_equal(box[i], [part.min(0), part.max(0)])
+
+
+def numpy_ray_extent(offsets, direction):
+    u = direction / np.linalg.norm(direction)
+    a, b = offsets, np.roll(offsets, -1, axis=0)
+    e = b - a
+    det = u[0] * (-e[:, 1]) - u[1] * (-e[:, 0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (a[:, 0] * (-e[:, 1]) - a[:, 1] * (-e[:, 0])) / det
+        r = (u[0] * a[:, 1] - u[1] * a[:, 0]) / det
+    ok = (np.abs(det) > 1e-15) & (s >= 0) & (r >= -1e-12) & (r <= 1 + 1e-12)
+    return float(s[ok].max()) if ok.any() else 0.0
+
+
+def test_ray_extent_equals_the_vectorised_solve():
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        poly = circle((0.0, 0.0), 1.0, n=int(rng.integers(8, 60)), phase=rng.uniform(0, 1))
+        poly *= rng.uniform(2.0, 8.0, (len(poly), 1))
+        d = rng.normal(size=2)
+        assert contact.ray_extent(poly, d) == numpy_ray_extent(poly, d)
+    # along a segment (det 0 for it) and from outside the polygon
+    square = np.array([[1.0, -1.0], [1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0]])
+    for d in ([1.0, 0.0], [0.0, 1.0], [1.0, 1.0]):
+        assert contact.ray_extent(square, np.array(d)) == numpy_ray_extent(square, np.array(d))
+    far = square + 5.0
+    assert contact.ray_extent(far, np.array([-1.0, 0.0])) == numpy_ray_extent(far, np.array([-1.0, 0.0]))
