@@ -385,11 +385,7 @@ class Simulation:
 
     def _boxes(self) -> np.ndarray:
         """Bounding boxes of the cells, (n, 2, 2): [i, 0] = (x_min, y_min), [i, 1] = maxima (um)."""
-        box = np.empty((len(self.cells), 2, 2))
-        for i, c in enumerate(self.cells):
-            box[i, 0] = c.nodes.min(axis=0)
-            box[i, 1] = c.nodes.max(axis=0)
-        return box
+        return contact.boxes(np.concatenate([c.nodes for c in self.cells]), self._offsets)
 
     #: Fractions of a cell's displacement tried in turn until its new polygon is valid
     #: (`_move_cells`); 0 keeps the previous, valid, polygon (the cell sits the step out).
@@ -528,7 +524,7 @@ class Simulation:
         """The cells' point forces on the substrate, cell by cell (`forces.substrate_load`,
         Eq 7.4-7.8): (points (m, 2) um, forces (m, 2) kg um/min^2)."""
         frames = self._frames() if frames is None else frames
-        near = contact.near_pairs(self._boxes(), CELL_CONTACT_TOL) if self._touching else None
+        near = contact.box_neighbours(self._boxes(), CELL_CONTACT_TOL) if self._touching else None
         c = self.scenario.channel
         if self.channel is None:
             return forces.substrate_load(self.cells, self.states, frames, near)
