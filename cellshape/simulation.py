@@ -455,9 +455,7 @@ class Simulation:
                 ok.append(held)
             pairs = []
             if touching:
-                box = np.array([[p.min(axis=0), p.max(axis=0)] for p in proposed])
-                near = contact.near_pairs(box, 0.0)
-                pairs = [(i, k) for i in range(n) for k in near[i] if i < k]
+                pairs = contact.box_pairs(contact.boxes(np.concatenate(proposed), self._offsets), 0.0)
                 if pairs:
                     fixed = [lv is not None and lv.min() == last for lv in levels]
                     proposed = contact.resolve_contacts(proposed, compliances, pairs, fixed=fixed)
