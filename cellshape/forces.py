@@ -158,6 +158,16 @@ def _segments_and_contacts(x, offsets, traction, start, index, tol):
 
 def in_point_order(points: np.ndarray, forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The point forces sorted by point x, y, then force x, y: the load assembled from them
-    sums in an order that does not depend on the cells' order in the scenario."""
-    order = np.lexsort((forces[:, 1], forces[:, 0], points[:, 1], points[:, 0]))
+    sums in an order that does not depend on the cells' order in the scenario.
+
+    The permutation of ``np.lexsort`` over those four keys.  When the points' x are
+    distinct and finite (every step but a symmetric start: cells in a column of a grid
+    have equal x) it is the stable sort of x alone, ~7x cheaper (0.35 against 2.6 ms for
+    64 cells' 2560 points, timeit on the 2-core machine); otherwise the lexsort itself.
+    """
+    x = points[:, 0]
+    order = np.argsort(x, kind="stable")
+    sx = x[order]
+    if not (np.isfinite(sx).all() and (sx[1:] != sx[:-1]).all()):
+        order = np.lexsort((forces[:, 1], forces[:, 0], points[:, 1], x))
     return points[order], forces[order]

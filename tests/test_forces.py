@@ -138,3 +138,21 @@ def test_one_cell_in_a_channel_equals_the_python_loop():
         np.testing.assert_allclose(f, ref_f, rtol=1e-12, atol=1e-12)
         walled += bool(ref_states[0].wall.segments.any())
     assert walled > 0
+
+
+def test_point_order_is_the_lexsort_of_the_four_keys():
+    rng = np.random.default_rng(11)
+    for trial in range(200):
+        m = int(rng.integers(1, 300))
+        points = rng.uniform(0.0, 100.0, (m, 2))
+        f = rng.normal(size=(m, 2))
+        if trial % 2:                  # ties in x (a grid's columns), in y, and in forces
+            points[:, 0] = np.round(points[:, 0] / 20.0)
+            points[rng.random(m) < 0.3, 1] = 1.0
+            f[rng.random(m) < 0.3] = 0.0
+        if trial % 7 == 0:
+            points[0, 0] = np.nan
+        order = np.lexsort((f[:, 1], f[:, 0], points[:, 1], points[:, 0]))
+        p, q = forces.in_point_order(points, f)
+        np.testing.assert_array_equal(p, points[order])
+        np.testing.assert_array_equal(q, f[order])
