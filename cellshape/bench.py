@@ -1,6 +1,7 @@
 """`cellshape bench`: what one time step of a real scenario costs, and where it goes.
 
-For each benchmarked scenario (default: the shipped SNB10 microtube and migration files)
+For each benchmarked scenario (default: every shipped single-run scenario,
+:func:`single_run_scenarios`, the SNB10 microtube first; not the Monte Carlo files)
 the step is run a fixed number of times with a fixed seed, each followed by what
 `cellshape run` does after a step (`runner.after_step`, the same function: at an output
 time the polygon self-intersection check and the record, CSV rows written to a temporary
@@ -51,6 +52,7 @@ import numpy as np
 from .runner import Recorder, after_step, columns_for
 from .output import RunWriter
 from . import shipped
+from .errors import ScenarioError
 from .scenario import Scenario, load
 from .simulation import Simulation
 
@@ -191,6 +193,21 @@ def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
     return result
 
 
+def single_run_scenarios() -> list[str]:
+    """The names of the shipped scenarios that are single runs (the files the scenario
+    loader accepts; it refuses the Monte Carlo files, whose ``base`` names a scenario):
+    ``microtube_snb10`` first (the report's head, the Monte Carlo's step), then the rest
+    sorted."""
+    names = []
+    for name in shipped.names():
+        try:
+            load(shipped.directory() / f"{name}.yaml")
+        except ScenarioError:
+            continue
+        names.append(name)
+    return sorted(names, key=lambda n: (n != "microtube_snb10", n))
+
+
 def projected_samples_per_hour(mean_step_ms: float, steps_per_sample: float, workers: int) -> float:
     return workers * 3600.0 / (mean_step_ms * 1e-3 * steps_per_sample)
 
@@ -206,12 +223,14 @@ def transit_steps(s: Scenario, seeds: int = 2) -> float:
     return float(np.mean(lengths))
 
 
-def run_bench(names=("microtube_snb10", "migration"), steps: int = 300,
+def run_bench(names=None, steps: int = 300,
               workers: int | None = None, transit_seeds: int = 2,
               mesh_h: tuple[float, ...] | None = None) -> dict:
-    """The report of `cellshape bench`: each scenario of `names` (:func:`bench_scenario`,
-    with the Monte Carlo projection for a channel), and with `mesh_h` the first one's
-    :func:`mesh_scaling` at those ``mesh.h`` values."""
+    """The report of `cellshape bench`: each scenario of `names` (default
+    :func:`single_run_scenarios`; :func:`bench_scenario`, with the Monte Carlo projection
+    for a channel), and with `mesh_h` the first one's :func:`mesh_scaling` at those
+    ``mesh.h`` values."""
+    names = single_run_scenarios() if names is None else list(names)
     workers = workers or os.cpu_count() or 1
     report = {"workers": workers, "scenarios": []}
     for name in names:
@@ -300,7 +319,22 @@ def format_report(report: dict) -> str:
                          f"{r['samples_per_hour']:.0f} samples/hour; Table 7.6 (4 x 1400): "
                          f"{r['table_7_6_hours']:.2f} h ({r['table_7_6_hours_with_setup']:.2f} h "
                          "with each sample's set-up); a lower bound, see the module docstring")
+    if len(report["scenarios"]) > 1:
+        lines.append(format_summary(report))
     if "mesh_scaling" in report:
         lines.append(format_mesh_scaling(report["mesh_scaling"]))
     lines.append(f"peak memory {report['peak_rss_mb']:.0f} MB")
+    return "\n".join(lines)
+
+
+def format_summary(report: dict) -> str:
+    """One row per scenario: cells, vertices, median step (steps that solve every PDE)
+    and mean step (ms), and the split (mean ms) in the columns of `PARTS`."""
+    width = max(len(r["scenario"]) for r in report["scenarios"])
+    head = " ".join(f"{k:>13}" for k in PARTS)
+    lines = [f"{'scenario':<{width}}  cells  vertices  median ms  mean ms  {head}"]
+    for r in report["scenarios"]:
+        split = " ".join(f"{r['split_ms'][k]:13.2f}" for k in PARTS)
+        lines.append(f"{r['scenario']:<{width}}  {r['cells']:5d}  {r['vertices']:8d}  "
+                     f"{r['per_step_ms']:9.2f}  {r['mean_step_ms']:7.2f}  {split}")
     return "\n".join(lines)

@@ -278,7 +278,7 @@ def _cmd_validate(args) -> int:
 def _cmd_bench(args) -> int:
     from .bench import format_report, run_bench
 
-    names = args.scenarios.split(",") if args.scenarios else ("microtube_snb10", "migration")
+    names = args.scenarios.split(",") if args.scenarios else None   # every single-run one
     mesh_h = None
     if args.mesh_h:
         try:
@@ -393,7 +393,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="time the steps of real scenarios and report where time goes")
     p.add_argument("--steps", type=int, default=300, help="steps timed per scenario, at most to the channel exit (default 300: a whole SNB10 transit)")
     p.add_argument("--workers", type=int, default=None, help="Monte Carlo workers to project for")
-    p.add_argument("--scenarios", help="comma-separated shipped scenario names")
+    p.add_argument("--scenarios", help="comma-separated shipped scenario names (default: "
+                   "every shipped single-run scenario)")
     p.add_argument("--mesh-h", help="also time the first scenario at these comma-separated "
                    "mesh.h values (um), e.g. 2,0.5: the cost of a step against the mesh")
     p.add_argument("--json", action="store_true", help="print one JSON object")

@@ -98,3 +98,30 @@ def test_mesh_h_option_rejects_bad_values(capsys):
     assert main(["bench", "--mesh-h", "2,zero"]) == 2
     err = capsys.readouterr().err
     assert "--mesh-h" in err and "positive mesh.h values" in err and "2,zero" in err
+
+
+def test_default_is_every_shipped_single_run_scenario(monkeypatch):
+    from cellshape import shipped
+
+    names = bench.single_run_scenarios()
+    assert names[0] == "microtube_snb10"
+    assert {"migration", "two_cell_contact"} <= set(names)
+    # the Monte Carlo files (a `base:` scenario) are not single runs; every other file is
+    mc = {"mak2013_snb10", "mak2013_barriers"}
+    assert not mc & set(names) and set(names) | mc == set(shipped.names())
+    seen = []
+
+    def fake(s, steps, seed=1):
+        seen.append(s.name)
+        return {"scenario": s.name, "steps": steps, "cells": len(s.cells), "vertices": 1,
+                "mean_step_ms": 1.0, "per_step_ms": 1.0, "floor_ms": 1.0, "ratio": 1.0,
+                "setup_cached_ms": 1.0, "split_ms": {k: 0.1 for k in bench.PARTS}}
+
+    monkeypatch.setattr(bench, "bench_scenario", fake)
+    monkeypatch.setattr(bench, "transit_steps", lambda s, seeds=2: 100.0)
+    report = bench.run_bench(steps=3, workers=2)
+    assert [r["scenario"] for r in report["scenarios"]] == [
+        scenario.load(shipped.directory() / f"{n}.yaml").name for n in names]
+    summary = bench.format_summary(report)
+    assert all(r["scenario"] in summary for r in report["scenarios"])
+    assert "cells_contact" in summary.splitlines()[0]
