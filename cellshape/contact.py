@@ -332,12 +332,26 @@ def penetration_depth(centre_i, equilibrium_i, centre_k, equilibrium_k) -> float
     `equilibrium_*` are the rotated template offsets B(phi) xhat (M, 2) of each cell; for
     circles d = R_i + R_k - |x_ci - x_ck|.
     """
-    line = np.asarray(centre_k, float) - np.asarray(centre_i, float)
-    distance = float(np.linalg.norm(line))
+    ci = np.asarray(centre_i, dtype=float)
+    ck = np.asarray(centre_k, dtype=float)
+    return _depth(float(ci[0]), float(ci[1]), np.ascontiguousarray(equilibrium_i, dtype=float),
+                  float(ck[0]), float(ck[1]), np.ascontiguousarray(equilibrium_k, dtype=float))
+
+
+@kernel
+def _depth(cix, ciy, ei, ckx, cky, ek):
+    """penetration_depth in one compiled call: |l| = sqrt(l_x^2 + l_y^2) (what
+    ``np.linalg.norm`` gives for a 2-vector), each shape's reach along +-l/|l|
+    (:func:`_ray_extent`), their sum less |l|, or 0."""
+    lx = ckx - cix
+    ly = cky - ciy
+    distance = np.sqrt(lx * lx + ly * ly)
     if distance == 0.0:
-        return float("inf")
-    reach = ray_extent(equilibrium_i, line) + ray_extent(equilibrium_k, -line)
-    return max(0.0, reach - distance)
+        return np.inf
+    ux = lx / distance
+    uy = ly / distance
+    d = _ray_extent(ei, ux, uy) + _ray_extent(ek, -ux, -uy) - distance
+    return d if d > 0.0 else 0.0
 
 
 #: Half the gap (um) left between two cells' nodes on a shared interface: far below

@@ -95,3 +95,30 @@ def test_ray_extent_equals_the_vectorised_solve():
         assert contact.ray_extent(square, np.array(d)) == numpy_ray_extent(square, np.array(d))
     far = square + 5.0
     assert contact.ray_extent(far, np.array([-1.0, 0.0])) == numpy_ray_extent(far, np.array([-1.0, 0.0]))
+
+
+def numpy_penetration_depth(centre_i, equilibrium_i, centre_k, equilibrium_k):
+    line = np.asarray(centre_k, float) - np.asarray(centre_i, float)
+    distance = float(np.linalg.norm(line))
+    if distance == 0.0:
+        return float("inf")
+    reach = numpy_ray_extent(equilibrium_i, line) + numpy_ray_extent(equilibrium_k, -line)
+    return max(0.0, reach - distance)
+
+
+def test_penetration_depth_equals_the_numpy_arithmetic():
+    rng = np.random.default_rng(8)
+    overlapping = 0
+    for _ in range(500):
+        ei = circle((0.0, 0.0), 1.0, phase=rng.uniform(0, 1)) * rng.uniform(3.0, 7.0, (40, 1))
+        ek = circle((0.0, 0.0), 1.0, phase=rng.uniform(0, 1)) * rng.uniform(3.0, 7.0, (40, 1))
+        ci = rng.uniform(0.0, 50.0, 2)
+        ck = ci + rng.normal(0.0, 8.0, 2)
+        d = contact.penetration_depth(ci, ei, ck, ek)
+        assert d == numpy_penetration_depth(ci, ei, ck, ek)
+        overlapping += d > 0
+    assert 50 < overlapping < 500
+    e = circle((0.0, 0.0), 5.0)
+    assert contact.penetration_depth([1.0, 2.0], e, [1.0, 2.0], e) == np.inf
+    assert contact.penetration_depth([0.0, 0.0], e, [30.0, 0.0], e) == 0.0
+    assert np.isclose(contact.penetration_depth([0.0, 0.0], e, [9.0, 0.0], e), 1.0)
