@@ -196,11 +196,15 @@ def inside(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
 
 
 def _bbox_overlap(a: np.ndarray, b: np.ndarray, pad: float) -> bool:
-    """Whether the bounding boxes of point sets a and b, grown by pad (um), overlap."""
-    a_lo, a_hi = a.min(0), a.max(0)
-    b_lo, b_hi = b.min(0), b.max(0)
-    return bool(a_lo[0] - pad <= b_hi[0] and a_lo[1] - pad <= b_hi[1]
-                and b_lo[0] - pad <= a_hi[0] and b_lo[1] - pad <= a_hi[1])
+    """Whether the bounding boxes of point sets a and b (n, 2), grown by pad (um), overlap:
+    ``a_lo - pad <= b_hi and b_lo - pad <= a_hi`` in x and y (one compiled pass)."""
+    return _boxes_meet(np.ascontiguousarray(a, dtype=float),
+                       np.ascontiguousarray(b, dtype=float), float(pad))
+
+
+@kernel
+def _boxes_meet(a, b, pad):
+    return _box_meets(a, b, pad)[0]
 
 
 def _in_box(points: np.ndarray, polygon: np.ndarray, pad: float) -> np.ndarray:
@@ -391,7 +395,7 @@ def interface(nodes_i: np.ndarray, nodes_k: np.ndarray, c_i: float = 1.0, c_k: f
 
 
 def resolve_pair(nodes_i: np.ndarray, nodes_k: np.ndarray, c_i: float = 1.0,
-                 c_k: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+                 c_k: float = 1.0, shape=None) -> tuple[np.ndarray, np.ndarray]:
     """Corrections (dx_i, dx_k) (um) that put two overlapping proposed polygons on a shared
     flat interface (Eq 7.13 resolved for both cells together).
 
@@ -401,13 +405,20 @@ def resolve_pair(nodes_i: np.ndarray, nodes_k: np.ndarray, c_i: float = 1.0,
     half-plane, so the pair cannot overlap, and the contact face is straight (no
     interlocking notches).  Both cells are treated alike and from the same input
     polygons (Jacobi), so the result does not depend on which cell is i.
+
+    `shape(which)`, if given, returns the shapely polygon of ``nodes_i`` (which = 0) or
+    ``nodes_k`` (1), so that a caller testing many pairs builds each cell's polygon once.
     """
     di = np.zeros_like(nodes_i)
     dk = np.zeros_like(nodes_k)
     if not _bbox_overlap(nodes_i, nodes_k, 0.0):
         return di, dk
     line = interface(nodes_i, nodes_k, c_i, c_k)
-    if line is None or not shapely.intersects(shapely.polygons(nodes_i), shapely.polygons(nodes_k)):
+    if line is None:
+        return di, dk
+    pi, pk = (shapely.polygons(nodes_i), shapely.polygons(nodes_k)) if shape is None else (
+        shape(0), shape(1))
+    if not shapely.intersects(pi, pk):
         return di, dk
     u, p = line
     si = nodes_i @ u
@@ -432,10 +443,18 @@ def resolve_contacts(polygons: list[np.ndarray], compliances, pairs, sweeps: int
     comp = [0.0 if fx else c for c, fx in zip(compliances, fixed)]
     for _ in range(sweeps):
         moves = [None] * len(polys)
+        shapes = {}                   # each cell's shapely polygon, built once a sweep
+
+        def shape_of(c):
+            if c not in shapes:
+                shapes[c] = shapely.polygons(polys[c])
+            return shapes[c]
+
         for i, k in pairs:
             if fixed[i] and fixed[k]:
                 continue
-            di, dk = resolve_pair(polys[i], polys[k], comp[i], comp[k])
+            di, dk = resolve_pair(polys[i], polys[k], comp[i], comp[k],
+                                  lambda which, i=i, k=k: shape_of(k if which else i))
             if fixed[i]:
                 di[:] = 0.0
             if fixed[k]:

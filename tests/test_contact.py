@@ -122,3 +122,56 @@ def test_penetration_depth_equals_the_numpy_arithmetic():
     assert contact.penetration_depth([1.0, 2.0], e, [1.0, 2.0], e) == np.inf
     assert contact.penetration_depth([0.0, 0.0], e, [30.0, 0.0], e) == 0.0
     assert np.isclose(contact.penetration_depth([0.0, 0.0], e, [9.0, 0.0], e), 1.0)
+
+
+def numpy_bbox_overlap(a, b, pad):
+    a_lo, a_hi = a.min(0), a.max(0)
+    b_lo, b_hi = b.min(0), b.max(0)
+    return bool(a_lo[0] - pad <= b_hi[0] and a_lo[1] - pad <= b_hi[1]
+                and b_lo[0] - pad <= a_hi[0] and b_lo[1] - pad <= a_hi[1])
+
+
+def oracle_resolve_contacts(polygons, compliances, pairs, sweeps=4, fixed=None):
+    """Jacobi sweeps over the pairs, each pair's polygons built by resolve_pair itself."""
+    polys = [np.array(p, dtype=float) for p in polygons]
+    fixed = [False] * len(polys) if fixed is None else list(fixed)
+    comp = [0.0 if fx else c for c, fx in zip(compliances, fixed)]
+    for _ in range(sweeps):
+        moves = [None] * len(polys)
+        for i, k in pairs:
+            if fixed[i] and fixed[k]:
+                continue
+            di, dk = contact.resolve_pair(polys[i], polys[k], comp[i], comp[k])
+            if fixed[i]:
+                di[:] = 0.0
+            if fixed[k]:
+                dk[:] = 0.0
+            if di.any():
+                moves[i] = di if moves[i] is None else moves[i] + di
+            if dk.any():
+                moves[k] = dk if moves[k] is None else moves[k] + dk
+        if all(m is None for m in moves):
+            break
+        polys = [p if m is None else p + m for p, m in zip(polys, moves)]
+    return polys
+
+
+def test_resolve_contacts_equals_the_pair_by_pair_sweeps():
+    rng = np.random.default_rng(9)
+    moved = 0
+    for _ in range(40):
+        n = int(rng.integers(2, 7))
+        polys = [circle(rng.uniform(0.0, 18.0, 2), rng.uniform(3.0, 6.0), phase=rng.uniform(0, 1))
+                 for _ in range(n)]
+        comp = list(rng.uniform(0.1, 1.0, n))
+        fixed = list(rng.random(n) < 0.2)
+        box = np.array([[p.min(0), p.max(0)] for p in polys])
+        pairs = contact.box_pairs(box, 0.0)
+        for a, b in pairs:
+            assert contact._bbox_overlap(polys[a], polys[b], 0.3) == numpy_bbox_overlap(polys[a], polys[b], 0.3)
+        got = contact.resolve_contacts(polys, comp, pairs, fixed=fixed)
+        ref = oracle_resolve_contacts(polys, comp, pairs, fixed=fixed)
+        for g, r in zip(got, ref):
+            np.testing.assert_array_equal(g, r)
+        moved += any(not np.array_equal(g, p) for g, p in zip(got, polys))
+    assert moved > 20
