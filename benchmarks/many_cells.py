@@ -4,6 +4,8 @@ Run from the repository root::
 
     python benchmarks/many_cells.py [--cells 1,4,16,64] [--steps 50] [--repeats 1] [--json]
 
+With ``PYTHONPATH`` set, the cellshape that it names is timed (to compare a checkout with this one).
+
 The case: a 240 x 240 um domain, uniform mesh h = 2 um, one source at the centre
 (k = 2.5, not engulfed), chemotaxis, cell-cell contact on; n = k x k cells (k = 1, 2, 4, 8)
 of radius R = 5 um and E_c = 5, the central k x k block of an 8 x 8 grid of spacing
@@ -28,7 +30,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+if "PYTHONPATH" not in os.environ:        # else the cellshape it names (an A/B checkout)
+    sys.path.insert(0, str(ROOT))
 
 from cellshape import scenario  # noqa: E402
 from cellshape.bench import bench_scenario  # noqa: E402
