@@ -16,9 +16,8 @@ def plot_indices(results: dict, out: str | Path, options=None) -> list[Path]:
     """Write ``sensitivity_<output>.png`` per analysed output (in the formats and dpi of
     `options`, a `figures.FigureOptions`); return the paths."""
     from ..figures import _save
-    from .plots import _pyplot
+    from .plots import DPI, _figure
 
-    plt = _pyplot()
     out = Path(out)
     written = []
     for output, entry in results["outputs"].items():
@@ -27,7 +26,8 @@ def plot_indices(results: dict, out: str | Path, options=None) -> list[Path]:
         names = list(entry["parameters"])
         idx = entry["parameters"]
         y = np.arange(len(names))
-        fig, ax = plt.subplots(figsize=(6.4, 1.2 + 0.5 * len(names)), layout="constrained")
+        fig = _figure(6.4, 1.2 + 0.5 * len(names))
+        ax = fig.subplots()
         if results["method"] == "sobol":
             for shift, key, label in ((-0.2, "S1", "first order S1"), (0.2, "ST", "total ST")):
                 ax.barh(y + shift, [idx[n][key] for n in names], height=0.38,
@@ -46,6 +46,5 @@ def plot_indices(results: dict, out: str | Path, options=None) -> list[Path]:
         ax.set_title(f"{results['name']}: {output} ({results['runs']} runs, 95% intervals)",
                      fontsize=9)
         ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1), fontsize=8, frameon=False)
-        written += _save(fig, out / f"sensitivity_{output}.png", options, dpi=120)
-        plt.close(fig)
+        written += _save(fig, out / f"sensitivity_{output}.png", options, dpi=DPI)
     return written

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .plots import DPI, _figure
+
 #: Axis labels (with units) of the quantities a sweep plot can show.
 LABELS = {"p_phase3": "P(phase 3)", "phase_duration": "phase {} duration (min)",
           "csi_min": "lowest cell shape index 4 pi A / L^2 (1)",
@@ -82,28 +84,26 @@ def plot_sweep(summary: dict, out: str | Path, options=None) -> list[Path]:
     """Write ``sweep_<quantity>.png`` for every quantity (in the formats and dpi of
     `options`, a `figures.FigureOptions`); return the paths."""
     from ..figures import _save
-    from .plots import _pyplot
 
     sweep = summary.get("sweep")
     if not sweep or len(sweep["keys"]) > 2:
         return []
-    plt = _pyplot()
     out = Path(out)
     groups = _points(summary)
     keys = sweep["keys"]
     written = []
     for stem, (label, get) in quantities(summary).items():
         if len(keys) == 1:
-            fig = _line(plt, keys[0], sweep["values"][keys[0]], groups, label, get)
+            fig = _line(keys[0], sweep["values"][keys[0]], groups, label, get)
         else:
-            fig = _heat(plt, keys, sweep["values"], groups, label, get)
-        written += _save(fig, out / f"sweep_{stem}.png", options, dpi=120)
-        plt.close(fig)
+            fig = _heat(keys, sweep["values"], groups, label, get)
+        written += _save(fig, out / f"sweep_{stem}.png", options, dpi=DPI)
     return written
 
 
-def _line(plt, key: str, values: list, groups: dict, label: str, get):
-    fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
+def _line(key: str, values: list, groups: dict, label: str, get):
+    fig = _figure(6.4, 4.2)
+    ax = fig.subplots()
     numeric = _numeric(values)
     where = {json_key(v): (v if numeric else i) for i, v in enumerate(values)}
     for g, items in groups.items():
@@ -129,11 +129,11 @@ def _line(plt, key: str, values: list, groups: dict, label: str, get):
     return fig
 
 
-def _heat(plt, keys: list, values: dict, groups: dict, label: str, get):
+def _heat(keys: list, values: dict, groups: dict, label: str, get):
     kx, ky = keys
     xs, ys = values[kx], values[ky]
-    fig, axes = plt.subplots(1, len(groups), figsize=(4.6 * len(groups) + 1, 4.2),
-                             layout="constrained", squeeze=False)
+    fig = _figure(4.6 * len(groups) + 1, 4.2)
+    axes = fig.subplots(1, len(groups), squeeze=False)
     for ax, (g, items) in zip(axes[0], groups.items()):
         grid = np.full((len(ys), len(xs)), np.nan)
         counts = np.zeros_like(grid, dtype=int)
