@@ -219,6 +219,6 @@ def write_plots(mc: MonteCarlo, summary: dict, out: Path, samples: int,
     if mc.sweep:
         from .sweep_plots import plot_sweep
 
-        written += plot_sweep(summary, out, options)
+        written += plot_sweep(summary, out, options, DPI)
     return written
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .plots import DPI, _figure
+from ..figures import _figure as _plain_figure
 
 #: Axis labels (with units) of the quantities a sweep plot can show.
 LABELS = {"p_phase3": "P(phase 3)", "phase_duration": "phase {} duration (min)",
@@ -80,9 +80,13 @@ def _numeric(values: list) -> bool:
     return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
 
 
-def plot_sweep(summary: dict, out: str | Path, options=None) -> list[Path]:
+def _figure(w: float, h: float):
+    return _plain_figure(w, h, layout="constrained")
+
+
+def plot_sweep(summary: dict, out: str | Path, options=None, dpi: float = 120) -> list[Path]:
     """Write ``sweep_<quantity>.png`` for every quantity (in the formats and dpi of
-    `options`, a `figures.FigureOptions`); return the paths."""
+    `options`, a `figures.FigureOptions`; `dpi` when it gives none); return the paths."""
     from ..figures import _save
 
     sweep = summary.get("sweep")
@@ -97,7 +101,7 @@ def plot_sweep(summary: dict, out: str | Path, options=None) -> list[Path]:
             fig = _line(keys[0], sweep["values"][keys[0]], groups, label, get)
         else:
             fig = _heat(keys, sweep["values"], groups, label, get)
-        written += _save(fig, out / f"sweep_{stem}.png", options, dpi=DPI)
+        written += _save(fig, out / f"sweep_{stem}.png", options, dpi=dpi)
     return written
 
 
