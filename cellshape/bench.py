@@ -32,8 +32,8 @@ directory; the bench stops where a run would, at the channel exit), and reported
   the memory bandwidth and the cores with the Dask client and scheduler.  Measured on
   the 2-core machine: projection 0.19-0.30 h, real run of `scenarios/mak2013_snb10.yaml`'s
   four Table 7.6 variants 0.35 h (21 min 17 s; a sample 0.45 s on average in the
-  workers; `validation/mak2013/results/README.md`) before issue 19, 0.15 h (9.0 min)
-  after it (symmetric factors; no unread signal solved; less Python glue a step; workers
+  workers; `validation/mak2013/results/README.md`) with LU factors, 0.15 h (9.0 min)
+  after (symmetric factors; no unread signal solved; less Python glue a step; workers
   without Dask's ``MALLOC_TRIM_THRESHOLD_``).  The two workers of that machine run at
   ~1.4 times the throughput of one, which this projection does not know.
 
@@ -262,8 +262,7 @@ def mesh_scaling(name: str = "microtube_snb10", hs=(2.0, 0.5), steps: int = 300)
     (um) of `hs` (:func:`bench_scenario`, the same seed and steps), the first the reference.
 
     Per h: vertices, the per-step median over the steps that solve every PDE and the
-    mean over all steps (the figure of ``summary.json``'s timings, the measure issue 19
-    states its limit in), the floor; and the ratios to the first h's of both costs beside
+    mean over all steps (the figure of ``summary.json``'s timings), the floor; and the ratios to the first h's of both costs beside
     the vertex ratio (a cost linear in the mesh has a cost ratio equal to it).  The runs
     are in the order of `hs`; on a noisy machine compare ratios of one call.
     """

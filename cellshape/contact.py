@@ -1,6 +1,6 @@
 """Cell-cell contact: non-intersection, contact segments and Hertz repulsion (Eq 7.5-7.7, 7.13).
 
-Decisions (docs/model.md sections 2-3; issue 13):
+Decisions (docs/model.md sections 2-3):
 - Eq 7.13 for two cells, resolved for both together (`resolve_contacts`): every cell's
   move is proposed first; a pair whose proposed polygons intersect is put on a shared
   flat interface, the line L perpendicular to the line of centres at the weighted middle
@@ -15,7 +15,7 @@ Decisions (docs/model.md sections 2-3; issue 13):
   This replaces the earlier rule (Eq 7.13 normal removal against the other cell's
   current polygon, then the cells moved one after the other, each stopping where its
   nodes' paths met the other's boundary), which was order-dependent and left an
-  interface of interlocking notches (turning angles -153..180 deg, issue 13).
+  interface of interlocking notches (turning angles -153..180 deg).
 - A boundary segment of cell i is *in contact* with cell k when one of its end nodes lies
   within `CELL_CONTACT_TOL` of cell k's polygon (the interface leaves the two cells'
   nodes 2 `INTERFACE_GAP` apart, far below it).

@@ -497,7 +497,7 @@ def _join(path: str, key: str) -> str:
 def _hints(cls) -> dict:
     """``typing.get_type_hints`` of a schema class, evaluated once per class: the string
     annotations (``from __future__ import annotations``) cost ~1 ms of the ~1.6 ms that
-    building a Monte Carlo sample's scenario took (cProfile, 2026-12-20).  Read only."""
+    building a Monte Carlo sample's scenario took (cProfile).  Read only."""
     return typing.get_type_hints(cls)
 
 

@@ -5,7 +5,7 @@ One step of length dt (thesis section 7.2, docs/model.md sections 1-5), data flo
 1. sense: sample grad c and the substrate velocity v at every cell node;
 2. move: the node step of Eq 7.12 for every cell (`cells.node_step`; with 3 in one
    compiled pass a cell, `cell_step`, when no two cells can touch);
-3. contact (`_move_cells`, issue 13): microtube walls on the nodes (`channel.constrain_step`,
+3. contact (`_move_cells`): microtube walls on the nodes (`channel.constrain_step`,
    Eq 7.13-7.14, with last step's repelling node forces for the friction) and on the edges
    (`channel.hold_edges`: no edge cuts a wall corner), other cells together on shared flat
    interfaces (`contact.resolve_contacts`, Eq 7.13 for both cells at once, independent of
@@ -30,7 +30,7 @@ scenario (or the caller), drives all randomness; a step draws the cells' random-
 increments in their canonical order (by initial centre, `_canonical_order`), so a cell's
 noise follows the cell and not its place in the scenario file.
 
-Cost (issue 7): each step computes every cell's centre, orientation and rotated template
+Cost: each step computes every cell's centre, orientation and rotated template
 once (`state.Frame`) for the forces, the contact depth and the carry; locates all the points
 it samples on the mesh in one call (nodes, force points, centres, wound markers); skips
 pairs of cells whose bounding boxes do not meet (the contact functions would return at

@@ -72,7 +72,7 @@ def _output(summary: dict, key: str):
 #:   whose pages the kernel faults in and zeroes: the workers spent 22-24% of their CPU
 #:   time in the kernel (``/proc/PID/stat``), and 300 V = 10 samples on 2 workers took
 #:   43.6 s wall (22.5 s system time) against 34.2 s (1.9 s) with the variable unset (the
-#:   samples identical; 2026-12-20, 2-core machine).  Unset (None: Dask leaves it out),
+#:   samples identical; 2-core machine).  Unset (None: Dask leaves it out),
 #:   glibc's dynamic thresholds keep such blocks on the heap.
 LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
                        "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}

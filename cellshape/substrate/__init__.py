@@ -84,7 +84,7 @@ imbalance of load and elastic stress), and no combination of the last 4 solution
 starts below 0.8 ||b||, so no initial guess saves an iteration.  rtol = 1e-6 takes 3.0
 iterations (1.4 ms) and changes v by 1.4e-8 relative.
 
-Cost of a step (issue 7): the free DOFs are
+Cost of a step: the free DOFs are
 numbered in a fill-reducing order (minimum degree on the vertex graph, both DOFs of a
 vertex together; :func:`assembly._fill_reducing_order`), which shrinks L + U of K0 from 673k to
 561k nonzeros on the SNB10 mesh; on the :class:`cellshape.mesh.GridMesh` the gradient

@@ -111,8 +111,8 @@ def _grid_gradient(v, nx, ny, inv_hx, inv_hy, L):
     """L[2k + d, e] = d v_k / d x_d on every grid triangle e (see :class:`_GridKernels`).
 
     The rows of L as 1-D views and the eight values of a rectangle read once: 7.6 us on
-    the SNB10 mesh against 18.4 us for the loop over k with 2-D indexing (timeit,
-    2026-12-20); the same differences and products.
+    the SNB10 mesh against 18.4 us for the loop over k with 2-D indexing (timeit);
+    the same differences and products.
     """
     row = nx + 1
     L0, L1, L2, L3 = L[0], L[1], L[2], L[3]
@@ -275,7 +275,7 @@ def _displace(u, v, dt):
     """u += dt v in place (flat arrays); returns (every v finite, some v != 0).
 
     Two branch-free loops that LLVM vectorises: 2.1 us on the SNB10 mesh against 7 us
-    for one loop with the tests as branches (timeit, 2026-12-20); the same u and flags
+    for one loop with the tests as branches (timeit); the same u and flags
     (a NaN is neither finite nor 0, an inf not finite).
     """
     for k in range(u.size):
