@@ -64,7 +64,7 @@ nav:
   - Tutorial: tutorial.md
   - How-to:
       - Channels: howto/channels.md
-      - Monte Carlo: howto/montecarlo.md
+      - Monte Carlo, sweeps, sensitivity: howto/montecarlo.md
       - ParaView export: howto/paraview.md
       - The Python API: howto/python-api.md
   - The model: model.md
@@ -78,6 +78,10 @@ nav:
       - The model: decisions/model.md
       - Transit observation: decisions/transit.md
       - The documentation site: decisions/docs-site.md
+      - Figures: decisions/figures.md
+      - The fused cell step: decisions/cell-step.md
+      - Forces and contact of many cells: decisions/forces_contact_many_cells.md
   - Performance: performance.md
   - Run directory: run-directory.md
+  - Guarantees: guarantees.md
   - Resource limits: limits.md

@@ -32,12 +32,13 @@ class Limits:
 DEFAULT_LIMITS = Limits()
 
 #: Memory model of a run (bytes), from peak RSS measured on this project's scenarios:
-#: 150 MB of code and libraries plus ~15 kB per mesh vertex (matrices, factorisations,
-#: fields: 205-1020 MB measured for 3.6k-58k vertices), the trajectory (8 bytes x 5 per
+#: 150 MB of code and libraries plus ~27 kB per mesh vertex (matrices, the L D L^T factors
+#: in 2x2 blocks, fields: peak RSS 351 / 941 MB for 7.6k / 29.9k vertices, migration at
+#: mesh.h = 1.4 / 0.7, either substrate scheme), the trajectory (8 bytes x 5 per
 #: step and cell), ~800 bytes per recorded row, the node arrays of every output time and,
 #: for the GIF/VTK, c, v and u (5 values) per vertex and output time.
 MEMORY_BASE = 150e6
-MEMORY_PER_VERTEX = 15e3
+MEMORY_PER_VERTEX = 27e3
 MEMORY_PER_ROW = 800.0
 
 

@@ -222,7 +222,7 @@ def test_plot_and_a_rerun_follow_the_formats_of_the_command(snb10_svg_pdf, tmp_p
     assert imread(out / "transit.png").shape[1] == round(7.5 * 60)     # 7.5 in at 60 dpi
     # a rerun into the directory removes the earlier run's figures of every format
     assert main(["run", str(SCENARIOS / "microtube_snb10.yaml"), "--out", str(out),
-                 "--no-gif", "-q", "--set", "time.t_end=0.21"]) == 0
+                 "--overwrite", "--no-gif", "-q", "--set", "time.t_end=0.21"]) == 0
     for stem in figure_stems(out):
         assert written_formats(out, stem) == [".png"], stem
     assert rundata.load(out).n_out == 4

@@ -121,7 +121,7 @@ def test_the_estimate_names_memory_and_the_flags_set_or_lift_the_caps(tmp_path):
         sc.check_limits(s, sc.Limits(max_memory_gb=0.2), "x.yaml", keep_fields=True)
     assert str(err.value) == (
         "x.yaml: (resources): expected a run needing at most 0.2 GB of memory (--max-memory), "
-        "got an estimated 0.342 GB (857 steps, 859 output rows, 3.87e+03 mesh vertices, fields "
+        "got an estimated 0.389 GB (857 steps, 859 output rows, 3.87e+03 mesh vertices, fields "
         "kept for the GIF/VTK); --no-limits lifts the caps")
     code, err, _, _ = _peak_mb("run", SNB10, "--max-memory", "0.2", "--out", str(tmp_path / "o"))
     assert code == 2 and "expected a run needing at most 0.2 GB" in err

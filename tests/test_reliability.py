@@ -54,9 +54,9 @@ def test_nan_in_the_substrate_stops_the_run_and_keeps_its_files(tmp_path, monkey
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
 def test_a_non_finite_node_stops_the_run_before_the_fields(tmp_path, monkeypatch, bad):
-    from cellshape import cells as cellmod, coupling
+    from cellshape import cell_step, coupling
 
-    original = cellmod.node_step
+    original = cell_step.walled_node_step      # the node step of cells that may touch
     calls = {"n": 0}
 
     def poisoned(cell, *args, **kwargs):
@@ -68,7 +68,7 @@ def test_a_non_finite_node_stops_the_run_before_the_fields(tmp_path, monkeypatch
 
     located = []
     locate = coupling.locate
-    monkeypatch.setattr(cellmod, "node_step", poisoned)
+    monkeypatch.setattr(cell_step, "walled_node_step", poisoned)
     monkeypatch.setattr(coupling, "locate", lambda mesh, pts: located.append(np.isfinite(pts).all())
                         or locate(mesh, pts))
     s = scenario.load(ROOT / "scenarios/two_cell_contact.yaml", ["time.t_end=2", "time.dt=0.1", "time.output_every=1"])

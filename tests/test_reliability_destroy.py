@@ -308,7 +308,7 @@ def test_disk_full_while_plot_draws_is_one_line_exit_3_and_the_old_figures_stay(
 
     from cellshape import figures
 
-    def full(fig, path):
+    def full(fig, path, *args, **kwargs):
         raise OSError(errno.ENOSPC, "No space left on device", str(path))
 
     monkeypatch.setattr(figures, "_save", full)        # inherited by the drawing process

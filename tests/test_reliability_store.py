@@ -311,7 +311,7 @@ def test_out_where_the_system_refuses_to_write_exit_3_one_line(reference, tmp_pa
     assert err.count("\n") == 1 and "Permission denied" in err and store.LOCK_FILE in err, err
 
 
-def test_status_and_plot_on_a_monte_carlo_store_are_one_line(reference, tmp_path, capsys):
+def test_status_and_plot_on_a_monte_carlo_store_verify_it(reference, tmp_path, capsys):
     _, ref_out, lines, _ = reference
     copy = tmp_path / "copy"
     shutil.copytree(ref_out, copy)
@@ -319,10 +319,10 @@ def test_status_and_plot_on_a_monte_carlo_store_are_one_line(reference, tmp_path
     out = capsys.readouterr().out
     assert out.count("\n") == 1 and f"slow {SAMPLES}/{SAMPLES}" in out
     assert "seeds checked against root seed 11" in out
-    assert main(["plot", str(copy)]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "is a Monte Carlo store, not a run directory" in err
+    assert main(["plot", str(copy)]) == 0            # its figures, again from its samples
+    assert "phase3_probability.png" in capsys.readouterr().out
     (copy / "samples.jsonl").write_bytes(lines[0] + _flip_phase3(lines[1]) + b"".join(lines[2:]))
-    assert main(["status", str(copy)]) == 3
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "line 2: the checksum does not match" in err
+    for command in ("status", "plot"):
+        assert main([command, str(copy)]) == 3
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "line 2: the checksum does not match" in err
