@@ -1,4 +1,5 @@
 """Sweeps: a Monte Carlo file's `sweep:` grid, one set of samples and one result per point."""
+import gzip
 import json
 from pathlib import Path
 
@@ -74,7 +75,7 @@ def test_a_bad_sweep_is_one_line_at_load(tmp_path, capsys, sweep, key, message):
 def test_a_migration_sweep_gives_a_value_per_point_and_a_grown_sweep_runs_only_new_points(tmp_path):
     out = tmp_path / "out"
     common = dict(base="migration.yaml", samples=2, set_="{time.t_end: 0.3}",
-                  outputs="[csi_min]")
+                  outputs="[csi_min]", extra="keep: [timeseries]\n")
     path = _file(tmp_path, "  cells[0].E_c: [1, 8]", **common)
     assert main(["montecarlo", str(path), "--out", str(out), "--workers", "1", "-q"]) == 0
     first = (out / "samples.jsonl").read_text()
@@ -98,6 +99,9 @@ def test_a_migration_sweep_gives_a_value_per_point_and_a_grown_sweep_runs_only_n
     again = json.loads((rerun / "summary.json").read_text())
     assert again["seed"] == record["seed"]
     assert [c["csi_min"] for c in again["cells"]] == record["outputs"]["csi_min"]
+    kept = out / "timeseries" / "cells[0].E_c=8" / "000001.csv.gz"     # keep: [timeseries]
+    assert gzip.decompress(kept.read_bytes()) == (rerun / "timeseries.csv").read_bytes()
+    assert len(list((out / "timeseries").glob("*/*.csv.gz"))) == 4
 
     path = _file(tmp_path, "  cells[0].E_c: [1, 8, 3]", **common)
     assert main(["montecarlo", str(path), "--out", str(out), "--workers", "1", "-q"]) == 0

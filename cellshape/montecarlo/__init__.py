@@ -23,8 +23,13 @@ The Monte Carlo file (YAML)::
         parameters: {motility.V: {uniform: [6, 15]}}
     outputs: [phase3, phase_durations, max_fallback, transit_complete, hertz_load_max_kpa_um]
     tolerances: [0.1, 0.25, 0.5, 1.0, 2.0]   # P(phase 3) against the tolerance (um)
+    keep: [timeseries]                  # optional: store each sample's timeseries.csv
     sweep:                              # optional: one result per point of the grid
       cells[0].E_c: [1, 3, 8]           # key path -> values; several keys: their grid
+
+``keep: [timeseries]`` stores each finished sample's time series (the bytes of the
+``timeseries.csv`` that ``--rerun VARIANT:INDEX`` would write, gzip-compressed) as
+``timeseries/<variant>/<index>.csv.gz``, written before its record.
 
 A sweep turns each variant into one variant per point of the grid of the swept values
 (named by its values: ``cells[0].E_c=3``, or ``v10: cells[0].E_c=3`` when the file has

@@ -12,7 +12,7 @@ from typing import Sequence
 
 from .. import scenario as sc
 from ..errors import MonteCarloError, OutputError, ScenarioError
-from ..output import jsonable, output_error, write_json_atomic
+from ..output import jsonable, write_atomic, output_error, write_json_atomic
 from ..progress import Progress
 from ..warmup import warm_up
 from .plots import write_plots
@@ -26,7 +26,7 @@ IN_FLIGHT_PER_WORKER = 4
 
 
 def run_sample(scenario_data: dict, seed: int, outputs: Sequence[str],
-               source: str = "<sample>") -> dict:
+               source: str = "<sample>", keep: Sequence[str] = ()) -> dict:
     """Build and run one scenario from plain data; never raises.
 
     scenario_data : explicit scenario data (as `Scenario.to_dict`); seed : the run's seed;
@@ -40,15 +40,33 @@ def run_sample(scenario_data: dict, seed: int, outputs: Sequence[str],
 
         warm_up()    # once a worker process (a no-op after the first sample)
         scenario = sc.from_data(copy.deepcopy(scenario_data), source)
-        summary, _ = run_scenario(scenario, None, seed=seed, gif=False, plots=False,
-                                  progress=False, fields_read=False)
+        summary, record = run_scenario(scenario, None, seed=seed, gif=False, plots=False,
+                                       progress=False, fields_read=False)
         status = summary["status"]
         error = summary.get("reason") if status != "completed" else None
         values = {k: jsonable(_output(summary, k)) for k in outputs}
+        artefacts = {"timeseries": _timeseries_gz(record)} if "timeseries" in keep else {}
     except Exception as err:  # noqa: BLE001 - a failed sample is data, the run goes on
-        status, error, values = "error", f"{type(err).__name__}: {err}", None
+        status, error, values, artefacts = "error", f"{type(err).__name__}: {err}", None, {}
     return {"status": status, "error": error, "outputs": values,
-            "wall_time_s": wallclock.perf_counter() - start}
+            "wall_time_s": wallclock.perf_counter() - start, "artefacts": artefacts}
+
+
+def _timeseries_gz(record) -> bytes:
+    """The run's timeseries.csv (the bytes `cellshape run` writes), gzip-compressed."""
+    import gzip
+
+    from ..output import _csv_line
+
+    text = "".join(_csv_line(row) for row in [record.columns] + record.rows)
+    return gzip.compress(text.encode("utf-8"), mtime=0)
+
+
+def artefact_path(out: Path, variant: str, index: int, kind: str = "timeseries") -> Path:
+    """Where a kept artefact of sample `index` of `variant` is stored in the directory."""
+    from ..output import safe_name
+
+    return Path(out) / kind / safe_name(variant) / f"{int(index):06d}.csv.gz"
 
 
 
@@ -201,7 +219,8 @@ def _execute(mc: MonteCarlo, todo: list, path: Path, workers, scheduler, bar: Pr
         s = mc.sample(v, i)
         key = f"cellshape-mc-{mc.variants[v].fingerprint[:8]}-{v}-{i}"
         future = client.submit(run_sample, s.data, s.seed, list(mc.outputs),
-                               f"{mc.source} [variant {v}, sample {i}]", key=key, pure=False)
+                               f"{mc.source} [variant {v}, sample {i}]", list(mc.keep),
+                               key=key, pure=False)
         meta[future.key] = s
         ac.add(future)
         return True
@@ -227,6 +246,13 @@ def _execute(mc: MonteCarlo, todo: list, path: Path, workers, scheduler, bar: Pr
                           "outputs": None, "wall_time_s": None}
             del future
             if result["status"] != "interrupted":          # an interrupted run is redone
+                for kind, data in (result.get("artefacts") or {}).items():   # before its record
+                    target = artefact_path(path.parent, s.variant, s.index, kind)
+                    try:
+                        target.parent.mkdir(parents=True, exist_ok=True)
+                        write_atomic(target, lambda fh, data=data: fh.write(data))
+                    except OSError as err:
+                        raise output_error(err, target) from None
                 appender.write({"variant": s.variant, "index": s.index, "seed": s.seed,
                                 "definition": mc.variants[s.variant].fingerprint,
                                 "parameters": s.parameters, "status": result["status"],

@@ -36,6 +36,8 @@ GENERAL_OUTPUTS = ("steps", "t_end", "cells", "sources_on", "wound_area_ratio")
 #: Per-cell values of the run summary's ``cells`` entries: recorded as one value per cell.
 CELL_OUTPUTS = ("csi_min", "csi", "area_ratio", "area", "barriers_passed",
                 "differentiation_weight")
+#: Per-sample artefacts a Monte Carlo can store (`keep:`): each sample's time series.
+KEEPABLE = ("timeseries",)
 #: Points of a sweep at most (the grid of every swept key's values, times the variants).
 MAX_POINTS = 1000
 DEFAULT_OUTPUTS = ("phase3", "phase_durations", "max_fallback", "transit_complete",
@@ -114,6 +116,10 @@ class _MonteCarloFile:
         "the mechanisms (default: one variant, base)")
     outputs: list[str] | None = sc._f(None, _nonempty("a non-empty list of output names"),
                                       "run summary keys recorded per sample")
+    keep: list[str] = sc._f([], sc._check("a list of per-sample artefacts to store, of: "
+                                          + ", ".join(KEEPABLE),
+                                          lambda v: all(k in KEEPABLE for k in v)),
+                            "per-sample files stored beside samples.jsonl")
     sweep: dict[str, Any] | None = sc._f(None, _nonempty("a non-empty mapping of key paths "
                                           "to lists of values"),
                                           "scenario key path -> values: one point each (grid)")
@@ -172,6 +178,7 @@ class MonteCarlo:
     outputs: tuple
     tolerances: tuple
     sweep: dict = dataclasses.field(default_factory=dict)   # key path -> values (as given)
+    keep: tuple = ()                    # per-sample artefacts stored (KEEPABLE)
 
     @property
     def fingerprints(self) -> dict[str, str]:
@@ -510,6 +517,7 @@ def from_data(raw: Any, path: Path) -> MonteCarlo:
                             "grid of the swept values)", len(variants))
     return MonteCarlo(name=name, description=f.description, source=source, base=str(base_path),
                       seed=seed, samples=samples, variants=variants, outputs=tuple(outputs),
-                      tolerances=tolerances, sweep=dict(f.sweep or {}))
+                      tolerances=tolerances, sweep=dict(f.sweep or {}),
+                      keep=tuple(dict.fromkeys(f.keep)))
 
 
