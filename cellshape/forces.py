@@ -58,15 +58,20 @@ def substrate_load(cells: list["Cell"], states: list["CellState"], frames: list[
     n = len(cells)
     if n == 0:
         return np.zeros((0, 2)), np.zeros((0, 2))
+    if (near is None or len(near[1]) == 0) and all(st.traction == 0.0 for st in states):
+        for st in states:                          # no traction, no near cell: walls only
+            st.contact_force = 0.0
+            st.penetration = 0.0
+        return _wall_loads(cells, states, frames, channel, E_wall, nu_wall)
     offsets = np.zeros(n + 1, dtype=np.int64)
     np.cumsum([c.n_nodes for c in cells], out=offsets[1:])
     nodes = cells[0].nodes if n == 1 else np.concatenate([c.nodes for c in cells])
     traction = np.array([st.traction for st in states], dtype=float)
     start, index = (np.zeros(n + 1, np.int64), np.zeros(0, np.int64)) if near is None else near
+    exerts = traction != 0.0
     mid, length, normal, force, touch = _segments_and_contacts(
         np.ascontiguousarray(nodes, dtype=float), offsets, traction,
         np.asarray(start, np.int64), np.asarray(index, np.int64), CELL_CONTACT_TOL)
-    exerts = traction != 0.0
     for i in range(n):
         st = states[i]
         st.contact_force = 0.0
@@ -87,7 +92,18 @@ def substrate_load(cells: list["Cell"], states: list["CellState"], frames: list[
             f[seg] = -q * no[seg] * le[seg, None]                       # Eq 7.5
             st.contact_force += q * l_m
             st.penetration = max(st.penetration, d)
+    return _wall_loads(cells, states, frames, channel, E_wall, nu_wall, exerts, offsets,
+                       mid, force)
+
+
+def _wall_loads(cells, states, frames, channel, E_wall, nu_wall, exerts=None, offsets=None,
+                mid=None, force=None):
+    """The points and forces of the cells that exert (`mid`, `force` rows; exerts None:
+    none does), with each cell's wall load (Eq 7.8) first when there is a channel;
+    records the wall loads."""
     if channel is None:
+        if exerts is None or not exerts.any():
+            return np.zeros((0, 2)), np.zeros((0, 2))
         if exerts.all():
             return mid, force
         keep = np.repeat(exerts, np.diff(offsets))
@@ -95,7 +111,6 @@ def substrate_load(cells: list["Cell"], states: list["CellState"], frames: list[
     pts, frc = [], []
     for i, cell in enumerate(cells):
         st = states[i]
-        rows = slice(offsets[i], offsets[i + 1])
         wall = channelmod.wall_forces(channel, cell.nodes, frames[i].equilibrium,
                                       frames[i].centre, cell.E_c, cell.nu_c,
                                       E_wall=E_wall, nu_wall=nu_wall, corner=st.corner)
@@ -103,7 +118,8 @@ def substrate_load(cells: list["Cell"], states: list["CellState"], frames: list[
         st.wall_node_force = wall.node_force
         pts.append(wall.points)
         frc.append(wall.forces)
-        if exerts[i]:
+        if exerts is not None and exerts[i]:
+            rows = slice(offsets[i], offsets[i + 1])
             force[rows][wall.segments] = 0.0      # wall segments push (Eq 7.8), never pull
             pts.append(mid[rows])
             frc.append(force[rows])

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._jit import kernel
 from ._version import __version__
 from .geometry import area_perimeter
 from .errors import OutputError
@@ -223,13 +224,21 @@ def check_output_fields(sim: Simulation) -> None:
     for name, values in quantities:
         if not np.size(values):
             continue
-        high, low = float(np.max(values)), float(np.min(values))   # no |values| copy
-        if not (high <= FIELD_MAX and -low <= FIELD_MAX):          # NaN fails too
+        if not _within(np.ascontiguousarray(values, dtype=float).reshape(-1), FIELD_MAX):
             largest = float(np.max(np.abs(values)))
             raise SimulationError(f"{name} is not finite in float32 at the output (largest "
                                   f"magnitude {largest:.3g}, at most {FIELD_MAX:.3g}): the "
                                   "parameters drive the fields out of range",
                                   sim.step_index, sim.t)
+
+
+@kernel
+def _within(values, bound):
+    """Every value in [-bound, bound] (a NaN is not): one pass, no copy."""
+    for v in values:
+        if not (-bound <= v <= bound):
+            return False
+    return True
 
 
 def after_step(sim: Simulation, rec: Recorder) -> bool:
