@@ -189,10 +189,15 @@ def _pid_alive(pid) -> bool:
 
 def _locked(directory: Path) -> bool:
     """True if a process holds the run lock of `directory` (a live run)."""
+    return lock_held(Path(directory) / LOCK_FILE)
+
+
+def lock_held(lock: Path) -> bool:
+    """True if a process holds an flock on the file `lock` (False when there is none)."""
     import fcntl
 
     try:
-        fd = os.open(directory / LOCK_FILE, os.O_RDONLY | _NOFOLLOW | _CLOEXEC)
+        fd = os.open(lock, os.O_RDONLY | _NOFOLLOW | _CLOEXEC)
     except OSError:
         return False
     try:

@@ -467,21 +467,9 @@ def _lock(out: Path) -> int:
 
 def locked(out: Path) -> bool:
     """True if a `cellshape montecarlo` holds the lock of `out`."""
-    import fcntl
+    from ..output import lock_held
 
-    try:
-        fd = os.open(out / LOCK_FILE, os.O_RDONLY | _NOFOLLOW | _CLOEXEC)
-    except OSError:
-        return False
-    try:
-        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
-    except BlockingIOError:
-        return True
-    except OSError:
-        return False
-    finally:
-        os.close(fd)
-    return False
+    return lock_held(Path(out) / LOCK_FILE)
 
 
 def store_status(directory: str | Path) -> tuple[int, str]:
