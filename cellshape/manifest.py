@@ -68,19 +68,27 @@ def read(directory: str | Path) -> set[str] | None:
     return {name for name in data["entries"] if valid_name(name)}
 
 
-def write(directory: str | Path, names) -> None:
-    """Replace the manifest of `directory` by `names` (temporary file, fsync, rename; a
-    symlink at either name is replaced, never followed)."""
-    directory = Path(directory)
-    entries = sorted({n for n in names if valid_name(n)})
-    text = json.dumps({"kind": KIND, "entries": entries}, indent=1) + "\n"
-    path, tmp = directory / MANIFEST, directory / (MANIFEST + ".tmp")
-    with contextlib.suppress(FileNotFoundError):
-        os.unlink(tmp)
+def create_new(path: Path) -> int:
+    """A fresh regular file at `path` for writing (fd): an old file or a symlink planted
+    there is removed, never followed (O_CREAT | O_EXCL | O_NOFOLLOW)."""
     try:
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW | _CLOEXEC, 0o644)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(text.encode("utf-8"))
+        os.unlink(path)
+    except FileNotFoundError:
+        pass
+    return os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW | _CLOEXEC, 0o644)
+
+
+def write_atomic(path: Path, write) -> None:
+    """Call ``write(binary file)`` on a temporary file next to `path`, fsync, rename into place.
+
+    A reader (or a crash) sees the old file or the whole new one, never a part; a symlink
+    at `path` is replaced, not followed.
+    """
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        with os.fdopen(create_new(tmp), "wb") as fh:
+            write(fh)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -88,6 +96,15 @@ def write(directory: str | Path, names) -> None:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def write(directory: str | Path, names) -> None:
+    """Replace the manifest of `directory` by `names` (temporary file, fsync, rename; a
+    symlink at either name is replaced, never followed)."""
+    directory = Path(directory)
+    entries = sorted({n for n in names if valid_name(n)})
+    text = json.dumps({"kind": KIND, "entries": entries}, indent=1) + "\n"
+    write_atomic(directory / MANIFEST, lambda fh: fh.write(text.encode("utf-8")))
 
 
 def add(directory: str | Path, names) -> None:

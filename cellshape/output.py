@@ -44,6 +44,7 @@ import numpy as np
 
 from ._version import __version__
 from . import manifest
+from .manifest import create_new, write_atomic  # noqa: F401 (used here and re-exported)
 from .errors import OutputConflictError, OutputError
 
 log = logging.getLogger(__name__)
@@ -101,36 +102,6 @@ def safe_name(name: str) -> str:
     text = re.sub(r"[/\\\x00-\x1f\x7f]", "_", str(name)).lstrip(".")[:120]
     raw = text.encode("utf-8", "replace")[:NAME_MAX_BYTES]
     return raw.decode("utf-8", "ignore") or "run"
-
-
-def create_new(path: Path) -> int:
-    """A fresh regular file at `path` for writing (fd): an old file or a symlink planted
-    there is removed, never followed (O_CREAT | O_EXCL | O_NOFOLLOW)."""
-    try:
-        os.unlink(path)
-    except FileNotFoundError:
-        pass
-    return os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW | _CLOEXEC, 0o644)
-
-
-def write_atomic(path: Path, write) -> None:
-    """Call ``write(binary file)`` on a temporary file next to `path`, fsync, rename into place.
-
-    A reader (or a crash) sees the old file or the whole new one, never a part; a symlink
-    at `path` is replaced, not followed.
-    """
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        with os.fdopen(create_new(tmp), "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
 
 
 def write_json_atomic(path: Path, data: dict) -> None:
