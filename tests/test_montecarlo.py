@@ -25,23 +25,12 @@ from cellshape import montecarlo as mcmod
 from cellshape.cli import main
 from cellshape.errors import OutputError
 from cellshape.scenario import ScenarioError
+from tiny_channel import tiny_channel
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"
 
-BASE = {
-    "name": "tiny_channel",
-    "time": {"dt": 0.1, "t_end": 8.0},
-    "domain": {"width": 64, "height": 30},
-    "mesh": {"h": 6},
-    "signal": {"D": 200, "sources": [{"x": 60, "y": 15, "k": 2.5}]},
-    "motility": {"mechanism": "velocity", "V": 6},
-    "cell_defaults": {"n_nodes": 16},
-    "cells": [{"centre": [8, 15], "shape": {"kind": "circle", "R": 5}}],
-    "channel": {"x_start": 14, "y_axis": 15, "lc_width": 12, "snb_width": 7, "snb_length": 4,
-                "lc_length_before": 4, "lc_length_after": 12},
-    "phases": {"tolerance": 0.25},
-}
+BASE = tiny_channel()
 SAMPLES = 8
 MC = {
     "name": "tiny_mc",

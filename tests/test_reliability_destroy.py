@@ -21,6 +21,7 @@ import pytest
 
 from cellshape.cli import main
 from cellshape.output import read_timeseries
+from tiny_channel import tiny_channel
 
 ROOT = Path(__file__).parent.parent
 TWO_CELLS = str(ROOT / "scenarios/two_cell_contact.yaml")
@@ -323,19 +324,7 @@ def test_disk_full_while_plot_draws_is_one_line_exit_3_and_the_old_figures_stay(
 
 
 # ------------------------------------------------------------------ montecarlo: signals
-TINY_BASE = {
-    "name": "tiny_channel",
-    "time": {"dt": 0.1, "t_end": 8.0},
-    "domain": {"width": 64, "height": 30},
-    "mesh": {"h": 6},
-    "signal": {"D": 200, "sources": [{"x": 60, "y": 15, "k": 2.5}]},
-    "motility": {"mechanism": "velocity", "V": 6},
-    "cell_defaults": {"n_nodes": 16},
-    "cells": [{"centre": [8, 15], "shape": {"kind": "circle", "R": 5}}],
-    "channel": {"x_start": 14, "y_axis": 15, "lc_width": 12, "snb_width": 7, "snb_length": 4,
-                "lc_length_before": 4, "lc_length_after": 12},
-    "phases": {"tolerance": 0.25},
-}
+TINY_BASE = tiny_channel()
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])

@@ -26,20 +26,9 @@ import yaml
 from cellshape import montecarlo as mcmod
 from cellshape.cli import main
 from cellshape.montecarlo import store
+from tiny_channel import tiny_channel
 
-BASE = {
-    "name": "tiny_channel",
-    "time": {"dt": 0.1, "t_end": 8.0},
-    "domain": {"width": 64, "height": 30},
-    "mesh": {"h": 6},
-    "signal": {"D": 200, "sources": [{"x": 60, "y": 15, "k": 2.5}]},
-    "motility": {"mechanism": "velocity", "V": 6},
-    "cell_defaults": {"n_nodes": 16},
-    "cells": [{"centre": [8, 15], "shape": {"kind": "circle", "R": 5}}],
-    "channel": {"x_start": 14, "y_axis": 15, "lc_width": 12, "snb_width": 7, "snb_length": 4,
-                "lc_length_before": 4, "lc_length_after": 12},
-    "phases": {"tolerance": 0.18},      # max fallbacks 0.11-0.22 um: P(phase 3) = 1/3
-}
+BASE = tiny_channel(0.18)      # max fallbacks 0.11-0.22 um: P(phase 3) = 1/3
 SAMPLES = 3
 MC = {
     "name": "tiny_store",
