@@ -296,11 +296,8 @@ def _cmd_montecarlo(args) -> int:
     mc = montecarlo.load(args.mc)
     variants = None
     if args.variants is not None:
-        variants = [v.strip() for v in args.variants.split(",") if v.strip()]
-        for v in variants:
-            if v not in mc.variants and v not in {x.group for x in mc.variants.values()}:
-                raise ScenarioError("--variants", v, f"a variant of {args.mc} (one of "
-                                    f"{', '.join(dict.fromkeys(x.group or x.name for x in mc.variants.values()))})")
+        variants = mc.select([v.strip() for v in args.variants.split(",") if v.strip()],
+                             "--variants")
     if args.samples is not None and args.samples < 1:
         raise ScenarioError("--samples", "", "an integer >= 1", args.samples)
     if args.workers is not None and args.workers < 1:

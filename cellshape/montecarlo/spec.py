@@ -199,9 +199,10 @@ class MonteCarlo:
         data["seed"] = seed
         return Sample(variant, int(index), seed, drawn, data)
 
-    def select(self, names: Sequence[str] | None) -> list[str]:
+    def select(self, names: Sequence[str] | None, option: str = "variants") -> list[str]:
         """The variants (sweep points) `names` asks for: all by default; a name of the
-        file's variants selects every point of it."""
+        file's variants selects every point of it.  An unknown name is a ScenarioError
+        naming `option` (the argument or command-line option that gave it)."""
         if names is None:
             return list(self.variants)
         groups = {}
@@ -211,8 +212,8 @@ class MonteCarlo:
         for name in names:
             chosen = [name] if name in self.variants else groups.get(name)
             if not chosen:
-                raise ScenarioError(self.source, "variants", "a variant of the file (one of "
-                                    f"{', '.join(groups)})", name)
+                raise ScenarioError(option, name, f"a variant of {self.source} (one of "
+                                    f"{', '.join(groups)})")
             out += [c for c in chosen if c not in out]
         return out
 
