@@ -365,6 +365,40 @@ def _rerun(args) -> int:
     return 0 if r.status == "completed" else 1
 
 
+def _cmd_calibrate(args) -> int:
+    import signal
+
+    from . import calibration
+
+    calibration.require_pyabc()          # before the file: a missing extra is one line
+    cal = calibration.load(args.file)
+    if args.workers is not None and args.workers < 1:
+        raise ScenarioError("--workers", "", "an integer >= 1", args.workers)
+    figure_options = _figure_options(args)
+    if not args.verbose:
+        import distributed  # noqa: F401 - importing it sets its loggers up; quieten them after
+
+        logging.getLogger("distributed").setLevel(logging.ERROR)
+    from .output import safe_name
+
+    out = args.out or f"results/{safe_name(cal.name)}"
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    try:
+        summary = calibration.run(cal, out, workers=args.workers, scheduler=args.scheduler,
+                                  progress=not args.quiet, plots=not args.no_plots,
+                                  figure_options=figure_options)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    for line in calibration.describe(summary):
+        print(line)
+    print(f"results in {out}/")
+    return 0
+
+
 def _cmd_sensitivity(args) -> int:
     import signal
 
@@ -564,6 +598,21 @@ def build_parser() -> argparse.ArgumentParser:
     _add_figure_args(p, shapes_at=False)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=_cmd_sensitivity)
+
+    p = sub.add_parser("calibrate", help="infer parameters from observed transits by "
+                       "ABC-SMC (pyABC) on Dask; needs the extra .[calibrate]")
+    p.add_argument("file", help="calibration YAML file (base, priors, observed data, budget)")
+    p.add_argument("--out", help="output directory (default results/<name>); re-running "
+                   "resumes from its history")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int,
+                       help="worker processes of a local Dask cluster (default: CPU count)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="address of an existing Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--no-plots", action="store_true", help="do not write the figures")
+    _add_figure_args(p, shapes_at=False)
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=_cmd_calibrate)
 
     p = sub.add_parser("validate", help="run a verification or validation study")
     p.add_argument("what", choices=["fe-convergence"],

@@ -158,3 +158,24 @@ def _number(source: str, where: str, column: str, text: str) -> float | None:
         raise ScenarioError(source, f"{where}, column {column}", "a duration in min (a "
                             "number >= 0) or blank", text)
     return value
+
+
+def write(path: str | Path, rows: list[dict], metadata: dict | None = None) -> None:
+    """Write transits (dicts with the columns above; NaN or None for blank) as an
+    observed-transit CSV file, with ``# key: value`` metadata lines first."""
+    columns = ["group", *REQUIRED, "transit_min", "barrier"]
+    present = [c for c in columns if any(c in r for r in rows)]
+    lines = [f"# {k}: {v}" for k, v in (metadata or {}).items()]
+    lines.append(",".join(present))
+    for r in rows:
+        cells = []
+        for c in present:
+            v = r.get(c)
+            blank = v is None or (isinstance(v, float) and not math.isfinite(v))
+            cells.append("" if blank else str(int(v)) if c in ("phase3", "barrier")
+                         else f"{v:.6g}" if isinstance(v, float) else str(v))
+        lines.append(",".join(cells))
+    target = Path(path)
+    tmp = target.with_name(target.name + ".tmp")
+    tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    tmp.replace(target)
