@@ -293,7 +293,9 @@ def _cmd_montecarlo(args) -> int:
 
     if args.rerun is not None:
         return _rerun(args)
-    mc = montecarlo.load(args.mc)
+    mc = montecarlo.load(args.mc, observed=args.observed is None)
+    if args.observed is not None:
+        mc = mc.with_observed(args.observed)          # instead of the file's `observed`
     variants = None
     if args.variants is not None:
         variants = mc.select([v.strip() for v in args.variants.split(",") if v.strip()],
@@ -333,6 +335,11 @@ def _cmd_montecarlo(args) -> int:
                      f"{lo:.3f}-{hi:.3f}, n = {entry['n']}; tolerance {tol})")
         line += f", {entry['failures']} failed"
         print(line)
+    if summary.get("observed"):
+        from .montecarlo.summary import observed_lines
+
+        for line in observed_lines(summary["observed"]):
+            print(line)
     print(f"results in {out}/")
     return 0
 
@@ -540,6 +547,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="address of an existing Dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--variants", help="comma-separated variants to run (default: all)")
     p.add_argument("--no-plots", action="store_true", help="do not write the figures")
+    p.add_argument("--observed", metavar="CSV",
+                   help="CSV file of observed transits to compare the variants with (instead "
+                        "of the file's `observed`; docs/howto/montecarlo.md)")
     p.add_argument("--repair", action="store_true",
                    help="drop the bad records of DIR's samples.jsonl (damaged, changed, "
                         "duplicated, of a wrong seed) and run their samples again")

@@ -35,6 +35,20 @@ def durations_of(names):
     return out
 
 
+def with_observed(summary, names):
+    """The summary with an observed table (`summary.observed_table`'s keys the figure
+    reads): a group for the first variant, and one matching no variant."""
+    groups = {g: {"n": 30, "n_phase3": 9, "p_phase3": 0.3, "wilson_95": [0.17, 0.48]}
+              for g in (names[0], "MDA-MB-231 cells")}
+    return {**summary, "observed": {"name": "mak2013_transits.csv", "groups": groups}}
+
+
+def observed_durations_of(names):
+    rng = np.random.default_rng(6)
+    return {g: {ph: list(rng.gamma(3.0, 2.5, 30)) for ph in "1234"}
+            for g in (names[0], "MDA-MB-231 cells")}
+
+
 def drawn_ticklabels(axis):
     """The tick labels `axis` draws (both sides; `texts` drops the invisible ones): those
     of the ticks inside its view interval, as matplotlib keeps labels of the locator's
@@ -89,21 +103,25 @@ def inside(box, fig):
 
 
 @pytest.mark.parametrize("n_variants", [2, 8, 10])
-@pytest.mark.parametrize("draw", ["phase3", "phase3_experiment", "durations", "tolerance"])
+@pytest.mark.parametrize("draw", ["phase3", "phase3_observed", "durations",
+                                  "durations_observed", "tolerance"])
 def test_monte_carlo_plots_keep_every_text_apart(draw, n_variants):
     names = (NAMES + ["control", "a rather long variant name"])[:n_variants]
     summary = summary_of(names)
     fig = {"phase3": lambda: plots.phase3_figure(summary),
-           "phase3_experiment": lambda: plots.phase3_figure(
-               summary, {"p": 0.4, "error": 0.1, "label": "Mak et al. 2013",
-                         "source": "experiment (Mak et al. 2013, data file)"}),
+           "phase3_observed": lambda: plots.phase3_figure(with_observed(summary, names)),
            "durations": lambda: plots.durations_figure(durations_of(names), "durations"),
+           "durations_observed": lambda: plots.durations_figure(
+               durations_of(names), "durations", observed_durations_of(names),
+               "mak2013_transits.csv"),
            "tolerance": lambda: plots.tolerance_figure(summary)}[draw]()
     items = texts(fig)
     ticks = [i for i in items if i[0] == "tick"]
     n_labels = [i for i in items if i[1].startswith("n = ") or "(n = " in i[1]]
-    # one n-label per variant (per panel of the durations), so the check is not vacuous
-    assert len(n_labels) == n_variants * (4 if draw == "durations" else 1), [i[1] for i in n_labels]
+    # one n-label per row (per panel of the durations), so the check is not vacuous
+    rows = n_variants + (2 if draw.endswith("_observed") else 0)
+    assert len(n_labels) == rows * (4 if draw.startswith("durations") else 1), \
+        [i[1] for i in n_labels]
     assert len(ticks) >= n_variants
     assert not overlapping(ticks), overlapping(ticks)
     assert not overlapping(n_labels), overlapping(n_labels)
@@ -125,6 +143,20 @@ def test_the_experiment_note_is_off_the_bars():
     note = [t for t in texts(fig) if "no data file" in t[1]]
     assert len(note) == 1
     assert not note[0][2].overlaps(fig.axes[0].get_window_extent(renderer))
+
+
+def test_observed_rows_sit_below_their_variant_with_the_file_in_the_legend():
+    fig = plots.phase3_figure(with_observed(summary_of(NAMES[:3]), NAMES[:3]))
+    labels = [t.get_text() for t in fig.axes[0].get_yticklabels()]
+    assert labels == [NAMES[0], f"{NAMES[0]} (observed)", NAMES[1], NAMES[2],
+                      "MDA-MB-231 cells (observed)"]
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert legend == ["model (95% Wilson interval)", "observed (mak2013_transits.csv)"]
+    assert not [t for t in texts(fig) if "no data file" in t[1]]
+    fig = plots.durations_figure(durations_of(NAMES[:3]), "d", observed_durations_of(NAMES[:3]),
+                                 "mak2013_transits.csv")
+    labels = [t.get_text() for t in fig.axes[0].get_yticklabels()]
+    assert labels[:2] == [NAMES[0], f"{NAMES[0]} (observed)"] and len(labels) == 5
 
 
 def test_monte_carlo_plots_are_written_in_every_format(tmp_path):

@@ -129,7 +129,7 @@ def _open_client(workers: int | None, scheduler: str | None):
 def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
         workers: int | None = None, scheduler: str | None = None,
         variants: Sequence[str] | None = None, progress: bool | None = None,
-        plots: bool = True, experiment: dict | None = None, repair: bool = False,
+        plots: bool = True, repair: bool = False,
         figure_options=None) -> dict:
     """Run (or resume) the Monte Carlo `mc` on Dask, streaming samples to `out_dir`.
 
@@ -141,7 +141,8 @@ def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
     skipped; a bad record stops the run (`OutputError`) unless ``repair``: then the bad
     records are dropped and their samples run again.  Writes summary.json (and plots,
     in the formats and dpi of `figure_options`, a `figures.FigureOptions`; default png)
-    from every sample in the file, and returns the summary; when interrupted, the
+    from every sample in the file (with the table of ``mc.observed`` against the
+    variants, `summary.observed_table`), and returns the summary; when interrupted, the
     summary.json only (the local workers killed), then raises KeyboardInterrupt.
     """
     out = Path(out_dir)
@@ -184,8 +185,7 @@ def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
         try:
             write_json_atomic(out / SUMMARY_FILE, {"kind": MC_KIND, **summary})
             if plots and not interrupted:      # seconds of drawing: a re-run draws them
-                write_plots(mc, summary, out, n, experiment=experiment,
-                            options=figure_options)
+                write_plots(mc, summary, out, n, options=figure_options)
         except OSError as err:
             raise output_error(err) from None
     finally:

@@ -158,3 +158,19 @@ def _number(source: str, where: str, column: str, text: str) -> float | None:
         raise ScenarioError(source, f"{where}, column {column}", "a duration in min (a "
                             "number >= 0) or blank", text)
     return value
+
+
+def matches(observed: Observed, variants) -> dict[str, list[str]]:
+    """{group: the variants it is compared with}: a file without a ``group`` column (one
+    group, `NO_GROUP`) with every variant of `variants` (names, in order); a group with
+    the variant of its name ([] when there is none)."""
+    names = list(variants)
+    if not observed.has_groups:
+        return {NO_GROUP: names}
+    return {g: [g] if g in names else [] for g in observed.groups()}
+
+
+def durations(transits) -> dict[str, list[float]]:
+    """{phase: the durations (min) of `transits` where that phase occurred and was timed}."""
+    return {ph: [t.durations[ph] for t in transits if t.durations[ph] is not None]
+            for ph in PHASES}

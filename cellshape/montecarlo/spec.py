@@ -24,6 +24,7 @@ from .. import scenario as sc
 from .. import keypath, shipped, yamlfile
 from ..errors import ScenarioError
 from ..scenario import Scenario
+from . import observed as observed_csv
 from .distributions import Distribution
 
 FORMAT = 1
@@ -126,6 +127,8 @@ class _MonteCarloFile:
     tolerances: list[float] = sc._f(list(DEFAULT_TOLERANCES), sc._check(
         "a non-empty list of tolerances >= 0 (um)", lambda v: len(v) > 0 and min(v) >= 0),
         "fall-back tolerances of the P(phase 3) curve (um)")
+    observed: str | None = sc._f(None, None, "a CSV file of observed transits, relative to "
+                                 "this file (compared with the variants; not in the fingerprints)")
 
 
 # The builder names a mapping of the wrong type by its class: "a mapping of variant keys".
@@ -179,11 +182,18 @@ class MonteCarlo:
     tolerances: tuple
     sweep: dict = dataclasses.field(default_factory=dict)   # key path -> values (as given)
     keep: tuple = ()                    # per-sample artefacts stored (KEEPABLE)
+    observed: observed_csv.Observed | None = None   # transits to compare with (no fingerprint)
 
     @property
     def fingerprints(self) -> dict[str, str]:
         """{variant name: definition fingerprint}: what a samples file of this file holds."""
         return {name: v.fingerprint for name, v in self.variants.items()}
+
+    def with_observed(self, path: str | Path | None) -> MonteCarlo:
+        """The same Monte Carlo compared with the observed transits of the CSV file `path`
+        (`observed.read`; None: with none).  The variants and their fingerprints are kept."""
+        return dataclasses.replace(self, observed=None if path is None
+                                   else observed_csv.read(path))
 
     def sample(self, variant: str, index: int) -> Sample:
         """Sample `index` of `variant`: its seed, drawn parameters and scenario data."""
@@ -424,23 +434,26 @@ def _load_base(path: Path, source: str) -> Scenario:
     return sc.from_data(raw, str(path))       # errors name the base file and its key
 
 
-def load(path: str | Path) -> MonteCarlo:
+def load(path: str | Path, *, observed: bool = True) -> MonteCarlo:
     """Read and check a Monte Carlo file; build one scenario per variant to check it.
 
     `path` may also be the name of a shipped file (``mak2013_snb10``) when no such file
-    exists (:mod:`cellshape.shipped`).
+    exists (:mod:`cellshape.shipped`).  The file's ``observed`` CSV file is read too
+    unless `observed` is False (then `MonteCarlo.observed` is None).
     """
     path = shipped.resolve(path)
-    return from_data(yamlfile.read(path), path)
+    return from_data(yamlfile.read(path), path, observed=observed)
 
 
-def from_data(raw: Any, path: Path) -> MonteCarlo:
-    """As `load`, from the file's plain data (`path` names it and anchors ``base``)."""
+def from_data(raw: Any, path: Path, *, observed: bool = True) -> MonteCarlo:
+    """As `load`, from the file's plain data (`path` names it and anchors ``base`` and
+    ``observed``)."""
     path = Path(path)
     source = str(path)
     if not isinstance(raw, dict):
         raise ScenarioError(source, "(top level)", "a YAML mapping of Monte Carlo keys", raw)
     f = sc._Builder(source).build(_MonteCarloFile, raw)
+    obs = _observed(f.observed, path, source) if observed else None    # a bad CSV: at once
     name = path.stem if f.name is None else f.name
     seed = f.seed
     if f.samples is None:
@@ -519,6 +532,18 @@ def from_data(raw: Any, path: Path) -> MonteCarlo:
     return MonteCarlo(name=name, description=f.description, source=source, base=str(base_path),
                       seed=seed, samples=samples, variants=variants, outputs=tuple(outputs),
                       tolerances=tolerances, sweep=dict(f.sweep or {}),
-                      keep=tuple(dict.fromkeys(f.keep)))
+                      keep=tuple(dict.fromkeys(f.keep)),
+                      observed=obs)
+
+
+def _observed(value: str | None, path: Path, source: str) -> observed_csv.Observed | None:
+    """The ``observed`` CSV file (relative to the Monte Carlo file at `path`), read."""
+    if value is None:
+        return None
+    csv_path = path.parent / value
+    if not csv_path.is_file():
+        raise ScenarioError(source, "observed", f"an existing CSV file of observed transits "
+                            f"({csv_path} not found)", value)
+    return observed_csv.read(csv_path)
 
 

@@ -1,11 +1,14 @@
-"""Per-variant summaries of the recorded samples: P(phase 3), its error, statistics."""
+"""Per-variant summaries of the recorded samples: P(phase 3), its error, statistics; and
+the model against observed transits (`observed_table`)."""
 from __future__ import annotations
 
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable, Sequence
 
 import numpy as np
 
 from ..stats import mc_error, wilson_interval
+from . import observed as observed_csv
 
 if TYPE_CHECKING:
     from .spec import MonteCarlo
@@ -43,6 +46,12 @@ def _durations(ok: list[dict]) -> tuple[list[dict], str]:
     if ok and all("transit_complete" in r["outputs"] for r in ok):
         return [r for r in ok if r["outputs"]["transit_complete"]], "completed transits"
     return ok, "all completed runs"
+
+
+def duration_values(chosen: list[dict]) -> dict[str, list[float]]:
+    """{phase: the durations (min) of the samples `chosen` (`_durations`) where it occurred}."""
+    return {ph: [d for d in ((r["outputs"]["phase_durations"] or {}).get(ph) for r in chosen)
+                 if d is not None] for ph in ("1", "2", "3", "4")}
 
 
 def _per_barrier(ok: list[dict]) -> list[dict]:
@@ -141,6 +150,14 @@ def summarise(mc: MonteCarlo, records: Iterable[dict], samples: int | None = Non
         entry["wall_time_s"] = {"total": float(sum(wall)),
                                 "mean": float(np.mean(wall)) if wall else None}
         out["variants"][name] = entry
+    if mc.observed is not None:
+        durations = {}
+        for name, recs in grouped.items():
+            ok = [r for r in recs if _ok(r)]
+            if ok and "phase_durations" in mc.outputs:
+                durations[name] = duration_values(_durations(ok)[0])
+        out["observed"] = observed_table(mc.observed, out["variants"], durations,
+                                         set(mc.variants))
     if mc.sweep:
         out["sweep"] = {"keys": list(mc.sweep), "values": {k: list(v) for k, v in mc.sweep.items()},
                         "groups": list(dict.fromkeys(v.group for v in mc.variants.values()))}
@@ -151,3 +168,115 @@ def _number(v) -> bool:
     return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
 
 
+
+
+# ---------------------------------------------------------------------------------------
+# The model against observed transits
+
+def _quartiles(values: Sequence[float]) -> dict:
+    """n, median and quartiles (min) of durations; None where there are none."""
+    if not values:
+        return {"n": 0, "median_min": None, "q1_min": None, "q3_min": None}
+    q1, med, q3 = np.percentile(np.asarray(values, float), [25, 50, 75])
+    return {"n": len(values), "median_min": float(med), "q1_min": float(q1),
+            "q3_min": float(q3)}
+
+
+def _proportion(k: int, n: int) -> dict:
+    lo, hi = wilson_interval(k, n) if n else (None, None)
+    return {"n": n, "n_phase3": k, "p_phase3": k / n if n else None, "wilson_95": [lo, hi]}
+
+
+def _comparison(obs: dict, obs_durations: dict, entry: dict, sim_durations: dict | None) -> dict:
+    """One group against one variant's summary `entry`: P(phase 3) (Fisher's exact test of
+    the 2 x 2 table) and each phase's durations (two-sample Kolmogorov-Smirnov test)."""
+    from scipy.stats import fisher_exact, ks_2samp
+
+    out: dict[str, Any] = {"tolerance_um": entry.get("tolerance")}
+    if entry.get("p_phase3") is not None:
+        n = entry["n"]
+        k = round(entry["p_phase3"] * n)
+        out.update(_proportion(k, n))
+        table = [[obs["n_phase3"], obs["n"] - obs["n_phase3"]], [k, n - k]]
+        odds, p_value = fisher_exact(table)
+        out["fisher_exact"] = {"odds_ratio": float(odds), "p_value": float(p_value)}
+    else:
+        out.update({"n": entry.get("n"), "n_phase3": None, "p_phase3": None,
+                    "wilson_95": [None, None], "fisher_exact": None})
+    if sim_durations is not None:
+        out["phase_durations_over"] = entry.get("phase_durations_over")
+        phases = {}
+        for ph, observed in obs_durations.items():
+            simulated = sim_durations[ph]
+            row = _quartiles(simulated)
+            if len(observed) >= 2 and len(simulated) >= 2:
+                ks = ks_2samp(observed, simulated)
+                row["ks_2samp"] = {"statistic": float(ks.statistic), "p_value": float(ks.pvalue)}
+            else:
+                row["ks_2samp"] = None
+            phases[ph] = row
+        out["phase_durations"] = phases
+    return out
+
+
+def observed_table(observed, variants: dict, durations: dict, defined: set) -> dict:
+    """The model against the observed transits (`observed.Observed`), per group.
+
+    variants : the summary's per-variant entries; durations : {variant: {phase: [min]}} of
+    the samples its phase-duration statistics are over (`duration_values`); defined : the
+    file's variant names (a group named after one that has no samples says so).  A group
+    is compared with the variants `observed.matches` gives it (among those summarised).
+    """
+    out = {"file": str(Path(observed.path).resolve()), "name": Path(observed.path).name,
+           "metadata": dict(observed.metadata), "has_groups": observed.has_groups, "groups": {}}
+    matched = observed_csv.matches(observed, variants)
+    for group, transits in observed.groups().items():
+        n = len(transits)
+        obs = _proportion(sum(t.phase3 for t in transits), n)
+        obs_durations = observed_csv.durations(transits)
+        row: dict[str, Any] = {**obs, "phase_durations": {ph: _quartiles(v) for ph, v in
+                                                           obs_durations.items()}}
+        names = matched.get(group, [])
+        row["note"] = (None if names else "a variant of that name without samples in this "
+                       "run" if group in defined else "no variant of that name")
+        row["compared_with"] = {v: _comparison(obs, obs_durations, variants[v], durations.get(v))
+                                for v in names}
+        out["groups"][group] = row
+    return out
+
+
+def observed_lines(table: dict) -> list[str]:
+    """One terminal line per (group, variant) of an `observed_table` (or per group alone)."""
+
+    def p_text(d):
+        if d.get("p_phase3") is None:
+            return "-"
+        lo, hi = d["wilson_95"]
+        return f"{d['p_phase3']:.2f} [{lo:.2f}, {hi:.2f}]"
+
+    lines = []
+    tolerance = table["metadata"].get("tolerance_um")
+    for group, row in table["groups"].items():
+        head = f"observed {group} (n = {row['n']}): P(phase 3) = {p_text(row)}"
+        if not row["compared_with"]:
+            lines.append(f"{head}; {row['note']}")
+        for variant, c in row["compared_with"].items():
+            line = f"{head} vs model {variant} {p_text(c)} (n = {c['n']})"
+            if c.get("fisher_exact"):
+                line += f"; Fisher p = {c['fisher_exact']['p_value']:.2g}"
+            ks = [(ph, d["ks_2samp"]) for ph, d in (c.get("phase_durations") or {}).items()]
+            if ks:
+                line += "; KS p phases 1-4 = " + ", ".join(
+                    "-" if k is None else f"{k['p_value']:.2g}" for _, k in ks)
+            if tolerance is not None and c["tolerance_um"] is not None \
+                    and _differs(tolerance, c["tolerance_um"]):
+                line += f" (tolerance: file {tolerance} um, model {c['tolerance_um']:g} um)"
+            lines.append(line)
+    return lines
+
+
+def _differs(text: str, value: float) -> bool:
+    try:
+        return abs(float(text) - value) > 1e-12
+    except ValueError:
+        return True
