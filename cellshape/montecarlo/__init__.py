@@ -26,6 +26,16 @@ The Monte Carlo file (YAML)::
     keep: [timeseries]                  # optional: store each sample's timeseries.csv
     sweep:                              # optional: one result per point of the grid
       cells[0].E_c: [1, 3, 8]           # key path -> values; several keys: their grid
+    observed: transits.csv              # optional: observed transits, relative to this file
+
+``observed`` names a CSV file of observed transits (`observed`: one row per cell, the
+phase durations in min, an optional ``group``), read and checked when the file is loaded
+(``--observed`` of `cellshape montecarlo` overrides it).  It is not part of the variants'
+fingerprints, so a store made without it resumes with it.  A group is compared with the
+variant of its name, a file without groups with every variant: ``summary.json``'s
+``observed`` table (`summary.observed_table`: P(phase 3) with 95% Wilson intervals and
+Fisher's exact test, per phase the median, quartiles and a two-sample Kolmogorov-Smirnov
+test), and grey hatched bars and boxes in the figures.
 
 ``keep: [timeseries]`` stores each finished sample's time series (the bytes of the
 ``timeseries.csv`` that ``--rerun VARIANT:INDEX`` would write, gzip-compressed) as
@@ -83,7 +93,8 @@ Results (in the output directory):
   statistics of the phase durations and other outputs, failures.
 * ``phase3_probability.png`` (Fig 7.14), ``phase_durations.png`` (Fig 7.15),
   ``phase3_tolerance.png`` (the sensitivity of P(phase 3) to the tolerance); one row or
-  panel per variant; with ``--format`` also (or instead) as svg and pdf.
+  panel per variant (and per observed group); with ``--format`` also (or instead) as svg
+  and pdf.
 
 The work is a module-level function of plain data, `run_sample`, so it runs on any Dask
 worker that can import cellshape.  Units: um, min.
