@@ -16,12 +16,12 @@ from pathlib import Path
 import pytest
 import yaml
 from scipy.stats import fisher_exact, ks_2samp
+from tiny_channel import tiny_channel
 
 from cellshape.cli import main
 from cellshape.errors import ScenarioError
 from cellshape.montecarlo import load, observed
 from cellshape.stats import wilson_interval
-from tiny_channel import tiny_channel
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLES = 5
@@ -62,14 +62,15 @@ def store(tmp_path_factory):
 # The reader's errors: one line naming the file, the row and the column (exit 2)
 
 BAD = {
-    "non-numeric duration": (HEADER, ["slow,1,2.0,abc,0.4,1.0,4.9"], "row 1 (line 3), column "
-                             "phase2_min: expected a duration in min (a number >= 0) or blank"),
+    "non-numeric duration": (HEADER, ["slow,1,2.0,abc,0.4,1.0,4.9"],
+                             ("row 1 (line 3), column phase2_min: expected a duration in min "
+                              "(a number >= 0) or blank")),
     "phase3 of 2": (HEADER, ["slow,0,2.0,1.0,,1.0,4.0", "slow,2,2.0,1.0,,1.0,4.0"],
                     "row 2 (line 4), column phase3: expected 0 or 1"),
     "missing column": ("group,phase3,phase1_min,phase2_min,phase4_min\n", ["slow,0,1,1,1"],
                        "line 2 (header): expected a column 'phase3_min'"),
-    "wrong field count": (HEADER, ["slow,0,2.0,1.0,,1.0"], "row 1 (line 3): expected 7 fields "
-                          "(the header's), got 6"),
+    "wrong field count": (HEADER, ["slow,0,2.0,1.0,,1.0"],
+                          "row 1 (line 3): expected 7 fields (the header's), got 6"),
 }
 
 
@@ -84,7 +85,7 @@ def test_a_bad_csv_is_one_line_naming_file_row_and_column(tmp_path, case):
     result = subprocess.run([sys.executable, "-m", "cellshape", "montecarlo", str(mc),
                              "--observed", str(bad), "--out", str(tmp_path / "out")],
                             cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
-                            capture_output=True, text=True, timeout=120)
+                            capture_output=True, text=True, timeout=120, check=False)
     assert result.returncode == 2, result.stderr
     assert result.stderr.splitlines() == [f"cellshape: error: {err.value}"]
     assert result.stdout == "" and not (tmp_path / "out").exists()
@@ -197,7 +198,7 @@ def test_plot_redraws_with_the_recorded_file_and_without_it_when_gone(store, cap
     csv.unlink()
     assert main(["plot", str(out)]) == 0
     err = capsys.readouterr().err.splitlines()
-    assert err == [f"cellshape: warning: {out}: figures drawn without the observed transits "
-                   f"({csv}: expected the observed-transit CSV file summary.json records "
-                   "(it is gone))"]
+    assert err == [(f"cellshape: warning: {out}: figures drawn without the observed transits "
+                    f"({csv}: expected the observed-transit CSV file summary.json records "
+                    "(it is gone))")]
     assert (out / "phase3_probability.png").is_file()
