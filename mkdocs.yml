@@ -65,6 +65,7 @@ nav:
   - How-to:
       - Channels: howto/channels.md
       - Monte Carlo, sweeps, sensitivity: howto/montecarlo.md
+      - Calibration (ABC-SMC): howto/calibration.md
       - ParaView export: howto/paraview.md
       - The Python API: howto/python-api.md
   - The model: model.md

@@ -231,3 +231,25 @@ def test_without_the_extra_calibrate_is_one_line_naming_it(tmp_path):
                        timeout=120)
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0 and ".[calibrate]" in r.stderr
+
+
+@pytest.mark.slow
+def test_the_coverage_study_runs_at_toy_size(tmp_path):
+    """validation/calibration/coverage_study.py end to end on the tiny channel: two data
+    sets, each calibrated through `calibration.run`, and the coverage table."""
+    path = _files(tmp_path, max_populations=1, predictive=0, truth=None)
+    script = Path(__file__).resolve().parents[1] / "validation" / "calibration" / "coverage_study.py"
+    out = tmp_path / "coverage"
+    r = subprocess.run([sys.executable, str(script), "--file", str(path), "--datasets", "2",
+                        "--workers", "1", "--out", str(out)], capture_output=True, text=True,
+                       env=ENV, timeout=600)
+    assert r.returncode == 0, r.stderr
+    report = json.loads((out / "coverage.json").read_text())
+    assert report["datasets"] == 2 and (out / "coverage.png").is_file()
+    e = report["parameters"]["motility.V"]
+    assert 0 <= e["in_ci50"] <= e["in_ci90"] <= 2
+    details = report["datasets_detail"]
+    assert details[0]["motility.V"]["truth"] != details[1]["motility.V"]["truth"]
+    for d in details:
+        v = d["motility.V"]
+        assert v["in_ci90"] == (v["ci90"][0] <= v["truth"] <= v["ci90"][1])

@@ -234,7 +234,7 @@ def run(cal: Calibration, out_dir: str | Path, *, workers: int | None = None,
                 done = 0
                 say(f"{cal.name}: ABC-SMC, {len(cal.priors)} parameters, {cal.population} "
                     f"particles, {cal.transits_per_particle} transits per group and particle, "
-                    f"{n_workers} workers")
+                    f"{n_workers} worker{'s' if n_workers != 1 else ''}")
             remaining = cal.max_populations - (abc.history.max_t + 1)
             if remaining > 0:
                 from datetime import timedelta
