@@ -39,9 +39,11 @@ Observed data.  A CSV of observed transits (`cellshape.montecarlo.observed`: pha
 the four phase durations in min, optional group): the statistics of the observed
 transits are computed by the same function as the simulated ones
 (`cellshape.calibration.statistics`), and the distance is pyABC's
-``AdaptivePNormDistance`` (p = 2): each statistic divided by its median absolute
-deviation over the previous population's simulations (Prangle 2017), so statistics of
-different units weigh alike.  Or aggregates with standard errors (``summaries``, for
+``AdaptivePNormDistance`` (p = 2): each statistic divided by its standard deviation
+over the previous population's simulations (Prangle 2017), so statistics of different
+units weigh alike.  (Not the median absolute deviation: a P(phase 3) of a few transits
+is 0 in most particles once the posterior concentrates, its MAD is then 0, and pyABC
+gives a statistic of zero scale zero weight: the distance would drop P(phase 3).)  Or aggregates with standard errors (``summaries``, for
 data that exist only as a table's values): the distance is then the sum of
 ((simulated - observed) / se)^2 over the given statistics.
 

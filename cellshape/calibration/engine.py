@@ -144,8 +144,9 @@ def _abc(pyabc, cal: Calibration, client):
     if cal.standard_errors is not None:     # aggregates: each statistic in its own error
         distance = pyabc.PNormDistance(p=2, fixed_weights={k: 1.0 / se for k, se in
                                                            cal.standard_errors.items()})
-    else:                                   # transits: each statistic in its spread (MAD)
-        distance = pyabc.AdaptivePNormDistance(p=2)
+    else:                                   # transits: each statistic in its spread (sd)
+        distance = pyabc.AdaptivePNormDistance(
+            p=2, scale_function=pyabc.distance.standard_deviation)
     sampler = pyabc.sampler.DaskDistributedSampler(client, batch_size=1)
     return pyabc.ABCSMC(TransitModel(cal), pyabc.Distribution(**rvs), distance,
                         population_size=cal.population, sampler=sampler)
@@ -362,7 +363,7 @@ def _results(pyabc, cal: Calibration, history, out: Path, stopped: str, wall: fl
     failed = int(sum(s.get("failed_transits", 0) for s in stats))
     summary = {"kind": KIND, "name": cal.name, "source": cal.source, "fingerprint": cal.fingerprint,
                "status": stopped, "method": "ABC-SMC (pyABC "
-               f"{pyabc.__version__}): {'PNormDistance weighted by 1/se' if cal.standard_errors else 'AdaptivePNormDistance (p = 2, MAD scales)'}, median epsilon",
+               f"{pyabc.__version__}): {'PNormDistance weighted by 1/se' if cal.standard_errors else 'AdaptivePNormDistance (p = 2, sd scales)'}, median epsilon",
                "groups": [g.name for g in cal.groups], "population": cal.population,
                "transits_per_particle": cal.transits_per_particle,
                "populations": populations, "parameters": parameters,
@@ -448,7 +449,9 @@ def synthesise(path: str | Path, parameters: dict, n: int, seed: int,
     (its base, variants and set; its own observed data are not read) at `parameters`
     (key path -> value), through the calibration's forward model with the root seed
     `seed` (use one the calibration does not).  Written to `out_csv` in the observed
-    format when given, with the scenario's tolerance and frame interval as metadata."""
+    format when given, with the scenario's tolerance and frame interval as metadata (and
+    without a group column for a scenario base: its one group is compared with every
+    variant of a Monte Carlo the file is given to)."""
     from .. import shipped, yamlfile
     from ..montecarlo import observed as obs
     from .spec import from_data
@@ -472,7 +475,8 @@ def synthesise(path: str | Path, parameters: dict, n: int, seed: int,
                     + ", ".join(f"{k} = {v:g}" for k, v in parameters.items())
                     + f", seed {seed}", "tolerance_um": f"{s.phases.tolerance:g}",
                     "frame_interval_min": f"{s.time.dt * s.time.output_every:g}"}
-        obs.write(out_csv, [{k: v for k, v in r.items() if k in ("group", "phase3",
-                  "phase1_min", "phase2_min", "phase3_min", "phase4_min", "transit_min")}
-                  for r in rows if r["status"] == "completed"], metadata)
+        keep = ("phase3", "phase1_min", "phase2_min", "phase3_min", "phase4_min",
+                "transit_min") + (() if names == [obs.NO_GROUP] else ("group",))
+        obs.write(out_csv, [{k: v for k, v in r.items() if k in keep}
+                            for r in rows if r["status"] == "completed"], metadata)
     return rows

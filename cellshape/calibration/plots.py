@@ -71,9 +71,9 @@ def posterior_figure(cal: Calibration, table, summary: dict):
             ax.tick_params(labelsize=7)
             if i == d - 1:
                 ax.set_xlabel(kj, fontsize=8)
-    fig.suptitle(f"{cal.name}: posterior ({summary['status']}, {len(summary['populations'])} "
+    fig.suptitle(f"{cal.name}: posterior ({summary['status']})\n{len(summary['populations'])} "
                  f"populations of {cal.population} particles, {cal.transits_per_particle} "
-                 "transits per group and particle)", fontsize=9)
+                 "transits per group and particle", fontsize=9)
     return fig
 
 
@@ -119,14 +119,17 @@ def predictive_figure(cal: Calibration, summary: dict, predictive, observed_tabl
     ax.boxplot(draws_p, positions=y + 0.18, orientation="horizontal", widths=0.3,
                manage_ticks=False, boxprops={"color": "tab:blue"})
     for k, g in enumerate(groups):
-        rows = observed_table[observed_table["group"] == g]
-        n, hits = len(rows), int(rows["phase3"].sum())
-        lo, hi = wilson_interval(hits, n)
-        ax.errorbar([hits / n], [k - 0.18], xerr=[[hits / n - lo], [hi - hits / n]], fmt="s",
-                    color="tab:red", capsize=3)
+        for rows, offset, colour in ((observed_table[observed_table["group"] == g], -0.18,
+                                      "tab:red"), (ok[ok["group"] == g], 0.18, "tab:blue")):
+            n, hits = len(rows), int(rows["phase3"].sum())
+            if n:
+                lo, hi = wilson_interval(hits, n)
+                ax.errorbar([hits / n], [k + offset], xerr=[[hits / n - lo], [hi - hits / n]],
+                            fmt="s", color=colour, capsize=3, zorder=3)
     ax.set_xlim(0, 1)
     ax.set_xlabel("P(phase 3)", fontsize=8)
-    ax.set_title("phase 3: observed (red, 95% Wilson)\nvs each draw's transits (blue)", fontsize=8)
+    ax.set_title("P(phase 3), 95% Wilson: observed (red), all\nsimulated (blue; box: per draw)",
+                 fontsize=8)
     ax.set_yticks(y, groups, fontsize=8)
     ax.set_ylim(len(groups) - 0.5, -0.5)
     for ax, ph in zip(axes[1:], PHASES):

@@ -333,6 +333,44 @@ def build_report(results: Path, refined: Path | None, convergence: Path | None =
     return "\n".join(lines), findings
 
 
+def calibration_section(directories: list[Path]) -> tuple[list[str], dict]:
+    """Report lines on the worked question of validation/calibration: the posterior of
+    sigma_rw and the phase-3 tolerance fitted to Table 7.6's implied P(phase 3), per
+    reading of its MC errors (the summary.json of each `cellshape calibrate` directory)."""
+    lines = ["## Which sigma_rw and tolerance reproduce Table 7.6? (calibration)", "",
+             "`cellshape calibrate validation/calibration/table76_<reading>.yaml` fits the random "
+             "walk's sigma_rw (prior U(0.5, 1.5) um/min^(1/2)) and the fall-back tolerance "
+             "(prior U(0, 1) um) to the four P(phase 3) Table 7.6 implies, each with its standard "
+             "error sqrt(p(1-p)/n) at the thesis's n (ABC-SMC; the method: "
+             "docs/howto/calibration.md).", "",
+             "| reading | observed P(phase 3): chemotaxis / v10 / v6_15 / v6_20 | sigma_rw: median "
+             "(90% interval) | tolerance (um): median (90% interval) | predictive P(phase 3) median "
+             "(90% range): chemotaxis / v10 / v6_15 / v6_20 | populations, parameter sets, status |",
+             "|---|---|---|---|---|---|"]
+    found = {}
+    for d in directories:
+        summary = json.loads((d / "summary.json").read_text(encoding="utf-8"))
+        reading = summary["name"].rpartition("_")[2]
+        found[reading] = summary
+        obs = summary["observed_statistics"]
+        pars = summary["parameters"]
+        pred = summary.get("predictive", {}).get("statistics", {})
+
+        def post(key):
+            p = pars[key]
+            return f"{p['median']:.3g} ({p['ci90'][0]:.3g}-{p['ci90'][1]:.3g})"
+
+        preds = " / ".join(f"{pred[k]['predictive_median']:.2f} ({pred[k]['predictive_90'][0]:.2f}-"
+                           f"{pred[k]['predictive_90'][1]:.2f})" if k in pred else "-"
+                           for k in (f"{m}:p_phase3" for m in MECHANISMS))
+        lines.append(f"| {reading} | " + " / ".join(f"{obs[f'{m}:p_phase3']:.3f}" for m in MECHANISMS)
+                     + f" | {post('motility.sigma_rw')} | {post('phases.tolerance')} | {preds} | "
+                     f"{len(summary['populations'])}, {summary['simulations']['parameter_sets']}, "
+                     f"{summary['status']} |")
+    lines += [""]
+    return lines, found
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("results", type=Path)
@@ -341,8 +379,16 @@ def main(argv=None) -> int:
     ap.add_argument("--convergence", type=Path, default=None,
                     help="output directory of validation/mak2013/convergence.py (its tables "
                          "are included)")
+    ap.add_argument("--calibration", type=Path, nargs="*", default=[],
+                    help="`cellshape calibrate` directories of validation/calibration/"
+                         "table76_*.yaml (the worked question's answer is included)")
     args = ap.parse_args(argv)
     text, findings = build_report(args.results, args.refined, args.convergence)
+    if args.calibration:
+        extra, found = calibration_section(args.calibration)
+        text = text.replace("## Plots", "\n".join(extra) + "\n## Plots", 1)
+        findings["calibration"] = {k: {"parameters": v["parameters"], "status": v["status"]}
+                                   for k, v in found.items()}
     out = args.out or args.results
     out.mkdir(parents=True, exist_ok=True)
     (out / "report.md").write_text(text + "\n", encoding="utf-8")
