@@ -257,7 +257,8 @@ def observed_lines(table: dict) -> list[str]:
     lines = []
     tolerance = table["metadata"].get("tolerance_um")
     for group, row in table["groups"].items():
-        head = f"observed {group} (n = {row['n']}): P(phase 3) = {p_text(row)}"
+        name = "observed" if group == observed_csv.NO_GROUP else f"observed {group}"
+        head = f"{name} (n = {row['n']}): P(phase 3) = {p_text(row)}"
         if not row["compared_with"]:
             lines.append(f"{head}; {row['note']}")
         for variant, c in row["compared_with"].items():
