@@ -23,10 +23,29 @@ def _weighted_kde(x: np.ndarray, w: np.ndarray, grid: np.ndarray) -> np.ndarray 
     return gaussian_kde(x, weights=w)(grid)
 
 
+def _density_contours(ax, x, y, w, xr, yr) -> None:
+    """The weighted 2-D density's contours holding 50% and 90% of the mass."""
+    from scipy.stats import gaussian_kde
+
+    if len(np.unique(x)) < 3 or len(np.unique(y)) < 3:
+        return
+    try:
+        kde = gaussian_kde(np.vstack([x, y]), weights=w)
+    except np.linalg.LinAlgError:          # particles on a line: no 2-D density
+        return
+    gx, gy = np.meshgrid(np.linspace(*xr, 80), np.linspace(*yr, 80))
+    z = kde(np.vstack([gx.ravel(), gy.ravel()])).reshape(gx.shape)
+    flat = np.sort(z.ravel())[::-1]
+    mass = np.cumsum(flat) / flat.sum()
+    levels = sorted({float(flat[min(np.searchsorted(mass, q), len(flat) - 1)]) for q in (0.9, 0.5)})
+    if len(levels) == 2 and levels[0] < levels[1]:
+        ax.contour(gx, gy, z, levels=levels, colors="tab:blue", linewidths=(0.8, 1.2))
+
+
 def posterior_figure(cal: Calibration, table, summary: dict):
     """Marginals on the diagonal (weighted histogram and density, the prior dashed, the
-    90% interval shaded, the true value if known in red) and each pair's weighted
-    particles below it."""
+    90% interval shaded, the true value if known in red) and, below it, each pair's
+    weighted particles with the contours of their density holding 50% and 90% of it."""
     keys = list(cal.priors)
     d = len(keys)
     fig = _figure(2.6 * d + 0.6, 2.4 * d + 0.6, layout="constrained")
@@ -60,7 +79,8 @@ def posterior_figure(cal: Calibration, table, summary: dict):
             else:
                 lo_j, hi_j = prior_bounds(cal.priors[kj])
                 xj = table[kj].to_numpy(float)
-                ax.scatter(xj, xi, s=6 + 60 * w / w.max(), alpha=0.5, color="tab:blue", lw=0)
+                ax.scatter(xj, xi, s=6 + 60 * w / w.max(), alpha=0.4, color="tab:blue", lw=0)
+                _density_contours(ax, xj, xi, w, (lo_j, hi_j), (lo_i, hi_i))
                 tj, ti = (summary["parameters"][k].get("truth") for k in (kj, ki))
                 if tj is not None and ti is not None:
                     ax.plot(tj, ti, "x", color="tab:red", ms=8, mew=2)
