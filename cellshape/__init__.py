@@ -6,7 +6,8 @@ Peng, Vermolen & Weihs (2021), thesis chapter 7.  Units: micrometre, minute, kil
 The Python API (:mod:`cellshape.api`): `load` a scenario (a file or a shipped name, with
 ``--set``-style overrides), change it with `Scenario.with_`, `run` it (a `Run` with
 ``.timeseries`` as a pandas DataFrame, ``.summary``, ``.nodes(cell)``, ``.status``), and
-read saved results with `open_run` and `open_montecarlo`.  Every error raised on purpose
+read saved results with `open_run` and `open_montecarlo`; `calibrate` a model to
+observed transits and read a posterior with `open_calibration`.  Every error raised on purpose
 is a `CellshapeError` with a one-line message.
 """
 import logging
@@ -18,11 +19,12 @@ from .errors import (CellshapeError, MonteCarloError, OutputConflictError,  # no
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
-__all__ = ["load", "run", "open_run", "open_montecarlo", "warm_up", "Scenario", "Run",
-           "MonteCarloResult", "CellshapeError", "ScenarioError", "SimulationError",
+__all__ = ["load", "run", "open_run", "open_montecarlo", "calibrate", "open_calibration",
+           "warm_up", "Scenario", "Run", "MonteCarloResult", "CalibrationResult", "CellshapeError", "ScenarioError", "SimulationError",
            "SolverError", "MonteCarloError", "OutputError", "OutputConflictError"]
 
-_API = {"load", "run", "open_run", "open_montecarlo", "Run", "MonteCarloResult"}
+_API = {"load", "run", "open_run", "open_montecarlo", "calibrate", "open_calibration", "Run",
+        "MonteCarloResult", "CalibrationResult"}
 
 
 def __getattr__(name: str):

@@ -25,7 +25,8 @@ import numpy as np
 from .errors import OutputError, ScenarioError
 from .scenario import DEFAULT_LIMITS, Scenario
 
-__all__ = ["load", "run", "open_run", "open_montecarlo", "Run", "MonteCarloResult"]
+__all__ = ["load", "run", "open_run", "open_montecarlo", "calibrate", "open_calibration", "Run",
+           "MonteCarloResult", "CalibrationResult"]
 
 
 def load(name_or_path: str | Path, overrides: typing.Sequence[str] = ()) -> Scenario:
@@ -261,3 +262,94 @@ class MonteCarloResult:
                     row[key] = value
             rows.append(row)
         return pd.DataFrame(rows)
+
+
+def calibrate(file: str | Path, out: str | Path, *, workers: int | None = None,
+              scheduler: str | None = None, progress: bool = True,
+              plots: bool = True) -> "CalibrationResult":
+    """Run (or resume) a calibration file (`cellshape calibrate`: ABC-SMC with pyABC; the
+    extra ``.[calibrate]``) into `out`, and return its results.
+
+    Examples
+    --------
+    >>> c = cellshape.calibrate("validation/calibration/recovery.yaml", "results/recovery")
+    >>> c.summary["parameters"]["motility.V"]["ci90"]
+    >>> c.posterior.head()                   # one row per particle, with its weight
+    """
+    from . import calibration
+
+    calibration.require_pyabc()
+    calibration.run(calibration.load(file), out, workers=workers, scheduler=scheduler,
+                    progress=progress, plots=plots)
+    return open_calibration(out)
+
+
+def open_calibration(directory: str | Path) -> "CalibrationResult":
+    """A calibration directory (``cellshape calibrate --out``), to read its posterior.
+
+    Examples
+    --------
+    >>> c = cellshape.open_calibration("results/recovery")
+    >>> import numpy as np
+    >>> np.average(c.posterior["motility.V"], weights=c.posterior["weight"])
+    """
+    result = CalibrationResult(directory)
+    if not (result.path / "summary.json").is_file():
+        raise OutputError(str(result.path), "a finished calibration's directory (no "
+                          "summary.json)")
+    return result
+
+
+class CalibrationResult:
+    """The files of a calibration directory.
+
+    Attributes
+    ----------
+    path : Path of the directory.
+    summary : dict, ``summary.json`` (per parameter: ``mean``, ``median``, ``sd``, ``ci50``,
+        ``ci90``; per population: ``epsilon``, ``acceptance_rate``, ``ess``; the
+        simulations spent, the status).
+    posterior : pandas DataFrame, the final population: one column per parameter (key
+        path) and the normalised ``weight``.
+    predictive : pandas DataFrame, the posterior predictive's transits (``draw``,
+        ``group``, ``phase3``, ``phase1_min`` ... ``phase4_min``, the draw's parameters).
+    history : ``pyabc.History`` of every population (needs pyABC).
+    """
+
+    def __init__(self, directory: str | Path):
+        self.path = Path(directory)
+
+    def __repr__(self) -> str:
+        return f"CalibrationResult({str(self.path)!r})"
+
+    @property
+    def summary(self) -> dict:
+        path = self.path / "summary.json"
+        try:
+            return json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as err:
+            raise OutputError(str(path), f"a readable summary.json ({type(err).__name__})") from None
+
+    def _csv(self, name: str):
+        import pandas as pd
+
+        path = self.path / name
+        try:
+            return pd.read_csv(path)
+        except (OSError, ValueError) as err:
+            raise OutputError(str(path), f"a readable {name} ({type(err).__name__})") from None
+
+    @property
+    def posterior(self):
+        return self._csv("posterior.csv")
+
+    @property
+    def predictive(self):
+        return self._csv("predictive.csv")
+
+    @property
+    def history(self):
+        from .calibration import require_pyabc
+
+        pyabc = require_pyabc()
+        return pyabc.History(f"sqlite:///{(self.path / 'history.db').resolve()}")

@@ -166,6 +166,12 @@ def test_a_toy_calibration_writes_its_posterior_and_resumes(tmp_path):
 
     post = pd.read_csv(out / "posterior.csv")
     assert len(post) == 4 and post["weight"].sum() == pytest.approx(1.0)
+    import cellshape
+
+    c = cellshape.open_calibration(out)                  # the Python API reads the same files
+    assert c.posterior.equals(post) and c.history.max_t == 0
+    assert c.summary["parameters"]["motility.V"] == v
+    assert set(c.predictive["draw"]) == {0, 1}
     first = summary["populations"][0]
     # a larger budget continues the same history: population 1 is kept, population 2 added
     path2 = _files(tmp_path, max_populations=2)
