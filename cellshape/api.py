@@ -237,12 +237,7 @@ class MonteCarloResult:
     @property
     def summary(self) -> dict:
         path = self.path / "summary.json"
-        if not path.exists():
-            return {}
-        try:
-            return json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as err:
-            raise OutputError(str(path), f"a readable summary.json ({type(err).__name__})") from None
+        return _read_json(path) if path.exists() else {}
 
     @property
     def samples(self):
@@ -324,11 +319,7 @@ class CalibrationResult:
 
     @property
     def summary(self) -> dict:
-        path = self.path / "summary.json"
-        try:
-            return json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as err:
-            raise OutputError(str(path), f"a readable summary.json ({type(err).__name__})") from None
+        return _read_json(self.path / "summary.json")
 
     def _csv(self, name: str):
         import pandas as pd
@@ -353,3 +344,12 @@ class CalibrationResult:
 
         pyabc = require_pyabc()
         return pyabc.History(f"sqlite:///{(self.path / 'history.db').resolve()}")
+
+
+def _read_json(path: Path) -> dict:
+    """A results directory's JSON file, or a one-line `OutputError`."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise OutputError(str(path), f"a readable {path.name} ({type(err).__name__})") from None
+

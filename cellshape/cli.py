@@ -30,6 +30,19 @@ def _add_figure_args(p: argparse.ArgumentParser, shapes_at: bool = True) -> None
                        help="times (min) drawn in shapes.png besides the detected events")
 
 
+def _add_study_args(p: argparse.ArgumentParser, resume: str, figures: str, quiet: str) -> None:
+    """--out, --workers | --scheduler, --no-plots, the figure options and -q of a study."""
+    p.add_argument("--out", help=f"output directory (default results/<name>); {resume}")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int,
+                       help="worker processes of a local Dask cluster (default: CPU count)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="address of an existing Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--no-plots", action="store_true", help=f"do not write {figures}")
+    _add_figure_args(p, shapes_at=False)
+    p.add_argument("-q", "--quiet", action="store_true", help=quiet)
+
+
 def _figure_options(args):
     """The `figures.FigureOptions` of --format, --dpi (and --shapes-at)."""
     from .figures import FigureOptions
@@ -372,34 +385,41 @@ def _rerun(args) -> int:
     return 0 if r.status == "completed" else 1
 
 
-def _cmd_calibrate(args) -> int:
+def _study(args, name: str, call):
+    """A Dask study's shared set-up: --workers checked, Dask's loggers quietened (unless
+    -v), ``--out`` defaulting to results/<name>, and SIGTERM as Ctrl-C while
+    ``call(out)`` runs; returns (out, what call returned)."""
     import signal
 
-    from . import calibration
-
-    calibration.require_pyabc()          # before the file: a missing extra is one line
-    cal = calibration.load(args.file)
     if args.workers is not None and args.workers < 1:
         raise ScenarioError("--workers", "", "an integer >= 1", args.workers)
-    figure_options = _figure_options(args)
     if not args.verbose:
         import distributed  # noqa: F401 - importing it sets its loggers up; quieten them after
 
         logging.getLogger("distributed").setLevel(logging.ERROR)
     from .output import safe_name
 
-    out = args.out or f"results/{safe_name(cal.name)}"
+    out = args.out or f"results/{safe_name(name)}"
 
     def on_term(signum, frame):
         raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGTERM, on_term)
     try:
-        summary = calibration.run(cal, out, workers=args.workers, scheduler=args.scheduler,
-                                  progress=not args.quiet, plots=not args.no_plots,
-                                  figure_options=figure_options)
+        return out, call(out)
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def _cmd_calibrate(args) -> int:
+    from . import calibration
+
+    calibration.require_pyabc()          # before the file: a missing extra is one line
+    cal = calibration.load(args.file)
+    figure_options = _figure_options(args)
+    out, summary = _study(args, cal.name, lambda out: calibration.run(
+        cal, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
+        plots=not args.no_plots, figure_options=figure_options))
     for line in calibration.describe(summary):
         print(line)
     print(f"results in {out}/")
@@ -407,32 +427,14 @@ def _cmd_calibrate(args) -> int:
 
 
 def _cmd_sensitivity(args) -> int:
-    import signal
-
     from .montecarlo import sensitivity
 
     study = sensitivity.load(args.file)
     figure_options = _figure_options(args)
-    if args.workers is not None and args.workers < 1:
-        raise ScenarioError("--workers", "", "an integer >= 1", args.workers)
-    if not args.verbose:
-        import distributed  # noqa: F401 - importing it sets its loggers up; quieten them after
-
-        logging.getLogger("distributed").setLevel(logging.ERROR)
-    from .output import safe_name
-
-    out = args.out or f"results/{safe_name(study.mc.name)}"
-
-    def on_term(signum, frame):
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, on_term)
-    try:
-        results = sensitivity.run(study, out, workers=args.workers, scheduler=args.scheduler,
-                                  progress=False if args.quiet else None,
-                                  plots=not args.no_plots, figure_options=figure_options)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    out, results = _study(args, study.mc.name, lambda out: sensitivity.run(
+        study, out, workers=args.workers, scheduler=args.scheduler,
+        progress=False if args.quiet else None, plots=not args.no_plots,
+        figure_options=figure_options))
     print(f"{study.method}: {results['runs']} runs over {len(study.problem['names'])} "
           f"parameters ({results['confidence']:.0%} bootstrap intervals)")
     for line in sensitivity.describe(results):
@@ -598,30 +600,13 @@ def build_parser() -> argparse.ArgumentParser:
                        "outputs over parameter ranges (SALib), on Dask")
     p.add_argument("file", help="sensitivity YAML file (a Monte Carlo file with method: and "
                    "uniform parameter ranges)")
-    p.add_argument("--out", help="output directory (default results/<name>); re-running resumes")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int,
-                       help="worker processes of a local Dask cluster (default: CPU count)")
-    where.add_argument("--scheduler", metavar="ADDRESS",
-                       help="address of an existing Dask scheduler, e.g. tcp://host:8786")
-    p.add_argument("--no-plots", action="store_true", help="do not write the bar charts")
-    _add_figure_args(p, shapes_at=False)
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    _add_study_args(p, "re-running resumes", "the bar charts", "no progress display")
     p.set_defaults(func=_cmd_sensitivity)
 
     p = sub.add_parser("calibrate", help="infer parameters from observed transits by "
                        "ABC-SMC (pyABC) on Dask; needs the extra .[calibrate]")
     p.add_argument("file", help="calibration YAML file (base, priors, observed data, budget)")
-    p.add_argument("--out", help="output directory (default results/<name>); re-running "
-                   "resumes from its history")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int,
-                       help="worker processes of a local Dask cluster (default: CPU count)")
-    where.add_argument("--scheduler", metavar="ADDRESS",
-                       help="address of an existing Dask scheduler, e.g. tcp://host:8786")
-    p.add_argument("--no-plots", action="store_true", help="do not write the figures")
-    _add_figure_args(p, shapes_at=False)
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    _add_study_args(p, "re-running resumes from its history", "the figures", "no progress lines")
     p.set_defaults(func=_cmd_calibrate)
 
     p = sub.add_parser("validate", help="run a verification or validation study")

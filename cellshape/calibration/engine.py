@@ -107,16 +107,9 @@ def check_out(out: Path, cal: Calibration) -> bool:
 
 
 def _lock(out: Path) -> int:
-    import fcntl
+    from ..montecarlo.store import _lock as lock_directory
 
-    fd = os.open(out / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        os.close(fd)
-        raise OutputConflictError(str(out), "another `cellshape calibrate` is writing to this "
-                                  "directory") from None
-    return fd
+    return lock_directory(out, LOCK_FILE, "calibrate")
 
 
 def _definition(cal: Calibration) -> dict:

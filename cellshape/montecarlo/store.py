@@ -449,18 +449,20 @@ def is_store(directory: str | Path) -> bool:
     return is_mc_summary(summary) or (d / SAMPLES_FILE).is_file()
 
 
-def _lock(out: Path) -> int:
+def _lock(out: Path, name: str = LOCK_FILE, command: str = "montecarlo") -> int:
+    """The exclusive lock of the output directory `out` (file `name`), held until its
+    descriptor is closed; another holder is an `OutputConflictError` naming `command`."""
     import fcntl
 
     try:
-        fd = os.open(out / LOCK_FILE, os.O_RDWR | os.O_CREAT | _NOFOLLOW | _CLOEXEC, 0o644)
+        fd = os.open(out / name, os.O_RDWR | os.O_CREAT | _NOFOLLOW | _CLOEXEC, 0o644)
     except OSError as err:
-        raise output_error(err, out / LOCK_FILE) from None
+        raise output_error(err, out / name) from None
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
         os.close(fd)
-        raise OutputConflictError(str(out), "another `cellshape montecarlo` is writing to this "
+        raise OutputConflictError(str(out), f"another `cellshape {command}` is writing to this "
                                   "output directory") from None
     return fd
 
