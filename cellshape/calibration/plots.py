@@ -61,8 +61,8 @@ def posterior_figure(cal: Calibration, table, summary: dict):
                 continue
             if i == j:
                 grid = np.linspace(lo_i, hi_i, 200)
-                ax.hist(xi, bins=20, range=(lo_i, hi_i), weights=w, density=True,
-                        color="tab:blue", alpha=0.35)
+                ax.hist(xi, bins=20, range=(xi.min(), xi.max()) if np.ptp(xi) > 0 else None,
+                        weights=w, density=True, color="tab:blue", alpha=0.35)
                 dens = _weighted_kde(xi, w, grid)
                 if dens is not None:
                     ax.plot(grid, dens, color="tab:blue", lw=1.2, label="posterior")
