@@ -26,6 +26,11 @@ from ..montecarlo.distributions import Distribution
 from . import statistics as st
 
 FORMAT = 1
+#: The method, part of every definition's fingerprint: a store made by another method (an
+#: older cellshape with another distance) is refused instead of resumed.
+METHOD = {"engine": "pyabc.ABCSMC, median epsilon, multivariate normal transition",
+          "distance": {"transits": "AdaptivePNormDistance(p=2, scale=standard_deviation)",
+                       "summaries": "PNormDistance(p=2, weights=1/se)"}}
 #: The run outputs a simulated transit records (what the statistics and the plots read).
 OUTPUTS = ("phase3", "phase_durations", "transit_complete", "max_fallback")
 PRIORS = ("uniform", "normal", "lognormal")
@@ -149,7 +154,7 @@ def from_data(raw: Any, path: Path) -> Calibration:
             truth[canonical] = float(value)
     name = path.stem if f.name is None else f.name
     fingerprint = _fingerprint({
-        "format": FORMAT, "groups": [dataclasses.asdict(g) | {"draws": {k: d.spec() for k, d
+        "format": FORMAT, "method": METHOD, "groups": [dataclasses.asdict(g) | {"draws": {k: d.spec() for k, d
                                      in g.draws.items()}} for g in groups],
         "priors": {k: d.spec() for k, d in priors.items()}, "observed": x0, "se": se,
         "statistics": f.statistics, "seed": f.seed, "m": f.transits_per_particle,

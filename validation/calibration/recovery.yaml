@@ -14,9 +14,9 @@ parameters:
   motility.sigma_rw: {uniform: [0.5, 1.5]} # um/min^(1/2)
 observed: synthetic_transits.csv
 statistics: [phase3, phase_durations]
-transits_per_particle: 20
-population: 80
+transits_per_particle: 40
+population: 50
 max_populations: 6
-max_walltime_min: 50
+max_walltime_min: 55
 predictive: 40
 truth: {motility.V: 13, motility.sigma_rw: 1.0}

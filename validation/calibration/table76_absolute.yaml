@@ -19,7 +19,7 @@ observed:
     v6_15: {p_phase3: {value: 0.2746, se: 0.01210}}
     v6_20: {p_phase3: {value: 0.1925, se: 0.01062}}
 statistics: [phase3]
-transits_per_particle: 6
+transits_per_particle: 4
 population: 30
 max_populations: 3
 predictive: 20

@@ -19,7 +19,7 @@ observed:
     v6_15: {p_phase3: {value: 0.8339, se: 0.01009}}
     v6_20: {p_phase3: {value: 0.8655, se: 0.00919}}
 statistics: [phase3]
-transits_per_particle: 6
+transits_per_particle: 4
 population: 30
 max_populations: 3
 predictive: 20
