@@ -34,7 +34,6 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=str(HERE / "results" / "coverage"))
     args = p.parse_args(argv)
 
-    from distributed import LocalCluster
     from scipy import stats
 
     from cellshape import calibration, yamlfile
@@ -45,8 +44,9 @@ def main(argv=None) -> int:
     raw = yamlfile.read(Path(args.file))
     template = calibration.load(args.file)
     keys = list(template.priors)
-    cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None)
+    from cellshape.montecarlo.execution import _open_client
+
+    client, cluster, _ = _open_client(args.workers, None)   # one cluster for every data set
     results = []
     try:
         for k in range(args.datasets):
@@ -73,6 +73,7 @@ def main(argv=None) -> int:
                 f"{e[key]['ci90'][1]:.3g}], quantile {e[key]['quantile']:.2f}" for key in keys),
                 flush=True)
     finally:
+        client.close()
         cluster.close()
     n = len(results)
     report = {"file": str(Path(args.file).name), "datasets": n, "seed": args.seed,

@@ -1,0 +1,28 @@
+name: coverage07
+base: ../../../../../scenarios/microtube_snb10.yaml
+seed: 12007
+set:
+  motility.mechanism: velocity
+  motility.direction:
+  - 1
+  - 0
+parameters:
+  motility.V:
+    uniform:
+    - 6
+    - 20
+  motility.sigma_rw:
+    uniform:
+    - 0.5
+    - 1.5
+observed: observed.csv
+statistics:
+- phase3
+- phase_durations
+transits_per_particle: 4
+population: 30
+max_populations: 3
+predictive: 0
+truth:
+  motility.V: 19.609917632719267
+  motility.sigma_rw: 0.5890683856915601
