@@ -218,10 +218,9 @@ def test_aggregate_observations_are_fitted_with_their_standard_errors(tmp_path):
     cal = calspec.load(path)
     assert cal.observed_statistics == {"tiny:p_phase3": 0.3}
     assert cal.standard_errors == {"tiny:p_phase3": 0.1}
-    from cellshape.calibration.engine import _abc
+    from cellshape.calibration.engine import _distance
 
-    abc = _abc(pyabc, cal, client=None)
-    d = abc.distance_function
+    d = _distance(pyabc, cal)
     assert type(d) is pyabc.PNormDistance                # not adaptive: the errors are known
     d.initialize(t=0, get_sample=lambda: None, x_0=cal.observed_statistics, total_sims=0)
     assert d({"tiny:p_phase3": 0.5, "failed_transits": 3}, cal.observed_statistics, t=0) \

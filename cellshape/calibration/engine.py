@@ -134,15 +134,18 @@ def _abc(pyabc, cal: Calibration, client):
             rvs[key] = pyabc.RV("norm", a, b)
         else:
             rvs[key] = pyabc.RV("lognorm", s=b, scale=float(np.exp(a)))
-    if cal.standard_errors is not None:     # aggregates: each statistic in its own error
-        distance = pyabc.PNormDistance(p=2, fixed_weights={k: 1.0 / se for k, se in
-                                                           cal.standard_errors.items()})
-    else:                                   # transits: each statistic in its spread (sd)
-        distance = pyabc.AdaptivePNormDistance(
-            p=2, scale_function=pyabc.distance.standard_deviation)
     sampler = pyabc.sampler.DaskDistributedSampler(client, batch_size=1)
-    return pyabc.ABCSMC(TransitModel(cal), pyabc.Distribution(**rvs), distance,
+    return pyabc.ABCSMC(TransitModel(cal), pyabc.Distribution(**rvs), _distance(pyabc, cal),
                         population_size=cal.population, sampler=sampler)
+
+
+def _distance(pyabc, cal: Calibration):
+    """Aggregates: each statistic in its own standard error; transits: each statistic in
+    its spread over the last population (sd; the package docstring says why not MAD)."""
+    if cal.standard_errors is not None:
+        return pyabc.PNormDistance(p=2, fixed_weights={k: 1.0 / se for k, se in
+                                                       cal.standard_errors.items()})
+    return pyabc.AdaptivePNormDistance(p=2, scale_function=pyabc.distance.standard_deviation)
 
 
 class _ProgressLines(logging.Handler):

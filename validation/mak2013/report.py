@@ -367,7 +367,16 @@ def calibration_section(directories: list[Path]) -> tuple[list[str], dict]:
                      + f" | {post('motility.sigma_rw')} | {post('phases.tolerance')} | {preds} | "
                      f"{len(summary['populations'])}, {summary['simulations']['parameter_sets']}, "
                      f"{summary['status']} |")
-    lines += [""]
+    lines += ["", "**Answer.** Neither reading is reproduced within its standard errors: the best "
+              "particles stay 29-36 combined standard errors away (with 4 transits per mechanism "
+              "and particle; 4 transits give P(phase 3) in steps of 0.25). The relative reading "
+              "asks for a small tolerance (~0.1 um) and sigma_rw >= 1, the absolute one for a "
+              "large tolerance (~0.75 um) and sigma_rw ~0.73.  At sigma_rw = 1 the tolerance "
+              "table above settles it: at no tolerance do the four mechanisms take either "
+              "reading's values together, since the model orders them chemotaxis > v10 ~ v6_15 > "
+              "v6_20 at every tolerance, while the relative reading puts v6_20 above v6_15 and "
+              "the absolute one puts v6_15 highest.  sigma_rw and the tolerance move all four "
+              "together.  Details: validation/calibration/README.md, section 3.", ""]
     return lines, found
 
 
