@@ -11,6 +11,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 import pytest
 import yaml
 
@@ -257,3 +259,18 @@ def test_the_coverage_study_runs_at_toy_size(tmp_path):
     for d in details:
         v = d["motility.V"]
         assert v["in_ci90"] == (v["ci90"][0] <= v["truth"] <= v["ci90"][1])
+
+
+@pytest.mark.parametrize("spec", [{"uniform": [6, 20]}, {"normal": {"mean": 1, "sd": 0.2}},
+                                  {"lognormal": {"mean": 0.1, "sd": 0.5}}])
+def test_pyabc_priors_and_the_plotted_priors_are_the_same_distribution(spec):
+    from cellshape.calibration.spec import rv_spec, scipy_rv
+    from cellshape.montecarlo.distributions import Distribution
+
+    dist = Distribution.parse(spec, "<test>", "p")
+    name, args, kwargs = rv_spec(dist)
+    rv = pyabc.RV(name, *args, **kwargs)
+    x = np.linspace(0.5, 19.5, 39)
+    assert np.allclose([rv.pdf(v) for v in x], scipy_rv(dist).pdf(x))
+    if dist.kind == "uniform":
+        assert scipy_rv(dist).pdf(5.9) == 0 and scipy_rv(dist).pdf(6.1) == pytest.approx(1 / 14)

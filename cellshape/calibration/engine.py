@@ -27,7 +27,8 @@ from ..errors import OutputConflictError, OutputError, ScenarioError
 from ..output import output_error, read_json_nofollow, write_json_atomic
 from . import statistics as st
 from .spec import (DEFINITION_FILE, HISTORY_FILE, KIND, LOCK_FILE, OUTPUTS, POSTERIOR_FILE,
-                   PREDICTIVE_FILE, SUMMARY_FILE, Calibration, prior_bounds, transit)
+                   PREDICTIVE_FILE, SUMMARY_FILE, Calibration, prior_bounds, rv_spec,
+                   transit)
 
 #: Salt of the posterior predictive's transit seeds (the particles' transits use 0).
 PREDICTIVE_SALT = 1
@@ -127,13 +128,8 @@ def _abc(pyabc, cal: Calibration, client):
     """The ABCSMC object: priors, distance, sampler."""
     rvs = {}
     for key, dist in cal.priors.items():
-        a, b = dist.args
-        if dist.kind == "uniform":
-            rvs[key] = pyabc.RV("uniform", a, b - a)
-        elif dist.kind == "normal":
-            rvs[key] = pyabc.RV("norm", a, b)
-        else:
-            rvs[key] = pyabc.RV("lognorm", s=b, scale=float(np.exp(a)))
+        name, args, kwargs = rv_spec(dist)
+        rvs[key] = pyabc.RV(name, *args, **kwargs)
     sampler = pyabc.sampler.DaskDistributedSampler(client, batch_size=1)
     return pyabc.ABCSMC(TransitModel(cal), pyabc.Distribution(**rvs), _distance(pyabc, cal),
                         population_size=cal.population, sampler=sampler)
@@ -330,9 +326,7 @@ def _results(pyabc, cal: Calibration, history, out: Path, stopped: str, wall: fl
     w = np.asarray(w, float)
     table = df[keys].copy()
     table["weight"] = w / w.sum()
-    tmp = out / (POSTERIOR_FILE + ".tmp")
-    table.to_csv(tmp, index=False)
-    tmp.replace(out / POSTERIOR_FILE)
+    _write_csv(out / POSTERIOR_FILE, table)
     populations = _populations(pyabc, history, cal)
     calibration_sets = int(history.get_all_populations().query("t == -1")["samples"].sum())
     parameters = {}
@@ -401,9 +395,7 @@ def _predictive(cal: Calibration, df, w: np.ndarray, out: Path, client) -> dict:
     import pandas as pd
 
     frame = pd.DataFrame(rows)
-    tmp = out / (PREDICTIVE_FILE + ".tmp")
-    frame.to_csv(tmp, index=False)
-    tmp.replace(out / PREDICTIVE_FILE)
+    _write_csv(out / PREDICTIVE_FILE, frame)
     statistics = {}
     for key, x0 in cal.observed_statistics.items():
         values = np.array([p.get(key, math.nan) for p in per_draw], float)
@@ -416,6 +408,13 @@ def _predictive(cal: Calibration, df, w: np.ndarray, out: Path, client) -> dict:
     return {"draws": cal.predictive, "transits": len(rows),
             "failed": int(sum(r["status"] != "completed" for r in rows)),
             "statistics": statistics}
+
+
+def _write_csv(path: Path, frame) -> None:
+    """A DataFrame as CSV, written atomically (`manifest.write_atomic`)."""
+    from ..manifest import write_atomic
+
+    write_atomic(path, lambda fh: fh.write(frame.to_csv(index=False).encode("utf-8")))
 
 
 def read_summary(directory: str | Path) -> dict:

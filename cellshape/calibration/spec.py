@@ -314,13 +314,20 @@ def prior_bounds(dist: Distribution) -> tuple[float, float]:
     return tuple(float(v) for v in scipy_rv(dist).ppf([0.001, 0.999]))
 
 
+def rv_spec(dist: Distribution) -> tuple[str, tuple, dict]:
+    """The prior as (scipy.stats name, args, keyword args): one mapping for the plots'
+    densities (`scipy_rv`) and pyABC's priors (``pyabc.RV(name, *args, **kwargs)``)."""
+    a, b = dist.args
+    if dist.kind == "uniform":
+        return "uniform", (a, b - a), {}
+    if dist.kind == "normal":
+        return "norm", (a, b), {}
+    return "lognorm", (), {"s": b, "scale": float(np.exp(a))}
+
+
 def scipy_rv(dist: Distribution):
     """The prior as a frozen scipy.stats distribution."""
     from scipy import stats
 
-    a, b = dist.args
-    if dist.kind == "uniform":
-        return stats.uniform(a, b - a)
-    if dist.kind == "normal":
-        return stats.norm(a, b)
-    return stats.lognorm(s=b, scale=float(np.exp(a)))
+    name, args, kwargs = rv_spec(dist)
+    return getattr(stats, name)(*args, **kwargs)

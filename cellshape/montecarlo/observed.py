@@ -175,10 +175,10 @@ def write(path: str | Path, rows: list[dict], metadata: dict | None = None) -> N
             cells.append("" if blank else str(int(v)) if c in ("phase3", "barrier")
                          else f"{v:.6g}" if isinstance(v, float) else str(v))
         lines.append(",".join(cells))
-    target = Path(path)
-    tmp = target.with_name(target.name + ".tmp")
-    tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    tmp.replace(target)
+    from ..manifest import write_atomic
+
+    text = ("\n".join(lines) + "\n").encode("utf-8")
+    write_atomic(Path(path), lambda fh: fh.write(text))
 
 
 def matches(observed: Observed, variants) -> dict[str, list[str]]:
