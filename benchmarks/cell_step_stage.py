@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from test_cell_step import _reference_move
-from cellshape import shipped
-from cellshape.scenario import load
-from cellshape.simulation import Simulation
+from cellshape.scenario import shipped
+from cellshape.scenario.schema import load
+from cellshape.simulation.loop import Simulation
 pc = time.perf_counter
 s = load(shipped.directory() / "microtube_snb10.yaml")
 fused, ref = [], []

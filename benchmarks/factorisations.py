@@ -9,7 +9,7 @@ as before issue 19 (``scipy.sparse.linalg.splu``: the signal with MMD on A^T + A
 substrate in the vertex-block minimum-degree order of
 ``substrate.assembly._fill_reducing_order``); as from 2026-12-20 to 2026-12-23 (CHOLMOD's
 simplicial Cholesky in its METIS order, through ``cholespy``: ``pip install cholespy``,
-skipped if absent); and as now (:class:`cellshape.cholesky.BlockLDL`: SuperLU's
+skipped if absent); and as now (:class:`cellshape.fields.cholesky.BlockLDL`: SuperLU's
 symmetric-mode L and D, solved in 2x2 blocks).  Printed per operator: unknowns, the
 values of L, the factorisation time (s) and the median time of one solve (ms) back to
 back, and the relative difference of the solutions.  Times are of this machine at this
@@ -29,9 +29,9 @@ import scipy.sparse.linalg as spla  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from cellshape.cholesky import BlockLDL  # noqa: E402
-from cellshape.scenario import load  # noqa: E402
-from cellshape.simulation import Simulation  # noqa: E402
+from cellshape.fields.cholesky import BlockLDL  # noqa: E402
+from cellshape.scenario.schema import load  # noqa: E402
+from cellshape.simulation.loop import Simulation  # noqa: E402
 
 SCENARIO = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "scenarios",
                         "microtube_snb10.yaml")

@@ -30,9 +30,9 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from cellshape.coupling import locate, point_load  # noqa: E402
-from cellshape.mesh import graded_grid, uniform_grid  # noqa: E402
-from cellshape.substrate import Substrate, SubstrateParams  # noqa: E402
+from cellshape.fields.coupling import locate, point_load  # noqa: E402
+from cellshape.fields.mesh import graded_grid, uniform_grid  # noqa: E402
+from cellshape.fields.substrate import Substrate, SubstrateParams  # noqa: E402
 
 
 def ring_forces(centres, R, P, N=40):
@@ -97,7 +97,7 @@ def main(argv=None) -> None:
          graded_grid(400, 400, 1.5, 40, x_band=(130, 260), y_band=(185, 215)), [(150, 200)], 9.0, 10.0),
     ]
     try:
-        from cellshape.signal import Signal
+        from cellshape.fields.signal import Signal
     except ImportError:  # pragma: no cover - the signal module is optional here
         Signal = None
 

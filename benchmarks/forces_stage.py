@@ -23,8 +23,8 @@ if "PYTHONPATH" not in os.environ:
 
 import many_cells  # noqa: E402
 import cellshape  # noqa: E402
-from cellshape import scenario, shipped  # noqa: E402
-from cellshape.simulation import Simulation  # noqa: E402
+from cellshape.scenario import schema as scenario, shipped  # noqa: E402
+from cellshape.simulation.loop import Simulation  # noqa: E402
 
 CASES = (("migration", 3), ("two_cell_contact", 60), ("n4", 3), ("n16", 3), ("n64", 3))
 

@@ -5,8 +5,8 @@ solves (the last 40 GMRES cycles of the first 120 steps of microtube_snb10 with
 substrate.scheme=implicit, seed 1), timed twice.
 """
 import time, numpy as np, scipy, scipy.sparse.linalg as spla
-from cellshape import scenario
-from cellshape.simulation import Simulation
+from cellshape.scenario import schema as scenario
+from cellshape.simulation.loop import Simulation
 s = scenario.load("scenarios/microtube_snb10.yaml", ["substrate.scheme=implicit"])
 sim = Simulation(s, seed=1)
 sub = sim.substrate

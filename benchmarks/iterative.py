@@ -17,7 +17,7 @@ so the strongly coupled directions of the graded grid's long thin cells are solv
 exactly.  Printed per operator: CG iterations to a relative residual of 1e-10 from
 zero (a random right-hand side), one operator application (ms), one preconditioner
 application (ms, SuperLU-factorised line blocks) and the stored factor's solve (ms,
-:class:`cellshape.cholesky.BlockLDL`).  An iteration costs at least five operator
+:class:`cellshape.fields.cholesky.BlockLDL`).  An iteration costs at least five operator
 applications (four in the smoothers and the coarse residual, one in CG) plus the coarse
 solve, whatever the implementation of the line solves.
 """
@@ -36,9 +36,9 @@ import scipy.sparse.linalg as spla  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from cellshape.cholesky import BlockLDL  # noqa: E402
-from cellshape.scenario import load  # noqa: E402
-from cellshape.simulation import Simulation  # noqa: E402
+from cellshape.fields.cholesky import BlockLDL  # noqa: E402
+from cellshape.scenario.schema import load  # noqa: E402
+from cellshape.simulation.loop import Simulation  # noqa: E402
 
 SCENARIO = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "scenarios",
                         "microtube_snb10.yaml")

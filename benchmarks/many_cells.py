@@ -33,8 +33,8 @@ ROOT = Path(__file__).resolve().parent.parent
 if "PYTHONPATH" not in os.environ:        # else the cellshape it names (an A/B checkout)
     sys.path.insert(0, str(ROOT))
 
-from cellshape import scenario  # noqa: E402
-from cellshape.bench import bench_scenario  # noqa: E402
+from cellshape.scenario import schema as scenario  # noqa: E402
+from cellshape.runs.bench import bench_scenario  # noqa: E402
 
 SPACING, GRID, WIDTH = 30.0, 8, 240.0
 

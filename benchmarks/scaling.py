@@ -39,11 +39,11 @@ import yaml  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from cellshape import scenario  # noqa: E402
-from cellshape.bench import PARTS, bench_scenario  # noqa: E402
-from cellshape.output import RunWriter  # noqa: E402
-from cellshape.runner import Recorder, columns_for  # noqa: E402
-from cellshape.simulation import Simulation  # noqa: E402
+from cellshape.scenario import schema as scenario  # noqa: E402
+from cellshape.runs.bench import PARTS, bench_scenario  # noqa: E402
+from cellshape.output.files import RunWriter  # noqa: E402
+from cellshape.runs.runner import Recorder, columns_for  # noqa: E402
+from cellshape.simulation.loop import Simulation  # noqa: E402
 
 EXTRA_CELLS = [  # four more migration cells, on the diagonals 35 um from the source (60, 60)
     {"centre": [35.25, 35.25], "shape": {"kind": "circle", "R": 5}, "E_c": 1},

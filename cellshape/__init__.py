@@ -13,9 +13,7 @@ is a `CellshapeError` with a one-line message.
 import logging
 
 from ._version import __version__  # noqa: F401
-from .errors import (CellshapeError, MonteCarloError, OutputConflictError,  # noqa: F401
-                     OutputError, ScenarioError,
-                     SimulationError, SolverError)
+from .support.errors import CellshapeError, MonteCarloError, OutputConflictError, OutputError, ScenarioError, SimulationError, SolverError
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
@@ -34,7 +32,7 @@ def __getattr__(name: str):
 
         return getattr(api, name)
     if name == "Scenario":
-        from .scenario import Scenario
+        from .scenario.schema import Scenario
 
         return Scenario
     raise AttributeError(f"module 'cellshape' has no attribute {name!r}")
@@ -47,6 +45,6 @@ def warm_up() -> None:
     compilation).  The CLI and the Monte Carlo workers call it; a script that starts
     several processes of its own on a new installation should call it in each first.
     """
-    from .warmup import warm_up as _warm_up
+    from .runs.warmup import warm_up as _warm_up
 
     _warm_up()

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import OutputError, ScenarioError
-from .scenario import DEFAULT_LIMITS, Scenario
+from .support.errors import OutputError, ScenarioError
+from .scenario.schema import DEFAULT_LIMITS, Scenario
 
 __all__ = ["load", "run", "open_run", "open_montecarlo", "calibrate", "open_calibration", "Run",
            "MonteCarloResult", "CalibrationResult"]
@@ -52,7 +52,7 @@ def load(name_or_path: str | Path, overrides: typing.Sequence[str] = ()) -> Scen
     >>> s.cells[0].E_c
     2.0
     """
-    from . import scenario as _scenario
+    from .scenario import schema as _scenario
     path = str(name_or_path)
     try:
         return _scenario.load(path, overrides, limits=DEFAULT_LIMITS)
@@ -64,7 +64,7 @@ def load(name_or_path: str | Path, overrides: typing.Sequence[str] = ()) -> Scen
 
 
 def _default_out(scenario: Scenario) -> Path:
-    from .output import safe_name
+    from .output.files import safe_name
 
     return Path("results") / safe_name(scenario.name)
 
@@ -82,7 +82,7 @@ def run(scenario: Scenario | str | Path, out: str | Path | None = None, *,
     seed : the random generator's seed (default: the scenario's ``seed``).
     gif, plots, vtk : write ``animation.gif``, the PNG figures, the VTK series.
     progress : a progress bar on stderr (default: when stderr is a terminal).
-    options : passed to `cellshape.runner.run` (``gif_every``, ``fps``, ``vtk_every``, ...).
+    options : passed to `cellshape.runs.runner.run` (``gif_every``, ``fps``, ``vtk_every``, ...).
 
     Returns
     -------
@@ -95,8 +95,8 @@ def run(scenario: Scenario | str | Path, out: str | Path | None = None, *,
     >>> r.status
     'completed'
     """
-    from .runner import run as _run
-    from .warmup import warm_up
+    from .runs.runner import run as _run
+    from .runs.warmup import warm_up
 
     if not isinstance(scenario, Scenario):
         scenario = load(scenario)
@@ -145,13 +145,13 @@ class Run:
 
     @property
     def summary(self) -> dict:
-        from .output import run_status
+        from .output.files import run_status
 
         return run_status(self.path)[1]
 
     @property
     def status(self) -> str:
-        from .output import run_status
+        from .output.files import run_status
 
         return run_status(self.path)[0]
 
@@ -190,13 +190,13 @@ class Run:
 
     @property
     def scenario(self) -> Scenario:
-        from .scenario import load as _load
+        from .scenario.schema import load as _load
 
         return _load(self.path / "scenario.yaml")
 
     def plot(self) -> list[Path]:
         """Draw every figure again from the run's files (as ``cellshape plot``)."""
-        from .figures import write_figures
+        from .output.figures import write_figures
 
         return write_figures(self.path)
 
@@ -243,7 +243,7 @@ class MonteCarloResult:
     def samples(self):
         import pandas as pd
 
-        from .montecarlo.store import read_samples
+        from .studies.montecarlo.store import read_samples
 
         rows = []
         root_seed = self.summary.get("root_seed")       # the seeds are checked against it
@@ -271,7 +271,7 @@ def calibrate(file: str | Path, out: str | Path, *, workers: int | None = None,
     >>> c.summary["parameters"]["motility.V"]["ci90"]
     >>> c.posterior.head()                   # one row per particle, with its weight
     """
-    from . import calibration
+    from .studies import calibration
 
     calibration.require_pyabc()
     calibration.run(calibration.load(file), out, workers=workers, scheduler=scheduler,
@@ -340,7 +340,7 @@ class CalibrationResult:
 
     @property
     def history(self):
-        from .calibration import require_pyabc
+        from .studies.calibration import require_pyabc
 
         pyabc = require_pyabc()
         return pyabc.History(f"sqlite:///{(self.path / 'history.db').resolve()}")

@@ -7,8 +7,8 @@ import logging
 import sys
 
 from ._version import __version__
-from .errors import EXIT_INTERRUPTED, CellshapeError, ScenarioError
-from .scenario import DEFAULT_LIMITS
+from .support.errors import EXIT_INTERRUPTED, CellshapeError, ScenarioError
+from .scenario.schema import DEFAULT_LIMITS
 
 EXIT_BAD_INPUT = ScenarioError.exit_code
 
@@ -45,7 +45,7 @@ def _add_study_args(p: argparse.ArgumentParser, resume: str, figures: str, quiet
 
 def _figure_options(args):
     """The `figures.FigureOptions` of --format, --dpi (and --shapes-at)."""
-    from .figures import FigureOptions
+    from .output.figures import FigureOptions
 
     return FigureOptions.from_text(args.formats, args.dpi, getattr(args, "shapes_at", None))
 
@@ -68,13 +68,13 @@ def _notify(message: str) -> None:
 
 
 def _is_montecarlo_file(path: str) -> bool:
-    from .scenario import is_montecarlo_file
+    from .scenario.schema import is_montecarlo_file
 
     return is_montecarlo_file(path)
 
 
 def _cmd_check(args) -> int:
-    from .scenario import load
+    from .scenario.schema import load
 
     try:
         scenario = load(args.scenario, args.overrides)
@@ -86,7 +86,7 @@ def _cmd_check(args) -> int:
     if scenario is None:
         from pathlib import Path
 
-        from . import montecarlo
+        from .studies import montecarlo
 
         if args.overrides:
             raise ScenarioError(args.scenario, "--set", "no --set for a Monte Carlo file "
@@ -100,7 +100,7 @@ def _cmd_check(args) -> int:
         print(f"# Its base scenario {mc.base}, resolved (before the file's `set` and draws):")
         scenario = load(Path(mc.base))
     if args.explain:
-        from .scenario import explain
+        from .scenario.schema import explain
 
         sys.stdout.write(explain(scenario))
     else:
@@ -109,9 +109,9 @@ def _cmd_check(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .output import safe_name
-    from .runner import StopRequest, run
-    from .scenario import check_limits, load, named_with_overrides
+    from .output.files import safe_name
+    from .runs.runner import StopRequest, run
+    from .scenario.schema import check_limits, load, named_with_overrides
 
     if args.seed is not None and args.seed < 0:
         raise ScenarioError("--seed", "", "an integer >= 0", args.seed)
@@ -140,9 +140,9 @@ def _cmd_run(args) -> int:
     command = " ".join(["cellshape run", args.scenario] +
                        [f"--set {o}" for o in args.overrides])
     _refused_early(out, args.overwrite)
-    from .warmup import warm_up
+    from .runs.warmup import warm_up
 
-    warm_up(_notify)   # the compiled kernels, under a lock (see cellshape.warmup)
+    warm_up(_notify)   # the compiled kernels, under a lock (see cellshape.runs.warmup)
     stop = StopRequest()
     with stop.installed():
         summary, _ = run(scenario, out, seed=args.seed, gif=not args.no_gif, vtk=args.vtk,
@@ -168,7 +168,7 @@ def _refused_early(out: str, overwrite: bool) -> None:
     refused before the kernels and the simulation are set up; the rest `RunWriter` says."""
     import os
 
-    from .output import check_reuse
+    from .output.files import check_reuse
 
     try:
         if os.path.isdir(out) and not os.path.islink(out):
@@ -178,9 +178,9 @@ def _refused_early(out: str, overwrite: bool) -> None:
 
 
 def _cmd_status(args) -> int:
-    from .errors import escape
-    from .montecarlo.store import is_store, store_status
-    from .output import run_status
+    from .support.errors import escape
+    from .studies.montecarlo.store import is_store, store_status
+    from .output.files import run_status
 
     if is_store(args.dir):
         code, line = store_status(args.dir)
@@ -205,13 +205,13 @@ def _cmd_status(args) -> int:
 
 def _not_running(directory: str) -> None:
     """A run directory that a live run is still writing is left alone (exit 3)."""
-    from .errors import OutputConflictError, OutputError
-    from .output import run_status
+    from .support.errors import OutputConflictError, OutputError
+    from .output.files import run_status
 
     try:
         status, summary = run_status(directory)
     except OutputError:
-        from .montecarlo.store import is_store
+        from .studies.montecarlo.store import is_store
 
         if is_store(directory):
             raise OutputConflictError(directory, "is a Monte Carlo store, not a run directory: "
@@ -224,15 +224,15 @@ def _not_running(directory: str) -> None:
 
 
 def _cmd_plot(args) -> int:
-    from . import rundata
-    from .figures import write_figures
-    from .interrupts import call_interruptibly
-    from .output import DirectoryUpdate
-    from .montecarlo.store import is_store
+    from .output import rundata
+    from .output.figures import write_figures
+    from .output.interrupts import call_interruptibly
+    from .output.files import DirectoryUpdate
+    from .studies.montecarlo.store import is_store
 
     options = _figure_options(args)
     if is_store(args.dir):                  # a Monte Carlo, sweep or sensitivity directory
-        from .montecarlo.redraw import redraw
+        from .studies.montecarlo.redraw import redraw
 
         for path in redraw(args.dir, options):
             print(path)
@@ -249,7 +249,7 @@ def _cmd_plot(args) -> int:
 
 def _drawn(call, *args, **kwargs):
     """call(*args, **kwargs), an OSError from writing the files as a one-line OutputError."""
-    from .output import output_error
+    from .output.files import output_error
 
     try:
         return call(*args, **kwargs)
@@ -261,7 +261,7 @@ def _animation_name(name: str) -> str:
     """`animate --file`: one file name in DIR (no directory part) with a known extension."""
     from pathlib import PurePath
 
-    from .manifest import valid_name
+    from .output.manifest import valid_name
 
     expected = "a file name in DIR (no directory part) ending in .gif, .webp, .png or .apng"
     if (not valid_name(name) or PurePath(name).name != name or name.startswith(".")
@@ -272,16 +272,16 @@ def _animation_name(name: str) -> str:
 
 def _animate(run, path, **kwargs):
     """write_animation's path and frame count (the pixels stay in the drawing process)."""
-    from .animation import write_animation
+    from .output.animation import write_animation
 
     path, n, _ = write_animation(run, path, **kwargs)
     return path, n
 
 
 def _cmd_animate(args) -> int:
-    from . import rundata
-    from .interrupts import call_interruptibly
-    from .output import DirectoryUpdate
+    from .output import rundata
+    from .output.interrupts import call_interruptibly
+    from .output.files import DirectoryUpdate
 
     if args.every < 1:
         raise ScenarioError("--every", "", "an integer >= 1", args.every)
@@ -302,7 +302,7 @@ def _cmd_animate(args) -> int:
 def _cmd_montecarlo(args) -> int:
     import signal
 
-    from . import montecarlo
+    from .studies import montecarlo
 
     if args.rerun is not None:
         return _rerun(args)
@@ -322,7 +322,7 @@ def _cmd_montecarlo(args) -> int:
         import distributed  # noqa: F401 - importing it sets its loggers up; quieten them after
 
         logging.getLogger("distributed").setLevel(logging.ERROR)
-    from .output import safe_name
+    from .output.files import safe_name
 
     out = args.out or f"results/{safe_name(mc.name)}"     # one path component, as for runs
 
@@ -341,7 +341,7 @@ def _cmd_montecarlo(args) -> int:
         line = f"{name}: {entry['records']}/{entry['samples_planned']} samples"
         if entry.get("p_phase3") is not None:
             tol = "drawn" if entry["tolerance"] is None else f"{entry['tolerance']:g} um"
-            from .stats import wilson_interval
+            from .observation.stats import wilson_interval
 
             lo, hi = wilson_interval(round(entry["p_phase3"] * entry["n"]), entry["n"])
             line += (f", P(phase 3) = {entry['p_phase3']:.3f} (95% Wilson interval "
@@ -349,7 +349,7 @@ def _cmd_montecarlo(args) -> int:
         line += f", {entry['failures']} failed"
         print(line)
     if summary.get("observed"):
-        from .montecarlo.summary import observed_lines
+        from .studies.montecarlo.summary import observed_lines
 
         for line in observed_lines(summary["observed"]):
             print(line)
@@ -360,14 +360,14 @@ def _cmd_montecarlo(args) -> int:
 def _rerun(args) -> int:
     """One sample of a Monte Carlo (file or directory) again, as a full run directory."""
     from .api import run
-    from .scenario import from_data
+    from .scenario.schema import from_data
 
     variant, sep, index = args.rerun.rpartition(":")
     if not sep or not index.isdigit() or not variant:
         raise ScenarioError("--rerun", "", "VARIANT:INDEX (e.g. v10:17)", args.rerun)
     if not args.out:
         raise ScenarioError("--rerun", "--out", "the run directory to write the sample to")
-    from .montecarlo.redraw import definition
+    from .studies.montecarlo.redraw import definition
 
     mc = definition(args.mc)
     source = mc.source
@@ -397,7 +397,7 @@ def _study(args, name: str, call):
         import distributed  # noqa: F401 - importing it sets its loggers up; quieten them after
 
         logging.getLogger("distributed").setLevel(logging.ERROR)
-    from .output import safe_name
+    from .output.files import safe_name
 
     out = args.out or f"results/{safe_name(name)}"
 
@@ -412,7 +412,7 @@ def _study(args, name: str, call):
 
 
 def _cmd_calibrate(args) -> int:
-    from . import calibration
+    from .studies import calibration
 
     calibration.require_pyabc()          # before the file: a missing extra is one line
     cal = calibration.load(args.file)
@@ -427,7 +427,7 @@ def _cmd_calibrate(args) -> int:
 
 
 def _cmd_sensitivity(args) -> int:
-    from .montecarlo import sensitivity
+    from .studies.montecarlo import sensitivity
 
     study = sensitivity.load(args.file)
     figure_options = _figure_options(args)
@@ -445,7 +445,7 @@ def _cmd_sensitivity(args) -> int:
 
 def _cmd_validate(args) -> int:
     if args.what == "fe-convergence":
-        from .verification import fe_convergence
+        from .studies.verification import fe_convergence
 
         result = fe_convergence(levels=args.levels, n_nodes=args.nodes, forces=args.forces,
                                 exclude_radius=args.exclude_radius)
@@ -478,7 +478,7 @@ def _cmd_validate(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from .bench import format_report, run_bench
+    from .runs.bench import format_report, run_bench
 
     names = args.scenarios.split(",") if args.scenarios else None   # every single-run one
     mesh_h = None
@@ -706,8 +706,8 @@ def _main(argv: list[str] | None) -> int:
 
     from pathlib import Path
 
-    from .errors import escape
-    from .scenario import ScenarioWarning
+    from .support.errors import escape
+    from .scenario.schema import ScenarioWarning
 
     def one_line(message, category, filename, lineno, file=None, line=None):
         """Every warning as one escaped line: a library's (numpy, matplotlib) too, with its
@@ -720,9 +720,9 @@ def _main(argv: list[str] | None) -> int:
     warnings.showwarning = one_line
     try:
         if args.func in (_cmd_validate, _cmd_bench):   # `run`: after its scenario is checked
-            from .warmup import warm_up
+            from .runs.warmup import warm_up
 
-            warm_up(_notify)   # the compiled kernels, under a lock (see cellshape.warmup)
+            warm_up(_notify)   # the compiled kernels, under a lock (see cellshape.runs.warmup)
         return args.func(args)
     except CellshapeError as err:
         print(f"cellshape: error: {err}", file=sys.stderr)

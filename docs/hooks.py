@@ -3,11 +3,11 @@
 A page may hold a marker line ``<!-- cellshape:NAME -->``; `on_page_markdown` replaces it
 with the Markdown `GENERATORS[NAME]` returns:
 
-* ``scenario-keys``: every key of the scenario schema (`cellshape.scenario`) with its
+* ``scenario-keys``: every key of the scenario schema (`cellshape.scenario.schema`) with its
   default, unit, allowed values, meaning and thesis source; the meaning and unit are the
   field metadata that ``cellshape check --explain`` prints as comments.
 * ``montecarlo-keys``: the keys of a Monte Carlo file and of a variant
-  (`cellshape.montecarlo.spec`), the distributions and the output names.
+  (`cellshape.studies.montecarlo.spec`), the distributions and the output names.
 * ``run-files``: docs/usage.md's section "Files of a run" (the output files and columns),
   so the reference shows the one text usage.md holds.
 
@@ -37,7 +37,7 @@ SOURCE = re.compile(
 
 def _scalar(value) -> str:
     """A value as ``check --explain`` writes it (YAML flow style)."""
-    from cellshape.scenario import _Dumper, _plain
+    from cellshape.scenario.schema import _Dumper, _plain
 
     return yaml.dump(_plain(value), Dumper=_Dumper, default_flow_style=True,
                      width=10_000).strip().removesuffix("...").strip()
@@ -96,9 +96,9 @@ class Section:
 
 def scenario_sections(cls=None, path: str = "", variant: str = "", doc: str = "",
                       out: list | None = None) -> list[Section]:
-    """The schema walked from `cls` (default `cellshape.scenario.Scenario`): one `Section`
+    """The schema walked from `cls` (default `cellshape.scenario.schema.Scenario`): one `Section`
     per mapping of keys, in the order of the schema."""
-    from cellshape import scenario as sc
+    from cellshape.scenario import schema as sc
 
     cls = cls or sc.Scenario
     out = [] if out is None else out
@@ -170,7 +170,7 @@ def scenario_keys() -> str:
 
 
 def montecarlo_keys() -> str:
-    from cellshape.montecarlo import distributions, spec
+    from cellshape.studies.montecarlo import distributions, spec
 
     parts = []
     for title, cls in (("The Monte Carlo file", spec._MonteCarloFile),

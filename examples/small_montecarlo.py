@@ -23,8 +23,8 @@ import pandas as pd
 import yaml
 
 import cellshape
-import cellshape.montecarlo
-from cellshape import shipped
+import cellshape.studies.montecarlo
+from cellshape.scenario import shipped
 
 WRITES = ("small_mc.yaml", "small_mc/samples.jsonl", "small_mc/summary.json", "small_mc.csv")
 
@@ -49,8 +49,8 @@ STUDY = {
 def main() -> None:
     with open("small_mc.yaml", "w", encoding="utf-8") as f:
         yaml.safe_dump(STUDY, f, sort_keys=False)
-    mc = cellshape.montecarlo.load("small_mc.yaml")     # checked as `cellshape check` does
-    cellshape.montecarlo.run(mc, "small_mc", workers=1 if SHORT else 2, plots=not SHORT)
+    mc = cellshape.studies.montecarlo.load("small_mc.yaml")     # checked as `cellshape check` does
+    cellshape.studies.montecarlo.run(mc, "small_mc", workers=1 if SHORT else 2, plots=not SHORT)
 
     result = cellshape.open_montecarlo("small_mc")
     samples = result.samples                          # one row per sample

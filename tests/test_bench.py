@@ -4,13 +4,14 @@ from pathlib import Path
 
 import numpy as np
 
-from cellshape import bench, scenario
+from cellshape.runs import bench
+from cellshape.scenario import schema as scenario
 
 ROOT = Path(__file__).parent.parent
 
 
 def test_bench_scenario_accounts_for_the_step(monkeypatch):
-    from cellshape.substrate import Substrate
+    from cellshape.fields.substrate import Substrate
 
     rest = {"n": 0}
     original = Substrate._rest_step
@@ -73,7 +74,7 @@ def test_bench_times_what_a_run_does_after_each_step(monkeypatch):
     r = bench.bench_scenario(s, 12)
     assert calls == list(range(1, 13)) and r["steps"] == 12
     assert r["split_ms"]["output"] > 0
-    from cellshape import runner
+    from cellshape.runs import runner
     assert bench.after_step is counted and original is runner.after_step
 
 
@@ -101,7 +102,7 @@ def test_mesh_h_option_rejects_bad_values(capsys):
 
 
 def test_default_is_every_shipped_single_run_scenario(monkeypatch):
-    from cellshape import shipped
+    from cellshape.scenario import shipped
 
     names = bench.single_run_scenarios()
     assert names[0] == "microtube_snb10"

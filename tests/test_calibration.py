@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 import yaml
 
-from cellshape.calibration import spec as calspec
-from cellshape.calibration import statistics as st
-from cellshape.errors import ScenarioError
+from cellshape.studies.calibration import spec as calspec
+from cellshape.studies.calibration import statistics as st
+from cellshape.support.errors import ScenarioError
 from tiny_channel import tiny_channel
 
 pyabc = pytest.importorskip("pyabc", reason="the calibrate extra: pip install -e '.[calibrate]'")
@@ -69,7 +69,7 @@ def test_the_built_in_statistics_of_a_table_computed_by_hand():
 def test_observed_and_simulated_transits_are_summarised_alike(tmp_path):
     path = tmp_path / "o.csv"
     path.write_text(HEADER + "a,1,1,2,4,1\na,0,3,2,,1\n")
-    from cellshape.montecarlo import observed
+    from cellshape.studies.montecarlo import observed
 
     table = st.observed_table(observed.read(path))
     simulated = st.table([st.simulated_row("a", {"phase3": True, "phase_durations":
@@ -83,7 +83,7 @@ def test_observed_and_simulated_transits_are_summarised_alike(tmp_path):
 def test_a_measured_phase_3_without_a_duration_is_left_out_not_counted_as_zero(tmp_path):
     path = tmp_path / "o.csv"
     path.write_text(HEADER + "a,1,1,2,,1\na,1,1,2,3,1\n")
-    from cellshape.montecarlo import observed
+    from cellshape.studies.montecarlo import observed
 
     out = st.built_in(("phase_durations",))(st.observed_table(observed.read(path)))
     assert out["a:phase3_q25"] == out["a:phase3_q75"] == 3.0
@@ -220,7 +220,7 @@ def test_aggregate_observations_are_fitted_with_their_standard_errors(tmp_path):
     cal = calspec.load(path)
     assert cal.observed_statistics == {"tiny:p_phase3": 0.3}
     assert cal.standard_errors == {"tiny:p_phase3": 0.1}
-    from cellshape.calibration.engine import _distance
+    from cellshape.studies.calibration.engine import _distance
 
     d = _distance(pyabc, cal)
     assert type(d) is pyabc.PNormDistance                # not adaptive: the errors are known
@@ -264,8 +264,8 @@ def test_the_coverage_study_runs_at_toy_size(tmp_path):
 @pytest.mark.parametrize("spec", [{"uniform": [6, 20]}, {"normal": {"mean": 1, "sd": 0.2}},
                                   {"lognormal": {"mean": 0.1, "sd": 0.5}}])
 def test_pyabc_priors_and_the_plotted_priors_are_the_same_distribution(spec):
-    from cellshape.calibration.spec import rv_spec, scipy_rv
-    from cellshape.montecarlo.distributions import Distribution
+    from cellshape.studies.calibration.spec import rv_spec, scipy_rv
+    from cellshape.studies.montecarlo.distributions import Distribution
 
     dist = Distribution.parse(spec, "<test>", "p")
     name, args, kwargs = rv_spec(dist)

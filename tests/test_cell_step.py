@@ -1,4 +1,4 @@
-"""The compiled passes of `cellshape.cell_step` equal the public functions they fuse.
+"""The compiled passes of `cellshape.cells.step` equal the public functions they fuse.
 
 `walled_node_step`, `propose` and `check` are compared with `cells.node_step`,
 `channel.constrain_step`, `channel.clamp`, `channel.hold_edges`, `geometry.extent`,
@@ -13,8 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cellshape import cell_step, cells as cellmod, channel as channelmod, geometry, scenario
-from cellshape.simulation import Simulation
+from cellshape.cells import step as cell_step, cell as cellmod
+from cellshape.geometry import channel as channelmod, polygon as geometry
+from cellshape.scenario import schema as scenario
+from cellshape.simulation.loop import Simulation
 
 ROOT = Path(__file__).parent.parent
 

@@ -1,4 +1,4 @@
-"""Cell state and the node step of Eq 7.12 (cellshape.cells).
+"""Cell state and the node step of Eq 7.12 (cellshape.cells.cell).
 
 The analytic facts checked here:
 
@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from cellshape import cells, geometry, shapes
+from cellshape.cells import cell as cells
+from cellshape.geometry import polygon as geometry, shapes
 
 ELLIPSE = shapes.ellipse(6.25, 4.0, 40)
 ASTROID = shapes.hypocycloid(20 / math.sqrt(6), 5 / math.sqrt(6), 40)

@@ -1,8 +1,8 @@
 """The compiled microtube wall kernels against their numpy statements (Eq 7.6-7.8, 7.13-7.14).
 
-:func:`cellshape.channel.wall_forces` and :func:`~cellshape.channel.constrain_step` run the
+:func:`cellshape.contact.walls.wall_forces` and :func:`~cellshape.geometry.channel.constrain_step` run the
 numba kernels ``_wall_kernel`` and ``_constrain_kernel``; the numpy implementations they
-replaced are kept in :mod:`cellshape.reference` as ``channel_wall_forces`` and
+replaced are kept in :mod:`cellshape.fields.reference` as ``channel_wall_forces`` and
 ``channel_constrain_step`` and are the oracle here.  Every field of :class:`WallLoad` and
 the constrained displacement must agree to 1e-12 (relative, or absolute on the field's
 scale) on random and realistic cells in the SNB10 device, a periodic device and a general
@@ -16,10 +16,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from cellshape import channel as cm
-from cellshape import reference
-from cellshape.channel import Channel, WallLoad, kernels
-from cellshape.tolerances import WALL_CLEAR_TOL, WALL_CONTACT_TOL
+from cellshape.geometry import channel as cm
+
+from cellshape.contact import walls
+from cellshape.fields import reference
+from cellshape.geometry.channel import Channel, kernels
+from cellshape.contact.walls import WallLoad
+from cellshape.support.tolerances import WALL_CLEAR_TOL, WALL_CONTACT_TOL
 
 E_C, NU_C = 5.0, 0.32
 RTOL = 1e-12
@@ -69,7 +72,7 @@ def assert_same_load(got: WallLoad, ref: WallLoad, what=""):
 
 
 def both_loads(ch, nodes, xhat, centre, **kw):
-    got = cm.wall_forces(ch, nodes, xhat, centre, E_C, NU_C, **kw)
+    got = walls.wall_forces(ch, nodes, xhat, centre, E_C, NU_C, **kw)
     ref = reference.channel_wall_forces(ch, nodes, xhat, centre, E_C, NU_C, **kw)
     return got, ref
 
@@ -252,10 +255,10 @@ def test_argument_forms_and_errors_are_those_of_the_reference():
     fortran = np.asfortranarray(nodes)
     strided = np.repeat(nodes, 2, axis=0)[::2]
     for x in (fortran, strided, nodes.tolist()):
-        assert_same_load(cm.wall_forces(ch, x, xhat, tuple(centre), E_C, NU_C),
+        assert_same_load(walls.wall_forces(ch, x, xhat, tuple(centre), E_C, NU_C),
                          reference.channel_wall_forces(ch, x, xhat, tuple(centre), E_C, NU_C))
     ints = np.rint(nodes).astype(int)
-    assert_same_load(cm.wall_forces(ch, ints, np.rint(xhat).astype(int), [45, 2], 5, 0),
+    assert_same_load(walls.wall_forces(ch, ints, np.rint(xhat).astype(int), [45, 2], 5, 0),
                      reference.channel_wall_forces(ch, ints, np.rint(xhat).astype(int), [45, 2], 5, 0))
     dx = np.asfortranarray(rng.normal(size=nodes.shape))
     f = np.repeat(rng.uniform(0, 40, 40), 2)[::2]
@@ -278,7 +281,7 @@ def test_argument_forms_and_errors_are_those_of_the_reference():
                 call(fn)
     for args in [(nodes, xhat[:5], centre), (nodes, xhat, [1.0, 2.0, 3.0]),
                  (nodes.ravel(), xhat, centre)]:
-        for fn in (cm.wall_forces, reference.channel_wall_forces):
+        for fn in (walls.wall_forces, reference.channel_wall_forces):
             with pytest.raises(ValueError):
                 fn(ch, *args, E_C, NU_C)
 

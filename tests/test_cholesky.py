@@ -1,4 +1,4 @@
-"""The L D L^T factorisation of the constant SPD operators, solved in 2x2 blocks (cellshape.cholesky)."""
+"""The L D L^T factorisation of the constant SPD operators, solved in 2x2 blocks (cellshape.fields.cholesky)."""
 import pickle
 
 import numpy as np
@@ -6,10 +6,10 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from cellshape.cholesky import BlockLDL
-from cellshape.mesh import graded_grid
-from cellshape.signal import Signal
-from cellshape.substrate import Substrate, SubstrateParams
+from cellshape.fields.cholesky import BlockLDL
+from cellshape.fields.mesh import graded_grid
+from cellshape.fields.signal import Signal
+from cellshape.fields.substrate import Substrate, SubstrateParams
 
 
 def rel(a, b):

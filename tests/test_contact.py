@@ -1,8 +1,8 @@
-"""cellshape.contact: the bounding-box pre-selection of nodes changes no result (issue 7)."""
+"""cellshape.contact.cellcell: the bounding-box pre-selection of nodes changes no result (issue 7)."""
 import numpy as np
 
-from cellshape import contact
-from cellshape.tolerances import CELL_CONTACT_TOL
+from cellshape.contact import cellcell as contact
+from cellshape.support.tolerances import CELL_CONTACT_TOL
 
 
 def circle(centre, R, n=40, phase=0.0):

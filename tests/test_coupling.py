@@ -1,4 +1,4 @@
-"""Tests of cellshape.coupling: point location, interpolation, point loads, gradients."""
+"""Tests of cellshape.fields.coupling: point location, interpolation, point loads, gradients."""
 import math
 
 import numpy as np
@@ -6,15 +6,8 @@ import pytest
 from scipy.special import erf
 from skfem import Basis, ElementTriP1
 
-from cellshape.coupling import (
-    GradientRecovery,
-    gaussian_load,
-    interpolate,
-    interpolation_matrix,
-    locate,
-    point_load,
-)
-from cellshape.mesh import graded_grid, uniform_grid
+from cellshape.fields.coupling import GradientRecovery, gaussian_load, interpolate, interpolation_matrix, locate, point_load
+from cellshape.fields.mesh import graded_grid, uniform_grid
 
 MESHES = {
     "uniform": lambda: uniform_grid(12.0, 7.0, 1.1, origin=(-3.0, 2.0)),

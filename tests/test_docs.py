@@ -3,7 +3,7 @@ lists every key of the schema with its unit and meaning.
 
 The build is the command the README gives (``python3 -m mkdocs build --strict``), into a
 temporary directory; the schema is walked here from the dataclasses of
-`cellshape.scenario`, independently of the hook that writes the page.
+`cellshape.scenario.schema`, independently of the hook that writes the page.
 """
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ from typing import Union
 
 import pytest
 
-from cellshape import scenario as sc
+from cellshape.scenario import schema as sc
 
 ROOT = Path(__file__).resolve().parent.parent
 # The README's command (python3 -m mkdocs build --strict). Not -q: with it mkdocs drops
@@ -167,7 +167,7 @@ def test_scenario_key_reference_lists_every_key_with_its_unit(site):
 
 
 def test_montecarlo_reference_lists_the_output_names_and_distributions(site):
-    from cellshape.montecarlo import distributions, spec
+    from cellshape.studies.montecarlo import distributions, spec
 
     text = (site / "reference/montecarlo-file/index.html").read_text(encoding="utf-8")
     for name in spec.CHANNEL_OUTPUTS + spec.GENERAL_OUTPUTS + distributions.KINDS:
@@ -177,7 +177,7 @@ def test_montecarlo_reference_lists_the_output_names_and_distributions(site):
 
 
 def test_output_reference_shows_every_timeseries_column(site):
-    from cellshape import runner
+    from cellshape.runs import runner
 
     text = (site / "reference/outputs/index.html").read_text(encoding="utf-8")
     for name in ("microtube_snb10", "migration"):          # a channel; a wound
@@ -192,7 +192,7 @@ def test_api_reference_documents_every_public_name(site):
     ids = set(re.findall(r'id="(cellshape[\w.]*)"', text))
     for name in cellshape.__all__:
         assert any(i.split(".")[-1] == name for i in ids), name
-    for name in ("cellshape.scenario.Scenario.with_", "cellshape.api.Run.nodes",
+    for name in ("cellshape.scenario.schema.Scenario.with_", "cellshape.api.Run.nodes",
                  "cellshape.api.open_run", "cellshape.api.open_montecarlo"):
         assert name in ids, name
     # Run's data attributes are documented in its docstring's Attributes section

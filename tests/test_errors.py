@@ -3,7 +3,7 @@ import ast
 from pathlib import Path
 
 import cellshape
-from cellshape import errors
+from cellshape.support import errors
 
 PACKAGE = Path(cellshape.__file__).parent
 
@@ -14,7 +14,7 @@ def test_every_error_class_of_the_package_derives_from_cellshape_error():
         for node in ast.walk(tree):
             if isinstance(node, ast.ClassDef) and (node.name.endswith("Error")):
                 assert node.name in errors.__all__ or path.name == "errors.py", (
-                    f"{path.name}: {node.name} is defined outside cellshape.errors")
+                    f"{path.name}: {node.name} is defined outside cellshape.support.errors")
     for name in errors.__all__:
         obj = getattr(errors, name)
         if isinstance(obj, type) and name.endswith("Error"):

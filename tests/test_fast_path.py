@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cellshape import scenario
-from cellshape.simulation import Simulation
+from cellshape.scenario import schema as scenario
+from cellshape.simulation.loop import Simulation
 
 ROOT = Path(__file__).parent.parent
 

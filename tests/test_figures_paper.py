@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cellshape.figures import FigureOptions
-from cellshape.montecarlo import plots
+from cellshape.output.figures import FigureOptions
+from cellshape.studies.montecarlo import plots
 
 ROOT = Path(__file__).parent.parent
 NAMES = [f"E_c = {e}, mu_f = {m}" for e in (1, 2, 5, 10) for m in (0.06, 0.6)]
@@ -179,7 +179,7 @@ def test_monte_carlo_plots_are_written_in_every_format(tmp_path):
 @pytest.mark.parametrize("text, key", [("png,gif", "--format"), ("", "--format"),
                                        ("2,x", "--shapes-at"), ("-1", "--shapes-at")])
 def test_bad_figure_options_name_the_option(text, key):
-    from cellshape.errors import ScenarioError
+    from cellshape.support.errors import ScenarioError
 
     kw = {"--format": {"formats": text}, "--shapes-at": {"shapes_at": text}}[key]
     with pytest.raises(ScenarioError, match=key):
@@ -199,7 +199,7 @@ SCENARIOS = ROOT / "scenarios"
 
 def figure_stems(out):
     """The figures `write_figures` draws for the run in `out` (without their suffix)."""
-    from cellshape import rundata
+    from cellshape.output import rundata
 
     run = rundata.load(out)
     stems = ["csi_area", "shapes"]
@@ -249,7 +249,7 @@ def test_plot_and_a_rerun_follow_the_formats_of_the_command(snb10_svg_pdf, tmp_p
     assert main(["plot", str(out), "--format", "png", "--dpi", "60"]) == 0
     for stem in figure_stems(out):
         assert written_formats(out, stem) == [".pdf", ".png", ".svg"], stem
-    from cellshape import rundata
+    from cellshape.output import rundata
 
     assert imread(out / "transit.png").shape[1] == round(7.5 * 60)     # 7.5 in at 60 dpi
     # a rerun into the directory removes the earlier run's figures of every format
@@ -263,7 +263,7 @@ def test_plot_and_a_rerun_follow_the_formats_of_the_command(snb10_svg_pdf, tmp_p
 def test_figures_drawn_beside_the_animation_follow_the_formats(tmp_path, monkeypatch):
     """With the animation, on an idle core, a forked process draws the figures: in the
     formats asked too."""
-    from cellshape import runner
+    from cellshape.runs import runner
     from cellshape.cli import main
 
     monkeypatch.setattr(runner, "_can_fork", lambda: True)
@@ -289,7 +289,7 @@ def test_bad_figure_flags_exit_2_before_the_run(tmp_path, capsys):
 
 
 def test_speed_is_blank_before_one_minute_of_track(snb10_svg_pdf):
-    from cellshape import rundata
+    from cellshape.output import rundata
 
     run = rundata.load(snb10_svg_pdf)
     t, speed = run.column("t", 0), run.column("speed", 0)
@@ -306,9 +306,10 @@ def test_transit_phases_from_the_files_are_the_runs_at_every_barrier(tmp_path):
     the simulation's."""
     import json
 
-    from cellshape import figures, rundata, scenario
+    from cellshape.output import figures, rundata
+    from cellshape.scenario import schema as scenario
     from cellshape.cli import main
-    from cellshape.simulation import Simulation
+    from cellshape.simulation.loop import Simulation
 
     out = tmp_path / "periodic"
     assert main(["run", str(SCENARIOS / "microtube_periodic.yaml"), "--out", str(out),
@@ -337,7 +338,7 @@ def test_transit_phases_from_the_files_are_the_runs_at_every_barrier(tmp_path):
 
 
 def test_shapes_are_drawn_at_the_transit_events_and_the_asked_times(snb10_svg_pdf):
-    from cellshape import figures, rundata
+    from cellshape.output import figures, rundata
 
     run = rundata.load(snb10_svg_pdf)
     moments = figures.shape_moments(run, (0.5,))
@@ -354,7 +355,7 @@ def test_shapes_are_drawn_at_the_transit_events_and_the_asked_times(snb10_svg_pd
 
 
 def test_legend_names_each_cell_with_its_phenotype_and_E_c(tmp_path):
-    from cellshape import figures, rundata
+    from cellshape.output import figures, rundata
     from cellshape.cli import main
 
     out = tmp_path / "d"
@@ -417,7 +418,7 @@ def test_cellshape_montecarlo_with_8_variants_draws_plots_whose_texts_stay_apart
 def test_the_overlap_check_sees_the_collisions_of_vertical_bars():
     """The measure can fail: eight long variant names under vertical bars (the earlier
     layout, 7 x 4 in, labels turned by 20 degrees) collide."""
-    from cellshape.figures import _figure
+    from cellshape.output.figures import _figure
 
     fig = _figure(7, 4)
     ax = fig.subplots()
@@ -431,7 +432,7 @@ def test_run_figures_keep_their_texts_apart(snb10_svg_pdf, tmp_path, monkeypatch
     """Titles, tick labels, axis labels and legends of the run figures (SNB10 with six
     event panels, two touching cells with contact insets) neither overlap nor leave the
     figure."""
-    from cellshape import figures
+    from cellshape.output import figures
     from cellshape.cli import main
 
     two = tmp_path / "two"

@@ -1,4 +1,4 @@
-"""cellshape.forces: the compiled segments and contact masks give the point forces of the
+"""cellshape.contact.forces: the compiled segments and contact masks give the point forces of the
 cell-by-cell Python loop (kept here as the oracle) to rounding."""
 import copy
 import math
@@ -6,10 +6,14 @@ from pathlib import Path
 
 import numpy as np
 
-from cellshape import channel as channelmod
-from cellshape import contact, forces, geometry, scenario
-from cellshape.simulation import Simulation
-from cellshape.tolerances import CELL_CONTACT_TOL
+from cellshape.geometry import channel as channelmod
+
+from cellshape.contact import walls
+from cellshape.contact import cellcell as contact, forces
+from cellshape.geometry import polygon as geometry
+from cellshape.scenario import schema as scenario
+from cellshape.simulation.loop import Simulation
+from cellshape.support.tolerances import CELL_CONTACT_TOL
 
 ROOT = Path(__file__).parent.parent
 
@@ -30,7 +34,7 @@ def oracle_near(box, pad):
 
 
 def oracle_load(cells, states, frames, near, channel=None, E_wall=np.inf,
-                nu_wall=channelmod.wall_load.NU_WALL):
+                nu_wall=walls.NU_WALL):
     """The point forces cell by cell in Python (Eq 7.4-7.8)."""
     pts, frc = [], []
     for i, cell in enumerate(cells):
@@ -58,7 +62,7 @@ def oracle_load(cells, states, frames, near, channel=None, E_wall=np.inf,
                 st.contact_force += q * l_m
                 st.penetration = max(st.penetration, d)
         if channel is not None:
-            wall = channelmod.wall_forces(channel, cell.nodes, frames[i].equilibrium,
+            wall = walls.wall_forces(channel, cell.nodes, frames[i].equilibrium,
                                           frames[i].centre, cell.E_c, cell.nu_c,
                                           E_wall=E_wall, nu_wall=nu_wall, corner=st.corner)
             st.wall = wall

@@ -1,4 +1,4 @@
-"""Polygon geometry (cellshape.geometry): measures, normals, orientation fit, properties."""
+"""Polygon geometry (cellshape.geometry.polygon): measures, normals, orientation fit, properties."""
 import math
 
 import numpy as np
@@ -8,8 +8,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial import ConvexHull
 
-from cellshape import geometry as g
-from cellshape import shapes
+from cellshape.geometry import polygon as g
+from cellshape.geometry import shapes
 
 SQUARE = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])  # CCW, side 2 um
 ELLIPSE = shapes.ellipse(6.25, 4.0, 40)

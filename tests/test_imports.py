@@ -93,9 +93,9 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_the_import_graph_has_no_cycle():
     graph = import_graph()
-    assert len(graph) > 20 and "cellshape.substrate.core" in graph
-    assert "cellshape.scenario" in graph["cellshape.substrate.params"]   # edges are found
-    assert "cellshape.warmup" in graph["cellshape"]        # the package namespace is counted
+    assert len(graph) > 20 and "cellshape.fields.substrate.core" in graph
+    assert "cellshape.scenario.schema" in graph["cellshape.fields.substrate.params"]   # edges are found
+    assert "cellshape.runs.warmup" in graph["cellshape"]        # the package namespace is counted
     cycle = find_cycle(graph)
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 

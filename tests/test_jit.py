@@ -6,9 +6,9 @@ import pkgutil
 from numba.core.registry import CPUDispatcher
 
 import cellshape
-from cellshape import warmup
-from cellshape.scenario import load
-from cellshape.simulation import Simulation
+from cellshape.runs import warmup
+from cellshape.scenario.schema import load
+from cellshape.simulation.loop import Simulation
 
 
 def _kernels():

@@ -1,4 +1,4 @@
-"""One key-path grammar for --set overrides and Monte Carlo files (cellshape.keypath)."""
+"""One key-path grammar for --set overrides and Monte Carlo files (cellshape.scenario.keypath)."""
 from __future__ import annotations
 
 import sys
@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from cellshape import keypath, scenario
-from cellshape import montecarlo as mcmod
-from cellshape.errors import ScenarioError
+from cellshape.scenario import keypath, schema as scenario
+from cellshape.studies import montecarlo as mcmod
+from cellshape.support.errors import ScenarioError
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_montecarlo import MC, write_mc  # noqa: E402

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from cellshape import scenario as sc
+from cellshape.scenario import schema as sc
 
 ROOT = Path(__file__).parent.parent
 SNB10 = str(ROOT / "scenarios/microtube_snb10.yaml")
@@ -129,7 +129,7 @@ def test_the_estimate_names_memory_and_the_flags_set_or_lift_the_caps(tmp_path):
 
 
 def test_the_vertex_estimate_follows_the_mesh_without_building_it():
-    from cellshape.simulation import build_mesh
+    from cellshape.simulation.loop import build_mesh
 
     for name, overrides in [("microtube_snb10", []), ("migration", []), ("migration", ["mesh.h=0.7"]),
                             ("microtube_snb10", ["mesh.h=0.5"]),
@@ -149,7 +149,7 @@ def test_an_override_nested_too_deep_is_refused():
 def test_memory_model_against_a_measured_run():
     """The memory model's constants: peak RSS of a real 3-step run, this machine."""
     script = ("import resource, sys; from cellshape import scenario as sc; "
-              "from cellshape.simulation import Simulation; "
+              "from cellshape.simulation.loop import Simulation; "
               f"s = sc.load({str(ROOT / 'scenarios/migration.yaml')!r}, ['mesh.h=0.7', 'time.t_end=0.3']); "
               "sim = Simulation(s); [sim.step() for _ in range(3)]; "
               "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, sc.estimate(s)['memory'])")

@@ -10,10 +10,14 @@ import numpy as np
 import pytest
 import yaml
 
-from cellshape import cells as cellmod
-from cellshape import channel as cm
-from cellshape import contact, geometry, reference, scenario
-from cellshape.simulation import Simulation, build_channel
+from cellshape.cells import cell as cellmod
+from cellshape.geometry import channel as cm
+from cellshape.contact import walls
+from cellshape.contact import cellcell as contact
+from cellshape.geometry import polygon as geometry
+from cellshape.fields import reference
+from cellshape.scenario import schema as scenario
+from cellshape.simulation.loop import Simulation, build_channel
 from wallcheck import area_in_walls, wall_solids
 
 ROOT = Path(__file__).parent.parent
@@ -79,8 +83,8 @@ def test_corner_segments_are_wall_contact():
     x = np.array([[s0 - 0.5, 30 + 3.0], [s0 + 0.5, 30 + 1.0], [s0 + 0.5, 29.0], [s0 - 0.5, 29.0]])
     y, corner, _ = cm.hold_edges(CH, x)
     xhat = y - y.mean(axis=0)
-    with_corner = cm.wall_forces(CH, y, 1.3 * xhat, y.mean(axis=0), 5.0, 0.32, corner=corner)
-    without = cm.wall_forces(CH, y, 1.3 * xhat, y.mean(axis=0), 5.0, 0.32)
+    with_corner = walls.wall_forces(CH, y, 1.3 * xhat, y.mean(axis=0), 5.0, 0.32, corner=corner)
+    without = walls.wall_forces(CH, y, 1.3 * xhat, y.mean(axis=0), 5.0, 0.32)
     assert 0 in with_corner.segments and 0 not in without.segments
     ref = reference.channel_wall_forces(CH, y, 1.3 * xhat, y.mean(axis=0), 5.0, 0.32, corner=corner)
     np.testing.assert_allclose(with_corner.forces, ref.forces, rtol=1e-14, atol=0)

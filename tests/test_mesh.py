@@ -1,9 +1,9 @@
-"""Tests of cellshape.mesh: the tensor-product triangular grid and graded grid lines."""
+"""Tests of cellshape.fields.mesh: the tensor-product triangular grid and graded grid lines."""
 import numpy as np
 import pytest
 from skfem import Basis, ElementTriP1, Functional
 
-from cellshape.mesh import GridMesh, graded_grid, graded_lines, uniform_grid
+from cellshape.fields.mesh import GridMesh, graded_grid, graded_lines, uniform_grid
 
 
 def signed_areas(mesh):

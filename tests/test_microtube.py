@@ -1,6 +1,6 @@
 """The SNB10 microtube application end to end (thesis section 7.3.5, Table 7.4, Fig 7.13).
 
-Runs ``scenarios/microtube_snb10.yaml`` through ``cellshape.runner.run`` with every step
+Runs ``scenarios/microtube_snb10.yaml`` through ``cellshape.runs.runner.run`` with every step
 recorded (the scenario has ``output_every: 1``) for 20 seeds, and checks
 
 * the wall rule and the polygon at every step of every run;
@@ -22,9 +22,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cellshape import geometry, runner, scenario
-from cellshape.phases import sections, window_speed
-from cellshape.simulation import build_channel
+from cellshape.geometry import polygon as geometry
+from cellshape.runs import runner
+from cellshape.scenario import schema as scenario
+from cellshape.observation.phases import sections, window_speed
+from cellshape.simulation.loop import build_channel
 
 SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "microtube_snb10.yaml"
 SEEDS = range(20)

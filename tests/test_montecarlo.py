@@ -21,10 +21,10 @@ import numpy as np
 import pytest
 import yaml
 
-from cellshape import montecarlo as mcmod
+from cellshape.studies import montecarlo as mcmod
 from cellshape.cli import main
-from cellshape.errors import OutputError
-from cellshape.scenario import ScenarioError
+from cellshape.support.errors import OutputError
+from cellshape.scenario.schema import ScenarioError
 from tiny_channel import tiny_channel
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -360,7 +360,7 @@ def test_only_the_reconnect_noise_of_a_lost_scheduler_is_dropped():
     import asyncio
     import logging
 
-    from cellshape.montecarlo.execution import _ReconnectNoise
+    from cellshape.studies.montecarlo.execution import _ReconnectNoise
 
     def record(msg, exc=None):
         return logging.LogRecord("distributed.client", logging.ERROR, __file__, 1, msg,
@@ -640,7 +640,7 @@ def test_one_sample_of_the_thesis_monte_carlo_runs_through(tmp_path):
 def test_progress_is_a_bar_on_a_terminal_and_lines_elsewhere_by_default():
     import io
 
-    from cellshape.progress import Progress        # one display for runs and Monte Carlo
+    from cellshape.output.progress import Progress        # one display for runs and Monte Carlo
 
     bar = Progress(10, None, unit="samples")
     assert bar.enabled and bar.tty == sys.stderr.isatty()

@@ -19,9 +19,9 @@ from scipy.stats import fisher_exact, ks_2samp
 from tiny_channel import tiny_channel
 
 from cellshape.cli import main
-from cellshape.errors import ScenarioError
-from cellshape.montecarlo import load, observed
-from cellshape.stats import wilson_interval
+from cellshape.support.errors import ScenarioError
+from cellshape.studies.montecarlo import load, observed
+from cellshape.observation.stats import wilson_interval
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLES = 5

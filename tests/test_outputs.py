@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cellshape import scenario
+from cellshape.scenario import schema as scenario
 from cellshape.cli import main
-from cellshape.snapshots import SnapshotWriter, load as load_snapshots
+from cellshape.output.snapshots import SnapshotWriter, load as load_snapshots
 
 ROOT = Path(__file__).parent.parent
 
@@ -60,7 +60,7 @@ def test_plot_and_animate_from_a_no_gif_runs_files(no_gif_run):
     assert main(["animate", str(out), "--every", "3", "--file", "every3.gif", "-q"]) == 0
     frames = imageio.mimread(out / "every3.gif", memtest=False)
     assert len(frames) == 5            # output times 0, 3, 6, 9 and the last, 10
-    from cellshape import animation, rundata
+    from cellshape.output import animation, rundata
 
     drawn = np.asarray(animation.FrameRenderer(rundata.load(out)).render(6))[..., :3]
     stored = np.asarray(frames[2])[..., :3]          # a partial frame over frames 0 and 1
@@ -70,7 +70,7 @@ def test_plot_and_animate_from_a_no_gif_runs_files(no_gif_run):
 
 
 def test_animation_frame_shows_axes_in_um_and_phenotype_colours(no_gif_run):
-    from cellshape import animation, rundata
+    from cellshape.output import animation, rundata
 
     run = rundata.load(no_gif_run)
     r = animation.FrameRenderer(run)
@@ -96,7 +96,7 @@ def test_gif_frames_show_the_drawn_frames_with_the_colour_scale_exact(no_gif_run
     """Each stored frame (a part over the frame before, unchanged pixels transparent) is
     the frame drawn: the field's pixels exactly its colour-scale level (no bands), the
     artists' edges within the palette's reach."""
-    from cellshape import animation, rundata
+    from cellshape.output import animation, rundata
 
     run = rundata.load(no_gif_run)
     path, n, _ = animation.write_animation(run, tmp_path / "a.gif", progress=False)
@@ -114,7 +114,7 @@ def test_gif_frames_show_the_drawn_frames_with_the_colour_scale_exact(no_gif_run
 
 
 def test_time_label_changes_with_the_frame(no_gif_run):
-    from cellshape import animation, rundata
+    from cellshape.output import animation, rundata
 
     r = animation.FrameRenderer(rundata.load(no_gif_run))
     lab = r.label
@@ -130,7 +130,7 @@ def test_gif_drawn_by_worker_processes_equals_one_process(tmp_path):
     assert main(["run", str(ROOT / "scenarios/two_cell_contact.yaml"), "--out", str(out),
                  "--set", "time.dt=0.1", "--set", "time.output_every=1",
                  "--set", "time.t_end=4.5", "--no-gif", "-q"]) == 0
-    from cellshape import animation, rundata
+    from cellshape.output import animation, rundata
 
     run = rundata.load(out)
     assert run.n_out >= 40 and animation._workers(run.n_out, 2) == 2
@@ -218,15 +218,15 @@ def test_explain_gives_every_physical_key_a_unit():
 
 
 def test_many_cells_get_distinct_colours():
-    from cellshape.figures import cell_colours
+    from cellshape.output.figures import cell_colours
 
     colours = cell_colours(12)
     assert len({tuple(np.round(c, 3)) for c in colours}) == 12
 
 
 def test_importing_the_figure_modules_selects_no_backend():
-    code = ("import matplotlib; matplotlib.use('svg'); import cellshape.runner, "
-            "cellshape.figures, cellshape.animation; print(matplotlib.get_backend())")
+    code = ("import matplotlib; matplotlib.use('svg'); import cellshape.runs.runner, "
+            "cellshape.output.figures, cellshape.output.animation; print(matplotlib.get_backend())")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert proc.stdout.strip() == "svg", proc.stderr
 
@@ -250,7 +250,7 @@ def test_readme_and_docs_name_no_file_the_repository_lacks():
 
 
 def test_monte_carlo_plots_draw_wilson_intervals_at_p_zero(tmp_path):
-    from cellshape.montecarlo import plot_durations, plot_phase3
+    from cellshape.studies.montecarlo import plot_durations, plot_phase3
 
     summary = {"name": "mc", "variants": {
         "a": {"p_phase3": 0.0, "mc_error": 0.0, "n": 8, "tolerance": 0.5},
@@ -280,7 +280,8 @@ def test_plot_and_animate_leave_a_directory_a_live_run_is_writing(tmp_path, caps
 def test_a_figure_that_cannot_be_drawn_fails_the_run_with_its_reason(tmp_path, monkeypatch, forked):
     """Beside the animation, on an idle core, the figures are drawn by a forked process:
     its error is the run's, as when they are drawn in the run's own process."""
-    from cellshape import figures, runner
+    from cellshape.output import figures
+    from cellshape.runs import runner
 
     def broken(run, path, options=None):
         raise ValueError("no such axis")
@@ -294,7 +295,7 @@ def test_a_figure_that_cannot_be_drawn_fails_the_run_with_its_reason(tmp_path, m
 
 
 def test_idle_cores_counts_this_process_as_idle(monkeypatch):
-    from cellshape import animation
+    from cellshape.output import animation
 
     monkeypatch.setattr(animation.os, "cpu_count", lambda: 2)
     for load, idle in [(0.1, 2), (1.0, 2), (1.6, 1), (5.5, 1)]:

@@ -22,13 +22,14 @@ import numpy as np
 import pytest
 from wallcheck import area_in_walls, node_depth, wall_solids
 
-from cellshape import channel as cm
-from cellshape import runner, scenario
-from cellshape.channel import Channel
-from cellshape.errors import ScenarioError
-from cellshape.montecarlo.execution import run_sample
-from cellshape.montecarlo.summary import _per_barrier
-from cellshape.simulation import build_channel
+from cellshape.geometry import channel as cm
+from cellshape.runs import runner
+from cellshape.scenario import schema as scenario
+from cellshape.geometry.channel import Channel
+from cellshape.support.errors import ScenarioError
+from cellshape.studies.montecarlo.execution import run_sample
+from cellshape.studies.montecarlo.summary import _per_barrier
+from cellshape.simulation.loop import build_channel
 
 ROOT = Path(__file__).resolve().parent.parent
 SNB10 = ROOT / "scenarios" / "microtube_snb10.yaml"

@@ -6,17 +6,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra import numpy as hnp
 
-from cellshape.phases import (
-    EXITED,
-    PhaseTracker,
-    detect_phases,
-    fallback_profile,
-    max_fallback,
-    observe,
-    phase3_probability,
-    sections,
-    window_speed,
-)
+from cellshape.observation.phases import EXITED, PhaseTracker, detect_phases, fallback_profile, max_fallback, observe, phase3_probability, sections, window_speed
 
 # channel: first LC [0, 40], SNB [40, 50], second LC [50, 90]
 GEOM = dict(x_start=0.0, s0=40.0, s1=50.0, x_end=90.0)
@@ -349,8 +339,8 @@ def test_tracker_matches_detect_phases_on_snb10_transits():
     """Real SNB10 runs (seeds 0, 1, 5, the shipped mesh), with tolerances that give phase
     3 and that do not - including the run's largest fall-back itself, where phase 3
     needs a fall-back strictly above the tolerance."""
-    from cellshape import scenario
-    from cellshape.runner import run
+    from cellshape.scenario import schema as scenario
+    from cellshape.runs.runner import run
 
     s = scenario.load(SNB10)
     with_p3 = without_p3 = 0

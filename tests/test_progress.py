@@ -5,7 +5,7 @@ import re
 import subprocess
 import sys
 
-from cellshape.progress import Progress
+from cellshape.output.progress import Progress
 
 
 class _Tty(io.StringIO):

@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cellshape import scenario
-from cellshape.output import read_timeseries
-from cellshape.runner import run
-from cellshape.substrate import Substrate
+from cellshape.scenario import schema as scenario
+from cellshape.output.files import read_timeseries
+from cellshape.runs.runner import run
+from cellshape.fields.substrate import Substrate
 
 ROOT = Path(__file__).parent.parent
 
@@ -54,7 +54,8 @@ def test_nan_in_the_substrate_stops_the_run_and_keeps_its_files(tmp_path, monkey
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
 def test_a_non_finite_node_stops_the_run_before_the_fields(tmp_path, monkeypatch, bad):
-    from cellshape import cell_step, coupling
+    from cellshape.cells import step as cell_step
+    from cellshape.fields import coupling
 
     original = cell_step.walled_node_step      # the node step of cells that may touch
     calls = {"n": 0}
@@ -153,7 +154,7 @@ def test_node_leaving_the_domain_is_a_named_failure(tmp_path):
 def test_ctrl_c_inside_an_output_write_keeps_csv_and_npz_consistent(tmp_path, monkeypatch):
     """A KeyboardInterrupt between writing an output time's CSV rows and its nodes (the
     worst moment) still leaves files that agree: the part-written time is cut off."""
-    from cellshape import output
+    from cellshape.output import files as output
 
     original = output.RunWriter.record
     calls = {"n": 0}
@@ -176,7 +177,7 @@ def test_ctrl_c_inside_an_output_write_keeps_csv_and_npz_consistent(tmp_path, mo
 
 def test_any_exception_in_a_step_is_recorded_as_failed(tmp_path, monkeypatch):
     """A RuntimeError from inside a step (a solver, a bug) must not leave `completed`."""
-    from cellshape.simulation import Simulation
+    from cellshape.simulation.loop import Simulation
 
     original = Simulation.step
 

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from cellshape.cli import main
-from cellshape.output import read_timeseries
+from cellshape.output.files import read_timeseries
 from tiny_channel import tiny_channel
 
 ROOT = Path(__file__).parent.parent
@@ -307,7 +307,7 @@ def test_disk_full_while_plot_draws_is_one_line_exit_3_and_the_old_figures_stay(
                                                                                 monkeypatch):
     import errno
 
-    from cellshape import figures
+    from cellshape.output import figures
 
     def full(fig, path, *args, **kwargs):
         raise OSError(errno.ENOSPC, "No space left on device", str(path))

@@ -21,10 +21,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from cellshape import rundata, runner
-from cellshape import scenario as sc
-from cellshape.errors import OutputError, ScenarioError, SimulationError, escape
-from cellshape.output import NAME_MAX_BYTES, safe_name
+from cellshape.output import rundata
+from cellshape.runs import runner
+from cellshape.scenario import schema as sc
+from cellshape.support.errors import OutputError, ScenarioError, SimulationError, escape
+from cellshape.output.files import NAME_MAX_BYTES, safe_name
 
 ROOT = Path(__file__).parent.parent
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -233,7 +234,7 @@ def test_a_field_only_run_with_a_300_emoji_name_and_a_planted_lock_completes(tmp
     warning line, and nothing else reaches stderr (no raw library warning)."""
     cache = tmp_path / "cache"
     env = {**ENV, "XDG_CACHE_HOME": str(cache)}
-    probe = subprocess.run([sys.executable, "-c", "from cellshape.warmup import lock_path; "
+    probe = subprocess.run([sys.executable, "-c", "from cellshape.runs.warmup import lock_path; "
                             "print(lock_path())"], capture_output=True, text=True, env=env, check=True)
     lock = Path(probe.stdout.strip())
     assert lock.is_relative_to(cache)
@@ -256,7 +257,7 @@ def test_a_field_only_run_with_a_300_emoji_name_and_a_planted_lock_completes(tmp
 
 
 def test_the_lock_that_cannot_be_taken_is_one_warning_and_the_warm_up_goes_on(tmp_path, monkeypatch):
-    from cellshape import warmup
+    from cellshape.runs import warmup
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     path = warmup.lock_path()
@@ -403,7 +404,7 @@ def test_a_run_directorys_foreign_scenario_yaml_is_not_quoted(a_run, tmp_path, c
     ("secret.yaml", f"just a string {SECRET}\n"),
 ])
 def test_a_monte_carlo_base_that_is_not_a_scenario_is_not_quoted(tmp_path, base, contents):
-    from cellshape.montecarlo import spec
+    from cellshape.studies.montecarlo import spec
 
     (tmp_path / base).write_text(contents)
     mc = tmp_path / "mc.yaml"

@@ -23,9 +23,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from cellshape import montecarlo as mcmod
+from cellshape.studies import montecarlo as mcmod
 from cellshape.cli import main
-from cellshape.montecarlo import store
+from cellshape.studies.montecarlo import store
 from tiny_channel import tiny_channel
 
 BASE = tiny_channel(0.18)      # max fallbacks 0.11-0.22 um: P(phase 3) = 1/3
@@ -237,7 +237,8 @@ def test_repair_drops_the_bad_records_and_completes_with_the_right_p_phase3(refe
 def test_out_at_a_run_directory_or_a_foreign_folder_exit_2_byte_identical(reference, tmp_path,
                                                                           capsys):
     path = reference[0]
-    from cellshape import runner, scenario
+    from cellshape.runs import runner
+    from cellshape.scenario import schema as scenario
 
     run = tmp_path / "run"                      # a completed run (without its figures)
     short = scenario.load(path.parent / "base.yaml", ["time.t_end=0.3"])

@@ -18,11 +18,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cellshape import manifest, output, scenario
+from cellshape.output import manifest, files as output
+from cellshape.scenario import schema as scenario
 from cellshape.cli import main
-from cellshape.errors import OutputError
-from cellshape.output import read_timeseries
-from cellshape.runner import run
+from cellshape.support.errors import OutputError
+from cellshape.output.files import read_timeseries
+from cellshape.runs.runner import run
 
 ROOT = Path(__file__).parent.parent
 TWO_CELLS = str(ROOT / "scenarios/two_cell_contact.yaml")
@@ -81,7 +82,7 @@ def _one_line(stderr: str) -> str:
 
 BROKEN_STEP = """
 import sys
-from cellshape.simulation import Simulation
+from cellshape.simulation.loop import Simulation
 original = Simulation.step
 def broken(self):
     if self.step_index == 3:
@@ -110,7 +111,7 @@ def test_an_exception_in_a_step_is_failed_without_a_traceback(tmp_path):
 
 
 def test_the_directory_is_marked_running_before_the_first_step(tmp_path, monkeypatch):
-    from cellshape.simulation import Simulation
+    from cellshape.simulation.loop import Simulation
 
     out = tmp_path / "run"
     seen = []
@@ -399,7 +400,7 @@ def test_an_output_error_after_the_running_mark_records_failed(tmp_path, monkeyp
 
 
 def test_a_monte_carlo_name_is_one_path_component_too(tmp_path, monkeypatch):
-    from cellshape import montecarlo
+    from cellshape.studies import montecarlo
 
     seen = {}
 

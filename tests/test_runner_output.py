@@ -6,9 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cellshape import runner, scenario
-from cellshape.runner import SPEED_WINDOW, Recorder, after_step
-from cellshape.simulation import Simulation, SimulationError
+from cellshape.runs import runner
+from cellshape.scenario import schema as scenario
+from cellshape.runs.runner import SPEED_WINDOW, Recorder, after_step
+from cellshape.simulation.loop import Simulation, SimulationError
 
 ROOT = Path(__file__).parent.parent
 SNB10 = ROOT / "scenarios/microtube_snb10.yaml"

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from cellshape import scenario as sc
+from cellshape.scenario import schema as sc
 from cellshape.cli import main
 
 DATA = Path(__file__).parent / "data"

@@ -55,9 +55,9 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cellshape import scenario as sc
+from cellshape.scenario import schema as sc
 from cellshape.cli import EXIT_BAD_INPUT, main
-from cellshape.errors import escape
+from cellshape.support.errors import escape
 
 # Examples per property test: 1060 scenario documents and --set lists, and 150 junk files, per run.
 N_VALID, N_LOCAL, N_CROSS, N_OVERRIDE, N_CLI, N_JUNK = 250, 350, 150, 250, 60, 150
@@ -71,7 +71,7 @@ def fuzz(n):
 
 MISSING = dataclasses.MISSING
 # E_c dt in [1, 2) is valid but warns; the valid-document and CLI tests check those warnings.
-pytestmark = pytest.mark.filterwarnings("ignore::cellshape.scenario.ScenarioWarning")
+pytestmark = pytest.mark.filterwarnings("ignore::cellshape.scenario.schema.ScenarioWarning")
 
 # ---------------------------------------------------------------------------------------
 # The schema, read from the dataclasses.

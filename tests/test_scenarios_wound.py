@@ -12,9 +12,11 @@ import numpy as np
 import pytest
 import shapely
 
-from cellshape import contact, geometry, scenario, shapes
-from cellshape.runner import run
-from cellshape.simulation import Simulation
+from cellshape.contact import cellcell as contact
+from cellshape.geometry import polygon as geometry, shapes
+from cellshape.scenario import schema as scenario
+from cellshape.runs.runner import run
+from cellshape.simulation.loop import Simulation
 
 SCENARIOS = Path(__file__).parent.parent / "scenarios"
 
@@ -109,7 +111,7 @@ def test_permanent_area_loss_grows_with_alpha_paired_seeds():
 def test_migration_gif_has_a_frame_per_output_and_shows_the_cells(migration):
     import imageio.v2 as imageio
 
-    from cellshape import animation
+    from cellshape.output import animation
 
     _, rec, out = migration
     frames = imageio.mimread(out / "animation.gif", memtest=False)

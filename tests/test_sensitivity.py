@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from cellshape.cli import main
-from cellshape.errors import ScenarioError
-from cellshape.montecarlo import sensitivity
+from cellshape.support.errors import ScenarioError
+from cellshape.studies.montecarlo import sensitivity
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 ISHIGAMI = {"num_vars": 3, "names": ["x1", "x2", "x3"], "bounds": [[-math.pi, math.pi]] * 3}

@@ -1,10 +1,10 @@
-"""Equilibrium templates (cellshape.shapes): areas, convergence rates, CSI closed forms."""
+"""Equilibrium templates (cellshape.geometry.shapes): areas, convergence rates, CSI closed forms."""
 import math
 
 import numpy as np
 import pytest
 
-from cellshape import geometry, shapes
+from cellshape.geometry import polygon as geometry, shapes
 
 A_E, B_E = 6.25, 4.0  # Table 7.3 fibroblast ellipse (um)
 A_H, B_H = 20 / math.sqrt(6), 5 / math.sqrt(6)  # Table 7.3 myofibroblast astroid (um)

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cellshape import scenario, shipped
-from cellshape.montecarlo import load as load_mc
+from cellshape.scenario import schema as scenario, shipped
+from cellshape.studies.montecarlo import load as load_mc
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -1,4 +1,4 @@
-"""Verification of cellshape.signal (Eq 7.1): manufactured solution with convection, Robin
+"""Verification of cellshape.fields.signal (Eq 7.1): manufactured solution with convection, Robin
 data and time dependence; the steady point source; conservation; fast == reference path."""
 import math
 
@@ -7,9 +7,9 @@ import pytest
 from skfem import Basis, ElementTriP1, FacetBasis, Functional, LinearForm
 from skfem.helpers import dot
 
-from cellshape.coupling import locate
-from cellshape.mesh import graded_grid, uniform_grid
-from cellshape.signal import Signal, assemble_matrices, convection_load
+from cellshape.fields.coupling import locate
+from cellshape.fields.mesh import graded_grid, uniform_grid
+from cellshape.fields.signal import Signal, assemble_matrices, convection_load
 
 # ---------------------------------------------------------------------------------
 # Manufactured solution on the unit square (dimensionless):
@@ -114,7 +114,7 @@ def test_manufactured_solution_time_convergence():
 def ring_means(sig_c, mesh, centre, radii, n_angles=720):
     theta = np.linspace(0.0, 2 * np.pi, n_angles, endpoint=False)
     out = []
-    from cellshape.coupling import interpolate
+    from cellshape.fields.coupling import interpolate
 
     for r in radii:
         pts = centre + r * np.column_stack([np.cos(theta), np.sin(theta)])
@@ -209,9 +209,9 @@ def test_fast_path_equals_reference_path(make_mesh):
 
 def test_grid_convection_is_the_exact_integral():
     """The tensor-grid stencil of int c v . grad phi_i == the reference form
-    (cellshape.reference.convection) integrated exactly for linear c and v (order 3)."""
-    from cellshape.reference import convection
-    from cellshape.signal import _GridConvection
+    (cellshape.fields.reference.convection) integrated exactly for linear c and v (order 3)."""
+    from cellshape.fields.reference import convection
+    from cellshape.fields.signal import _GridConvection
 
     mesh = graded_grid(50.0, 40.0, 1.0, 6.0, x_band=(15, 30), y_band=(18, 24))
     rng = np.random.default_rng(12)
@@ -241,8 +241,8 @@ def test_source_load_is_cached_per_sources_and_rates():
 
 def test_grid_step_load_is_mass_source_and_convection():
     """The fused grid right-hand side == M c / dt + base + the convection load (reference form)."""
-    from cellshape.reference import convection
-    from cellshape.signal import _GridConvection
+    from cellshape.fields.reference import convection
+    from cellshape.fields.signal import _GridConvection
 
     mesh = graded_grid(50.0, 40.0, 1.0, 6.0, x_band=(15, 30), y_band=(18, 24))
     M, _, _ = assemble_matrices(mesh)

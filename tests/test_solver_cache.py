@@ -3,8 +3,8 @@ Monte Carlo worker assembles and factorises once): the runs are the same as with
 built anew, and the shared operators are never changed by a run."""
 import numpy as np
 
-from cellshape import simulation as simm
-from cellshape.scenario import load
+from cellshape.simulation import loop as simm
+from cellshape.scenario.schema import load
 
 SNB10 = "scenarios/microtube_snb10.yaml"
 

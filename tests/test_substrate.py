@@ -1,14 +1,14 @@
-"""Tests of cellshape.substrate: the morphoelastic substrate (thesis Eq 7.2-7.3)."""
+"""Tests of cellshape.fields.substrate: the morphoelastic substrate (thesis Eq 7.2-7.3)."""
 import numpy as np
 import pytest
 import skfem
 from skfem.models.elasticity import lame_parameters, linear_elasticity
 
-from cellshape.coupling import locate, point_load
-from cellshape.mesh import graded_grid, uniform_grid
-from cellshape.reference import SubstrateReference, strain_update
-from cellshape.substrate import Substrate, SubstrateParams
-from cellshape.substrate.assembly import _components
+from cellshape.fields.coupling import locate, point_load
+from cellshape.fields.mesh import graded_grid, uniform_grid
+from cellshape.fields.reference import SubstrateReference, strain_update
+from cellshape.fields.substrate import Substrate, SubstrateParams
+from cellshape.fields.substrate.assembly import _components
 
 
 def ring(centre, R=4.0, P=20.0, N=40):
@@ -328,8 +328,8 @@ def test_grid_kernels_equal_the_reference_operators():
     """The tensor-grid stencils (gradient, upwind transport with sub-cycling, loads of P0
     stresses) == the reference operators (element by element, scikit-fem's mesh) and the
     sparse P1 gradient B, on a graded grid with random fields."""
-    from cellshape.substrate.assembly import _gradient_tensor, _to_tensor
-    from cellshape.substrate.kernels import _lagged_known
+    from cellshape.fields.substrate.assembly import _gradient_tensor, _to_tensor
+    from cellshape.fields.substrate.kernels import _lagged_known
 
     mesh = graded_grid(60.0, 40.0, 1.0, 8.0, x_band=(20, 35), y_band=(15, 25))
     s = Substrate(mesh, SubstrateParams(), 0.1, scheme="lagged")
@@ -433,7 +433,7 @@ def test_implicit_preconditioner_is_the_factor_of_K0_and_fresh_copies_share_it(s
     """At rest the implicit scheme preconditions with K0's L D L^T (K(0) = K0), the
     lagged scheme's factor; a slow solve refactorises a strained operator by LU; a
     `fresh` copy of a strained substrate starts again from K0's factor."""
-    from cellshape.cholesky import BlockLDL
+    from cellshape.fields.cholesky import BlockLDL
 
     s = Substrate(small, SubstrateParams(), 0.1, refactor_after=2)
     assert isinstance(s._factor, BlockLDL) and s._factor is s._k0_factor()

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
 
-from cellshape import scenario
-from cellshape.mesh import graded_grid
-from cellshape.reference import strain_update
-from cellshape.simulation import Simulation
-from cellshape.substrate import Substrate, SubstrateParams
-from cellshape.substrate.assembly import _components, _gradient_tensor, _to_tensor
-from cellshape.substrate.kernels import _implicit_strain
-from cellshape.substrate.solver import _add_combination, _orthogonalise
+from cellshape.scenario import schema as scenario
+from cellshape.fields.mesh import graded_grid
+from cellshape.fields.reference import strain_update
+from cellshape.simulation.loop import Simulation
+from cellshape.fields.substrate import Substrate, SubstrateParams
+from cellshape.fields.substrate.assembly import _components, _gradient_tensor, _to_tensor
+from cellshape.fields.substrate.kernels import _implicit_strain
+from cellshape.fields.substrate.solver import _add_combination, _orthogonalise
 
 ROOT = Path(__file__).parent.parent
 
@@ -93,7 +93,7 @@ def test_arnoldi_step_orthogonalises_against_the_basis():
 
 def test_compiled_passes_around_the_solve_are_the_reference_formulas(graded):
     """The implicit step's known load (b = f - int c C : eps* : grad w) and its strain
-    update (:func:`cellshape.reference.strain_update` with L = L^{n+1}) as compiled."""
+    update (:func:`cellshape.fields.reference.strain_update` with L = L^{n+1}) as compiled."""
     s = Substrate(graded, SubstrateParams(), 0.1)
     rng = np.random.default_rng(6)
     ec = strain(graded, 0.01, 7)

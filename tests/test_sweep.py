@@ -5,9 +5,9 @@ from pathlib import Path
 
 import pytest
 
-from cellshape import montecarlo
+from cellshape.studies import montecarlo
 from cellshape.cli import main
-from cellshape.errors import ScenarioError
+from cellshape.support.errors import ScenarioError
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 

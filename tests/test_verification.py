@@ -1,4 +1,4 @@
-"""Mesh convergence of the substrate solver (thesis section 7.3.1; cellshape.verification).
+"""Mesh convergence of the substrate solver (thesis section 7.3.1; cellshape.studies.verification).
 
 The thesis reports an observed L2 rate of 1.8998 for the velocity of one large fixed
 cell pulling with point forces.  What P1 elements can deliver depends on the norm:
@@ -14,7 +14,7 @@ cell pulling with point forces.  What P1 elements can deliver depends on the nor
 import numpy as np
 import pytest
 
-from cellshape.verification import circle_traction, fe_convergence
+from cellshape.studies.verification import circle_traction, fe_convergence
 
 
 def test_circle_traction_is_eq_7_4():

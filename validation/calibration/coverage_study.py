@@ -1,6 +1,6 @@
 """Coverage of the calibration's credible intervals (simulation-based calibration, Talts
 et al. 2018): draw true parameters from the prior, simulate a data set at each, calibrate
-each through `cellshape.calibration.run` (the code path of `cellshape calibrate`), and
+each through `cellshape.studies.calibration.run` (the code path of `cellshape calibrate`), and
 count how often the 50% and 90% intervals hold the truth; with calibrated posteriors the
 counts are Binomial(n, 0.5) and Binomial(n, 0.9), and each truth's posterior quantile is
 uniform on [0, 1].
@@ -36,15 +36,16 @@ def main(argv=None) -> int:
 
     from scipy import stats
 
-    from cellshape import calibration, yamlfile
-    from cellshape.calibration.spec import scipy_rv
+    from cellshape.studies import calibration
+    from cellshape.scenario import yamlfile
+    from cellshape.studies.calibration.spec import scipy_rv
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     raw = yamlfile.read(Path(args.file))
     template = calibration.load(args.file)
     keys = list(template.priors)
-    from cellshape.montecarlo.execution import _open_client
+    from cellshape.studies.montecarlo.execution import _open_client
 
     client, cluster, _ = _open_client(args.workers, None)   # one cluster for every data set
     results = []
@@ -115,7 +116,7 @@ def _entry(k: int, summary: dict, keys) -> dict:
 
 
 def _plot(report: dict, keys, path: Path) -> None:
-    from cellshape.figures import _figure
+    from cellshape.output.figures import _figure
 
     fig = _figure(4.2 * len(keys), 3.4, layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(keys)))

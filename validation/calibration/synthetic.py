@@ -1,13 +1,14 @@
 """Synthetic observed transits for a calibration file: `n` transits per group at the
 file's `truth`, through the calibration's own forward model, written in the observed CSV
-format (cellshape.montecarlo.observed).
+format (cellshape.studies.montecarlo.observed).
 
     python3 synthetic.py recovery.yaml [--n 200] [--seed 2021] [--out synthetic_transits.csv]
 """
 import argparse
 from pathlib import Path
 
-from cellshape import calibration, yamlfile
+from cellshape.studies import calibration
+from cellshape.scenario import yamlfile
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("file")

@@ -13,7 +13,7 @@ in series).  Writes into DIR (default RESULTS_DIR):
 * ``barriers.md``: the numbers of both, n stated with every probability.
 
 P(phase 3) at a barrier is over the samples whose front reached it; the durations are over
-the samples whose stretch of that barrier is complete (cellshape.montecarlo.summary).
+the samples whose stretch of that barrier is complete (cellshape.studies.montecarlo.summary).
 """
 from __future__ import annotations
 

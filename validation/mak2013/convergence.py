@@ -6,7 +6,7 @@
 Every case is a `cellshape montecarlo` run of one variant called ``paired`` of the
 microtube_snb10.yaml base with mak2013_snb10.yaml's draws (mu_f ~ U(0.03, 0.06), mu_m ~
 U(0.6, 1), root seed 2013).  The seeds of a sample depend only on the root seed, the
-variant's name and the sample index (cellshape.montecarlo), so sample i of every case has
+variant's name and the sample index (cellshape.studies.montecarlo), so sample i of every case has
 the same drawn parameters and the same run seed: the cases are paired, sample by sample.
 
 * ``dt``: V = 10 um/min at time.dt = 0.07 (shipped), 0.035 and 0.0175 min, everything

@@ -28,7 +28,7 @@ import numpy as np
 import yaml
 from scipy import stats
 
-from cellshape.stats import mc_error, wilson_interval
+from cellshape.observation.stats import mc_error, wilson_interval
 
 HERE = Path(__file__).resolve().parent
 MECHANISMS = ["chemotaxis", "v10", "v6_15", "v6_20"]
@@ -146,7 +146,7 @@ def fmt_p(p, e, n):
 
 def shipped_observation() -> str:
     """phases.observe_every (min) of the shipped mak2013_snb10.yaml's variants."""
-    from cellshape import montecarlo
+    from cellshape.studies import montecarlo
 
     mc = montecarlo.load(HERE.parent.parent / "scenarios" / "mak2013_snb10.yaml")
     values = {v.scenario.phases.observe_every for v in mc.variants.values()}

@@ -1,7 +1,7 @@
 """Fig 7.13 trends of the SNB10 microtube scenario over seeds (thesis section 7.3.5).
 
 Runs ``scenarios/microtube_snb10.yaml`` (or another scenario) for seeds 0..n-1 through
-``cellshape.runner.run`` with every step recorded, and prints per seed and over seeds:
+``cellshape.runs.runner.run`` with every step recorded, and prints per seed and over seeds:
 
 * CSI while the cell is wholly inside an LC (thesis: "stays stable around 0.95");
 * where the CSI minimum, the speed minimum and the pressure maximum fall (thesis: all
@@ -29,8 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cellshape import runner, scenario
-from cellshape.phases import sections, window_speed
+from cellshape.runs import runner
+from cellshape.scenario import schema as scenario
+from cellshape.observation.phases import sections, window_speed
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT = ROOT / "scenarios" / "microtube_snb10.yaml"

@@ -30,8 +30,8 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from wallcheck import area_in_walls, node_depth, wall_solids  # noqa: E402
 
-from cellshape.scenario import load  # noqa: E402
-from cellshape.simulation import build_channel  # noqa: E402
+from cellshape.scenario.schema import load  # noqa: E402
+from cellshape.simulation.loop import build_channel  # noqa: E402
 
 
 def main() -> int:

@@ -11,8 +11,9 @@ import sys
 
 import numpy as np
 
-from cellshape import geometry, scenario
-from cellshape.simulation import Simulation
+from cellshape.geometry import polygon as geometry
+from cellshape.scenario import schema as scenario
+from cellshape.simulation.loop import Simulation
 
 
 def one(path: str, seed: int, overrides: list[str]) -> bool:

@@ -10,8 +10,10 @@ import sys
 
 import numpy as np
 
-from cellshape import contact, geometry, scenario
-from cellshape.simulation import Simulation
+from cellshape.contact import cellcell as contact
+from cellshape.geometry import polygon as geometry
+from cellshape.scenario import schema as scenario
+from cellshape.simulation.loop import Simulation
 
 
 def main(path: str, overrides: list[str]) -> None:

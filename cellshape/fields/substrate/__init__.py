@@ -1,0 +1,109 @@
+"""Morphoelastic substrate: velocity v and effective Eulerian strain eps (thesis Eq 7.2-7.3).
+
+Equations (docs/model.md section 4; thesis Eq 7.2-7.3, chapter 3.2 Eq 3.4-3.5)::
+
+    rho [Dv/Dt + v (div v)] - div sigma = f                              in Omega
+    D eps/Dt + eps skw(L) - skw(L) eps + (tr eps - 1) sym(L) = -alpha eps in Omega
+    v = 0 on the outer boundary
+    sigma = E/(1+nu) [eps + nu/(1-2nu) tr(eps) I] + mu_1 sym(L) + mu_2 tr(sym L) I
+    L = grad v,  D/Dt = d/dt + (v . grad)
+
+Units: lengths um, time min, E and stresses kg/(um min^2), mu_1 and mu_2 kg/(um min),
+rho kg/um^3, alpha 1/min, velocities um/min, nodal forces kg um/min^2.
+
+Discretisation (decisions; the README's model section repeats them)
+-------------------------------------------------------------------
+* A FIXED Eulerian mesh (:class:`cellshape.fields.mesh.GridMesh`).  The velocity is continuous
+  P1, stored nodally as ``v`` of shape (nv, 2); flattened C-order it is interleaved
+  ``[x0, y0, x1, y1, ...]``, the DOF order of skfem's ``ElementVector(ElementTriP1())``.
+  The strain is P0, ``eps`` of shape (ne, 2, 2), symmetric; every eps-dependent term
+  uses one-point (centroid) quadrature, exact for P0 x grad(P1).
+* Semi-implicit backward Euler (one linear solve per step; linear in v^{n+1} but not
+  symmetric, the skw(L) terms couple rotation into the stress)::
+
+      eps* = eps^n - dt (v^n . grad) eps^n                      (explicit convection)
+      eps^{n+1} = (eps* + dt [skw(L) eps* - eps* skw(L) + (1 - tr eps*) sym(L)]) / (1 + alpha dt)
+      L = grad v^{n+1},  sigma^{n+1} = sigma(eps^{n+1}, L)
+      int sigma^{n+1} : grad w + rho/dt int (v^{n+1} - v^n) . w
+          = <f, w> - rho int [(v^n . grad) v^n + v^n div v^n] . w      for all w, w = 0 on dOmega
+
+  ``<f, w>`` is the nodal load vector (Dirac point forces through the P1 basis,
+  :func:`cellshape.fields.coupling.point_load`; or the Gaussian-smoothed alternative).
+  The rho terms use the consistent P1 mass matrix and one-point quadrature.
+* Convection of the P0 strain, ``(v . grad) eps``: first-order upwind finite volumes
+  across interior element edges with the previous velocity, ``(v . grad) eps ~
+  sum_f q_f (eps_upwind - eps_e) / |e|``; the flux through an edge is
+  ``q_f = |edge| (v_a + v_b)/2 . n`` (exact for P1 v).  Sub-cycled automatically if the
+  Courant number exceeds 0.9 (never at cell-scale velocities).  On triangles this
+  scheme is consistent only on average over neighbouring elements (for flow along a
+  grid line the two halves of a grid rectangle get 2/3 and 4/3 of the exact rate);
+  it is a few per cent of d eps/dt at cell scale.  ``convection=False`` drops it.
+* Displacement ``u += v dt`` at the fixed mesh nodes: the Eulerian approximation
+  u(x, t) ~ int_0^t v(x, s) ds of the thesis (section 7.2.2), valid while displacements
+  are small compared with the length over which v varies (the mesh does not move).
+  With alpha = 0 the tissue returns to its original shape up to a residual of second
+  order in the strain (relative residual ~ 2 x the peak strain): the P0 strain's
+  nonlinear and convective terms leave a small self-equilibrated part.
+* ``scheme="lagged"`` (an option; docs/model.md's scheme is the default "implicit") uses the
+  previous step's L^n in the products of eps with L, so the operator is the constant
+  symmetric positive definite K0, factorised once as L D L^T (:mod:`cellshape.fields.cholesky`):
+  one forward and one backward solve per step, equally first order in dt.
+
+Fast path (``fast=True``, default)
+----------------------------------
+The eps-independent part of the operator K0 (viscosity, the ``c dt C : sym(L)`` part of
+the elastic update, ``rho/dt M``; c = 1/(1 + alpha dt)) is assembled once and factorised
+as L D L^T in the 2x2 blocks of the vertices (:class:`cellshape.fields.cholesky.BlockLDL`, the
+factor the lagged scheme solves with).  The implicit system K(eps*) v = b is solved by
+right-preconditioned GMRES (:mod:`.solver`) with that factor as the preconditioner
+(K(0) = K0), from v = 0, until ``||b - K v||_2 <= rtol ||b||_2`` (free DOFs).  K(eps) is
+applied matrix-free, K0's part and the eps-dependent part together, as one compiled pass
+over the grid rectangles (gradient, 2x2 algebra, scatter of the load;
+:func:`kernels._grid_eps_load`), plus ``rho/dt M x`` when rho > 0; the Gram-Schmidt of
+the Arnoldi step is compiled too (:func:`solver._orthogonalise`).  An iteration costs one
+triangular solve with the factor and one operator application; each gains a factor of
+about ``0.2 max|eps|`` (the eps-dependent part is that small relative to K0), so
+rtol = 1e-10 takes ~4 iterations at the migration scenario's peak strain 9e-3.  A solve
+that needs ``refactor_after`` iterations, or fails to converge, refactorises K(eps) at
+the current strain by sparse LU (assembled by vectorised numpy into a fixed CSR pattern)
+for the steps that follow; a `fresh` copy starts again from K0's factor.  The known load
+``b = f - int c C : eps* : grad w``, the gradient L^{n+1} and the strain update are
+compiled passes as in the lagged step.  The reference path (``fast=False``,
+:mod:`cellshape.fields.reference`) assembles the whole operator with scikit-fem forms every
+step, calls ``spsolve`` and updates the strain in tensor form, convection edge by edge.
+
+Measured cost of an implicit step (the migration scenario, 3721 vertices, 6962 free
+DOFs; CPU time of ``Substrate.step`` in the scenario's run, median over 300 steps, 3
+rounds alternated with the LU-preconditioned solver this replaced, on a loaded 2-core
+machine; docs/performance.md): 2.35-2.48 ms against 7.98-8.11 ms (0.30x), of which 4
+triangular solves ~1.2 ms, 4 operator applications ~0.33 ms, the Arnoldi steps ~0.3 ms
+and the passes before and after the solve ~0.3 ms; the lagged scheme's step on the same
+mesh 0.48-0.52 ms.  From 0 the first residual is ||b||; v^n starts at a median
+1.26 ||b|| (the point loads move with the cells' noisy nodes and b is the small
+imbalance of load and elastic stress), and no combination of the last 4 solutions
+starts below 0.8 ||b||, so no initial guess saves an iteration.  rtol = 1e-6 takes 3.0
+iterations (1.4 ms) and changes v by 1.4e-8 relative.
+
+Cost of a step: the free DOFs are
+numbered in a fill-reducing order (minimum degree on the vertex graph, both DOFs of a
+vertex together; :func:`assembly._fill_reducing_order`), which shrinks L + U of K0 from 673k to
+561k nonzeros on the SNB10 mesh; on the :class:`cellshape.fields.mesh.GridMesh` the gradient
+L = B v of the lagged step, the upwind transport and the load of the known stress are
+compiled stencils (:class:`kernels._GridKernels`, numba); the product terms of eps with
+L^n are formed once, in one pass, for the stress and the strain update (:func:`kernels._lagged_known`);
+the residual check is evaluated only when read
+(:class:`SolveStats`); and a substrate at rest (v = eps = L = 0) under zero load skips
+the arithmetic of a step whose every term is exactly zero.
+
+Layout: :mod:`.params` (material parameters, solve statistics), :mod:`.assembly` (P1
+gradients, element matrices, the fixed CSR pattern, the factorisation), :mod:`.solver`
+(GMRES, the lagged scheme's solve), :mod:`.transport` (upwind strain transport),
+:mod:`.kernels` (the compiled grid stencils), :mod:`.core` (the :class:`Substrate`:
+state, step, sampling).  The reference implementation, the oracle of the tests, is
+:mod:`cellshape.fields.reference`.
+"""
+from .assembly import p1_gradients
+from .core import Substrate
+from .params import SolveStats, SubstrateParams
+
+__all__ = ["SubstrateParams", "SolveStats", "Substrate", "p1_gradients"]

@@ -1,0 +1,3 @@
+"""Layer 2, geometry: polygons (`polygon`), the cells' equilibrium templates (`shapes`) and
+the channel's walls as geometry (`channel`: width profile, wall constraints on a step).
+"""

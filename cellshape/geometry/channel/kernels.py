@@ -1,0 +1,410 @@
+"""The compiled kernels of the channel walls (numba, :mod:`cellshape.support.jit`).
+
+Plain loops with the arithmetic of the numpy references (:mod:`cellshape.fields.reference`), operation for operation
+(numba does not contract a*b + c into an FMA without fastmath), so the results agree
+bit for bit (tests/test_channel_kernels.py).  ``_maximum``/``_minimum`` are
+np.maximum/np.minimum (NaN propagates; of two equal values the second is returned) and
+``_sum`` is np.sum's pairwise summation, so even the sign of a near-zero polygon area
+(the orientation) and the sums |l_m| and the total force are numpy's.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ...support.jit import kernel
+from ...support.tolerances import WALL_CLEAR_TOL
+
+
+@kernel(inline=True)
+def _maximum(a, b):
+    return a if (a > b or a != a) else b
+
+
+@kernel(inline=True)
+def _minimum(a, b):
+    return a if (a < b or a != a) else b
+
+
+@kernel(inline=True)
+def _pairwise_block(a, lo, n):
+    # numpy's pairwise_sum on a[lo:lo + n], n <= 128: < 8 terms in order, else 8
+    # interleaved partial sums combined as ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    # and then the remainder in order
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    stop = n - n % 8
+    while i < stop:
+        k = lo + i
+        r0 += a[k]
+        r1 += a[k + 1]
+        r2 += a[k + 2]
+        r3 += a[k + 3]
+        r4 += a[k + 4]
+        r5 += a[k + 5]
+        r6 += a[k + 6]
+        r7 += a[k + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@kernel
+def _sum(a, n):
+    """np.sum(a[:n]) bit for bit: numpy's pairwise summation (runs longer than 128 split
+    at a multiple of 8 near the half, recursively), added to the identity 0.0.
+
+    The recursion is unrolled onto an explicit stack: numba's on-disk cache crashes on
+    recursive functions (numba issue #6061).
+    """
+    if n <= 128:
+        return 0.0 + _pairwise_block(a, 0, n)
+    los = np.empty(256, dtype=np.int64)     # pending runs (lo, length, children pushed?)
+    lens = np.empty(256, dtype=np.int64)
+    split = np.empty(256, dtype=np.bool_)
+    vals = np.empty(256)                    # sums of finished runs, left below right
+    top = 0
+    nv = 0
+    los[0] = 0
+    lens[0] = n
+    split[0] = False
+    while top >= 0:
+        lo = los[top]
+        m = lens[top]
+        if m <= 128:
+            vals[nv] = _pairwise_block(a, lo, m)
+            nv += 1
+            top -= 1
+        elif split[top]:                    # both halves done: left + right
+            vals[nv - 2] = vals[nv - 2] + vals[nv - 1]
+            nv -= 1
+            top -= 1
+        else:
+            h = m // 2
+            h -= h % 8
+            split[top] = True
+            los[top + 1] = lo + h           # right half, done second
+            lens[top + 1] = m - h
+            split[top + 1] = False
+            los[top + 2] = lo               # left half, done first
+            lens[top + 2] = h
+            split[top + 2] = False
+            top += 2
+    return 0.0 + vals[0]
+
+
+@kernel(inline=True)
+def _piece_at(p, x, edges, half_pad, half_end):
+    """Half width of padded section p at x (:meth:`Channel._piece`): half_pad[p] +
+    (half_end[p] - half_pad[p]) t, t the fraction of the section, exact at its ends."""
+    a = half_pad[p]
+    b = half_end[p]
+    if a == b:
+        return a
+    lo = edges[p - 1]
+    hi = edges[p]
+    t = (x - lo) / (hi - lo)
+    if t <= 0.0:
+        return a
+    if t >= 1.0:
+        return b
+    return a + (b - a) * t
+
+
+@kernel(inline=True)
+def _sides(x, edges):
+    """(right, left) = np.searchsorted(edges, x, side="right"/"left") (NaN sorts last)."""
+    ne = edges.shape[0]
+    if x != x:
+        return ne, ne
+    lo, hi = 0, ne                 # left: the number of edges < x
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if edges[mid] < x:
+            lo = mid + 1
+        else:
+            hi = mid
+    left = lo
+    hi = ne                        # right: the number of edges <= x
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if edges[mid] <= x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo, left
+
+
+@kernel(inline=True)
+def _half_width_at(x, edges, half_pad, half_end):
+    """:meth:`Channel.half_width` at one x: the smaller of the two one-sided values."""
+    if x != x:
+        return half_pad[edges.shape[0]]
+    right, left = _sides(x, edges)
+    return _minimum(_piece_at(right, x, edges, half_pad, half_end),
+                    _piece_at(left, x, edges, half_pad, half_end))
+
+
+@kernel
+def _constrain_kernel(x, dx, forces_mag, mu_f, y_axis, tol, edges, half_pad, half_end, corner):
+    """:func:`cellshape.fields.reference.channel_constrain_step` in one pass; ``dx`` (n, 2) is overwritten with
+    the result.  forces_mag, mu_f : length 1 (one value for all nodes) or n.  n_ob = +-e_y and
+    tau = e_x on every wall, sloped (tapered) ones included (the squeeze rule, cellshape.geometry.channel)."""
+    n = x.shape[0]
+    f_step = 1 if forces_mag.shape[0] > 1 else 0
+    mu_step = 1 if mu_f.shape[0] > 1 else 0
+    x_lo = edges[0]
+    x_hi = edges[edges.shape[0] - 1]
+    for j in range(n):
+        x0 = x[j, 0]
+        y0 = x[j, 1]
+        contact = abs(y0 - y_axis) >= _half_width_at(x0, edges, half_pad, half_end) - tol
+        sign = 1.0 if y0 >= y_axis else -1.0
+        dn = dx[j, 1] * sign
+        dy = dx[j, 1] - (dn if (contact and dn > 0.0) else 0.0) * sign          # Eq 7.13
+        damp = _minimum(1.0, mu_f[j * mu_step] * abs(forces_mag[j * f_step]))
+        rubbing = contact or corner[j] or corner[j - 1 if j > 0 else n - 1]
+        ddx = dx[j, 0] - (damp if rubbing else 0.0) * dx[j, 0]                  # Eq 7.14
+        x_new = x0 + ddx
+        if x_new >= x_lo and x_new <= x_hi:                 # squeeze to the new width
+            hw = _half_width_at(x_new, edges, half_pad, half_end)
+            y_new = y0 + dy
+            dy = _minimum(_maximum(y_new, y_axis - hw), y_axis + hw) - y0
+        dx[j, 0] = ddx
+        dx[j, 1] = dy
+
+
+@kernel
+def _wall_kernel(x, xhat_rot, xc0, xc1, e_star, y_axis, tol, edges, half_pad, half_end,
+                 corner):
+    """:func:`cellshape.fields.reference.channel_wall_forces` in three passes over the N nodes/segments.
+
+    Returns (segments, points, forces, node_contact, compression, node_force,
+    node_force_lumped, l_lower, l_upper, total_force, d_max), as in :class:`WallLoad`.
+    """
+    n = x.shape[0]
+    d = np.empty(n)
+    contact = np.empty(n, dtype=np.bool_)
+    seg_len = np.empty(n)
+    seg_contact = np.empty(n, dtype=np.bool_)
+    upper = np.empty(n, dtype=np.bool_)
+    buf = np.empty(n)
+    d_max = 0.0
+    touching = False
+    for j in range(n):             # nodes: compression, contact, d_max; area terms
+        k = j + 1 if j + 1 < n else 0
+        a = np.sqrt(xhat_rot[j, 0] * xhat_rot[j, 0] + xhat_rot[j, 1] * xhat_rot[j, 1])
+        rx = x[j, 0] - xc0
+        ry = x[j, 1] - xc1
+        d[j] = _maximum(0.0, a - np.sqrt(rx * rx + ry * ry))
+        c = abs(x[j, 1] - y_axis) >= _half_width_at(x[j, 0], edges, half_pad, half_end) - tol
+        contact[j] = c
+        if c:
+            d_max = _maximum(d_max, d[j]) if touching else d[j]
+            touching = True
+        buf[j] = x[j, 0] * x[k, 1] - x[k, 0] * x[j, 1]
+    orient = 1.0 if 0.5 * _sum(buf, n) >= 0.0 else -1.0
+    m = 0
+    for j in range(n):             # segments j -> j+1: length, contact, side
+        k = j + 1 if j + 1 < n else 0
+        tx = x[k, 0] - x[j, 0]
+        ty = x[k, 1] - x[j, 1]
+        seg_len[j] = np.sqrt(tx * tx + ty * ty)
+        seg_contact[j] = contact[j] or contact[k] or corner[j]
+        upper[j] = 0.5 * (x[j, 1] + x[k, 1]) >= y_axis
+        if seg_contact[j]:
+            m += 1
+    nb = 0                         # |l_m| of each wall: np.sum over the compacted lengths
+    for j in range(n):
+        if seg_contact[j] and not upper[j]:
+            buf[nb] = seg_len[j]
+            nb += 1
+    l_lower = _sum(buf, nb)
+    nb = 0
+    for j in range(n):
+        if seg_contact[j] and upper[j]:
+            buf[nb] = seg_len[j]
+            nb += 1
+    l_upper = _sum(buf, nb)
+    q = np.empty(n)
+    mag = np.empty(n)
+    segs = np.empty(m, dtype=np.int64)
+    points = np.empty((m, 2))
+    forces = np.empty((m, 2))
+    i = 0
+    for j in range(n):             # Q_m (Eq 7.7), |force| and the contact segments' forces
+        k = j + 1 if j + 1 < n else 0
+        l_side = l_upper if upper[j] else l_lower
+        if seg_contact[j] and l_side > 0.0:
+            q[j] = 0.25 * np.pi * (0.5 * (d[j] + d[k])) * e_star / l_side
+        else:
+            q[j] = 0.0
+        mag[j] = q[j] * seg_len[j]
+        if seg_contact[j]:
+            segs[i] = j
+            points[i, 0] = 0.5 * (x[j, 0] + x[k, 0])
+            points[i, 1] = 0.5 * (x[j, 1] + x[k, 1])
+            length = seg_len[j]
+            if length > 0.0:       # inward unit normal n_j
+                nx = (-(x[k, 1] - x[j, 1]) * orient) / length
+                ny = ((x[k, 0] - x[j, 0]) * orient) / length
+            else:
+                nx = 0.0
+                ny = 0.0
+            forces[i, 0] = -mag[j] * nx                                          # Eq 7.8
+            forces[i, 1] = -mag[j] * ny
+            i += 1
+    total = _sum(mag, n)
+    density = np.empty(n)
+    lumped = np.empty(n)
+    for j in range(n):             # node j shares segments j-1 and j
+        h = j - 1 if j > 0 else n - 1
+        lumped[j] = 0.5 * (mag[j] + mag[h])
+        density[j] = 0.5 * (q[j] + q[h])
+    return (segs, points, forces, contact, d, density, lumped, l_lower, l_upper, total,
+            d_max)
+
+
+@kernel(inline=True)
+def _cut(x, j, k, y_axis, edges, half_pad, half_end):
+    """Deepest corner cut of edge j -> k: (delta > 0 or 0, s, sign of the wall side,
+    1.0 if the side left of that boundary is the narrower one).
+
+    Within a section the wall y = y_axis +- h(x) is a straight line (h linear), so a
+    straight edge with both end nodes in the free region can leave it only at a section
+    boundary x_k: there the bound is h_k = min(h_left(x_k), h_right(x_k)), the one-sided
+    half widths.  At a continuous kink (equal one-sided values, e.g. a taper's end) the
+    narrower side is the one whose end node has the smaller half width.
+    """
+    xa = x[j, 0]
+    xb = x[k, 0]
+    lo = xa if xa < xb else xb
+    hi = xb if xa < xb else xa
+    best = 0.0
+    best_s = 0.0
+    best_sign = 0.0
+    best_left = 0.0
+    if hi <= lo:
+        return best, best_s, best_sign, best_left
+    ne = edges.shape[0]
+    for m in range(ne):
+        e = edges[m]
+        if e <= lo or e >= hi:
+            continue
+        hl = half_end[m]
+        hr = half_pad[m + 1]
+        h = _minimum(hl, hr)
+        s = (e - xa) / (xb - xa)
+        r = (x[j, 1] + s * (x[k, 1] - x[j, 1])) - y_axis
+        cut = abs(r) - h
+        if cut > best:
+            best = cut
+            best_s = s
+            best_sign = 1.0 if r > 0.0 else -1.0
+            if hl == hr and half_pad[m] != half_end[m] or hl == hr and half_pad[m + 1] != half_end[m + 1]:
+                h_lo = _half_width_at(lo, edges, half_pad, half_end)
+                h_hi = _half_width_at(hi, edges, half_pad, half_end)
+                best_left = 1.0 if h_lo < h_hi else 0.0
+            else:
+                best_left = 1.0 if hl < hr else 0.0
+    return best, best_s, best_sign, best_left
+
+
+@kernel(inline=True)
+def _clamp_node(x, j, y_axis, edges, half_pad, half_end):
+    hw = _half_width_at(x[j, 0], edges, half_pad, half_end)
+    x[j, 1] = _minimum(_maximum(x[j, 1], y_axis - hw), y_axis + hw)
+
+
+@kernel(inline=True)
+def _differs(a, b):
+    """a and b are not the same float bit for bit (signed zeros differ; NaN differs)."""
+    return a != b or np.copysign(1.0, a) != np.copysign(1.0, b)
+
+
+@kernel
+def _hold_edges_kernel(x, corner, y_axis, tol, edges, half_pad, half_end, max_sweeps):
+    """:func:`hold_edges` in place on x (N, 2); corner (N,) is set; returns held.
+
+    The sweeps stop at the first one that moves no node by a bit: a cut left by
+    rounding (delta ~1e-15 um) moves its node by less than an ulp, and every later
+    sweep would repeat that sweep exactly (same x, same corner marks) up to
+    ``max_sweeps``.  In a SNB10 transit 195 of 600 calls did so, ~65 us of ~69 us a
+    call on a 2-core machine; stopping there gives the same x and corner.  The
+    final check (no cut deeper than WALL_CLEAR_TOL) is read off the corner scan's pass.
+    """
+    n = x.shape[0]
+    for sweep in range(max_sweeps):
+        changed = False
+        for j in range(n):
+            k = j + 1 if j + 1 < n else 0
+            delta, s, sign, left = _cut(x, j, k, y_axis, edges, half_pad, half_end)
+            if delta > 0.0:
+                # the node in the narrower section is held there by its walls: the node
+                # on the wide side, which has room, takes the corner contact
+                yj = x[j, 1]
+                yk = x[k, 1]
+                j_narrow = (x[j, 0] < x[k, 0]) == (left > 0.5)
+                if j_narrow:
+                    x[k, 1] -= sign * delta / s
+                else:
+                    x[j, 1] -= sign * delta / (1.0 - s)
+                _clamp_node(x, j, y_axis, edges, half_pad, half_end)
+                _clamp_node(x, k, y_axis, edges, half_pad, half_end)
+                corner[j] = True
+                changed = changed or _differs(x[j, 1], yj) or _differs(x[k, 1], yk)
+        if not changed:
+            break
+    return _corner_scan(x, corner, y_axis, tol, edges, half_pad, half_end) <= WALL_CLEAR_TOL
+
+
+@kernel
+def _corner_scan(x, corner, y_axis, tol, edges, half_pad, half_end):
+    """Mark the segments within tol of a corner (or cutting it); returns the deepest cut
+    (0 if none): :func:`hold_edges`'s final check, from the same pass."""
+    n = x.shape[0]
+    deepest = 0.0
+    for j in range(n):
+        k = j + 1 if j + 1 < n else 0
+        delta, s, sign, _ = _cut(x, j, k, y_axis, edges, half_pad, half_end)
+        if delta > 0.0:
+            corner[j] = True
+            deepest = _maximum(deepest, delta)
+            continue
+        xa = x[j, 0]
+        xb = x[k, 0]
+        lo = xa if xa < xb else xb
+        hi = xb if xa < xb else xa
+        if hi <= lo:
+            continue
+        for m in range(edges.shape[0]):
+            e = edges[m]
+            if e <= lo or e >= hi:
+                continue
+            h = _minimum(half_end[m], half_pad[m + 1])
+            s = (e - xa) / (xb - xa)
+            r = (x[j, 1] + s * (x[k, 1] - x[j, 1])) - y_axis
+            if abs(r) >= h - tol:
+                corner[j] = True
+    return deepest
+
+
+@kernel
+def _edges_clear_kernel(x, y_axis, tol, edges, half_pad, half_end):
+    n = x.shape[0]
+    for j in range(n):
+        if abs(x[j, 1] - y_axis) > _half_width_at(x[j, 0], edges, half_pad, half_end) + tol:
+            return False
+        k = j + 1 if j + 1 < n else 0
+        delta, s, sign, _ = _cut(x, j, k, y_axis, edges, half_pad, half_end)
+        if delta > tol:
+            return False
+    return True

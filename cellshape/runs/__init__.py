@@ -1,0 +1,3 @@
+"""Layer 10, runs: a scenario driven to its end into a run directory (`runner`), the
+kernels' warm-up (`warmup`) and the step benchmark (`bench`).
+"""
