@@ -253,9 +253,9 @@ COUPLED = {  # fields the checks of the whole scenario tie to others: drawn in `
     sc.Scenario: frozenset({"time", "domain", "mesh", "signal", "motility", "cell_defaults", "cells",
                             "channel", "wound"}),
     sc.Time: frozenset({"dt"}), sc.Mesh: frozenset({"h", "h_coarse", "x_band", "y_band"}),
-    sc.Signal: frozenset({"sources"}), sc.Source: frozenset({"x", "y", "at", "dx", "dy"}),
+    sc.SignalParams: frozenset({"sources"}), sc.Source: frozenset({"x", "y", "at", "dx", "dy"}),
     sc.Motility: frozenset({"mechanism", "direction"}), sc.CellDefaults: frozenset({"E_c", "n_nodes"}),
-    sc.Cell: frozenset({"centre", "shape", "angle", "E_c", "n_nodes"}), sc.Channel: CHANNEL_FIELDS,
+    sc.CellParams: frozenset({"centre", "shape", "angle", "E_c", "n_nodes"}), sc.ChannelParams: CHANNEL_FIELDS,
 }
 unit = st.floats(0.0, 1.0)
 maybe = st.booleans()
@@ -301,7 +301,7 @@ def documents(draw):
     if mesh or draw(maybe):
         doc["mesh"] = mesh
 
-    signal = draw(section(sc.Signal, COUPLED[sc.Signal]))
+    signal = draw(section(sc.SignalParams, COUPLED[sc.SignalParams]))
     sources = []
     for _ in range(draw(st.integers(0, 3))):
         source = draw(section(sc.Source, COUPLED[sc.Source]))
@@ -330,10 +330,10 @@ def documents(draw):
 
     slots = draw(st.lists(st.tuples(st.integers(0, nx - 1), st.integers(0, ny - 1)),
                           unique=True, max_size=min(6, nx * ny)))
-    default_kind = field_of(sc.Cell, "shape").default.kind
+    default_kind = field_of(sc.CellParams, "shape").default.kind
     cells = []
     for i, j in slots:
-        cell = draw(section(sc.Cell, COUPLED[sc.Cell]))
+        cell = draw(section(sc.CellParams, COUPLED[sc.CellParams]))
         jitter = st.floats(-0.05, 0.05)
         cell["centre"] = [(i + 0.5 + draw(jitter)) * pitch, (j + 0.5 + draw(jitter)) * pitch]
         if not (5.0 <= 0.4 * pitch and draw(st.integers(0, 3)) == 0):  # else: the default circle, R = 5
@@ -354,17 +354,15 @@ def documents(draw):
         x_start = W * draw(st.integers(0, 8)) / 16
         rest = W - x_start
         k = sorted(draw(st.lists(st.integers(1, 62), min_size=2, max_size=2, unique=True)))
-        channel = draw(section(sc.Channel, COUPLED[sc.Channel]))
+        channel = draw(section(sc.ChannelParams, COUPLED[sc.ChannelParams]))
         channel.update(x_start=x_start, y_axis=lc / 2 + (H - lc) * draw(frac(16)),
                        lc_width=lc, snb_width=snb, lc_length_before=rest * k[0] / 64,
                        snb_length=rest * (k[1] - k[0]) / 64, lc_length_after=rest * (64 - k[1]) / 64)
         doc["channel"] = channel
         x_end, r = W, 0.4 * pitch               # every outline lies within 0.4 pitch
-        # a chemotactic source short of the exit is refused with stop_at_exit (issue 18)
-        chemotactic = (doc["motility"].get("mechanism") in (None, "chemotaxis")
-                       and doc["signal"].get("enabled", True))
-        if chemotactic and any(src.get("k", 2.5) > 0 and src["x"] < W
-                               for src in doc["signal"].get("sources", [])):
+        # a chemotactic source short of the exit is refused with stop_at_exit; whether the
+        # source is chemotactic (signal.enabled, motility.mechanism, k) a --set may change
+        if any(src["x"] < W for src in doc["signal"].get("sources", [])):
             channel["stop_at_exit"] = False
 
         def clear_of_the_walls(cell):           # outside the channel, or in its narrowest lumen
@@ -536,14 +534,14 @@ def mutate_value(site, draw, mode=None):
                 "one of " + ", ".join(repr(k) for k in kinds), bad)
     if mode == "mapping":
         bad = draw(st.sampled_from(WRONG_MAPPING))
-        return bad, site.path, f"a mapping of {inner.__name__.lower()} keys", bad
+        return bad, site.path, f"a mapping of {inner.__name__.removesuffix('Params').lower()} keys", bad
     if mode == "list" and site.value and draw(st.booleans()):
         (item,) = typing.get_args(inner)
         i = draw(st.integers(0, len(site.value) - 1))
         bad = draw(st.sampled_from([5, "x", True, 1.5, [1]]))
         value = list(site.value)
         value[i] = bad
-        return value, join(site.path, i), f"a mapping of {item.__name__.lower()} keys", bad
+        return value, join(site.path, i), f"a mapping of {item.__name__.removesuffix('Params').lower()} keys", bad
     if mode == "range":
         low, high, lo_open, hi_open, _ = check_range(site.check)
         outside = [low - 1, low - 1e-9 * max(1, abs(low)), -1e300, -10**30]
@@ -1039,7 +1037,7 @@ def test_unicode_keys_are_unknown_keys_named_in_full(tmp_path, key):
     code, out, err = check_file(path)
     assert (code, out) == (EXIT_BAD_INPUT, "")
     assert err == (f"cellshape: error: {path}: signal.{key}: expected one of the keys "
-                   f"{', '.join(names(sc.Signal))} (unknown key)\n")
+                   f"{', '.join(names(sc.SignalParams))} (unknown key)\n")
 
 
 def alias_bomb(levels, fan, where="x"):

@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..geometry import polygon as geometry
-from ..scenario import schema as _schema
+from ..params import model as _params
 from ..geometry.polygon import _area_perimeter
 from .motility import Chemotaxis, FixedVelocity, NodeField, _sample, active_chemotaxis, active_rate, active_velocity, mobility, shape_factor
 from ..support.jit import kernel
@@ -160,7 +160,7 @@ class Cell:
         flow of (k_A/2)(A - A_0)^2, -k_A (A - A_0) dA/dx_j dt (see :func:`node_step`).
 
     The defaults are the scenario schema's (``cell_defaults``, ``motility.mu_m``;
-    :func:`cellshape.scenario.schema.default`), stated there once.
+    :func:`cellshape.params.model.default`), stated there once.
 
     Attributes
     ----------
@@ -172,11 +172,11 @@ class Cell:
 
     nodes: np.ndarray = field(repr=False)
     xhat: np.ndarray = field(repr=False)
-    E_c: float = _schema.default(_schema.CellDefaults, "E_c")
-    nu_c: float = _schema.default(_schema.CellDefaults, "nu_c")
-    phenotype: str = _schema.default(_schema.CellDefaults, "phenotype")
-    mu_m: float = _schema.default(_schema.Motility, "mu_m")
-    k_A: float = _schema.default(_schema.CellDefaults, "area_stiffness")
+    E_c: float = _params.default(_params.CellDefaults, "E_c")
+    nu_c: float = _params.default(_params.CellDefaults, "nu_c")
+    phenotype: str = _params.default(_params.CellDefaults, "phenotype")
+    mu_m: float = _params.default(_params.Motility, "mu_m")
+    k_A: float = _params.default(_params.CellDefaults, "area_stiffness")
     area_0: float = field(init=False)
     csi_0: float = field(init=False)
 

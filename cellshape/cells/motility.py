@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Callable, Union
 
 import numpy as np
 
-from ..scenario import schema as _schema
+from ..params import model as _params
 from ..support.jit import kernel
 from ..geometry.polygon import _area_perimeter
 
@@ -151,7 +151,7 @@ class Chemotaxis:
     """
 
     beta_0: float
-    gamma: float = _schema.default(_schema.Signal, "gamma")
+    gamma: float = _params.default(_params.SignalParams, "gamma")
 
     def rate(self, cell: Cell, grad_c: NodeField | None = None) -> np.ndarray:
         """Active rate (um/min), shape (N, 2); ``grad_c`` at the nodes is required."""
@@ -193,7 +193,7 @@ class FixedVelocity:
     """
 
     V: float
-    direction: tuple[float, float] = _schema.default(_schema.Motility, "direction")
+    direction: tuple[float, float] = _params.default(_params.Motility, "direction")
 
     def rate(self, cell: Cell, grad_c: NodeField | None = None) -> np.ndarray:
         """Active rate (um/min), shape (N, 2), identical rows; ``grad_c`` is ignored.

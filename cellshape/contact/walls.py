@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scenario import schema as _schema
+from ..params import model as _params
 from ..support.tolerances import WALL_CONTACT_TOL
 from ..geometry.channel.constraints import _corner_mask
 from ..geometry.channel.kernels import _wall_kernel
@@ -16,7 +16,7 @@ from ..geometry.channel.profile import KPA_PER_STRESS_UNIT, Channel, _points
 
 #: The wall's Poisson ratio when none is given: the scenario schema's ``channel.nu_wall``
 #: (0.49, PDMS); it matters only for a finite E_wall.
-NU_WALL: float = _schema.default(_schema.Channel, "nu_wall")
+NU_WALL: float = _params.default(_params.ChannelParams, "nu_wall")
 
 
 def effective_modulus(E_c: float, nu_c: float, E_wall: float = np.inf,

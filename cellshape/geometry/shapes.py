@@ -186,7 +186,7 @@ def template(kind: str, n: int, **params) -> np.ndarray:
 
 
 def from_spec(shape, n: int) -> np.ndarray:
-    """Template of a scenario shape (`scenario.Circle`, `Ellipse`, `Hypocycloid`: a
+    """Template of a scenario shape (`params.model.Circle`, `Ellipse`, `Hypocycloid`: a
     dataclass with ``kind`` and its lengths in um) with n nodes."""
     params = {k: v for k, v in dataclasses.asdict(shape).items() if k != "kind"}
     return template(shape.kind, n, **params)

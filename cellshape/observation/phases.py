@@ -27,7 +27,7 @@ distribution of the continuous path at those times for every dt, and only the O(
 error of the drift remains.  ``observe_every = None`` reads every step (the old
 behaviour, dt-dependent); with ``observe_every == dt`` the labels are exactly those of
 the per-step detection.  The default and its measurement: see
-``cellshape.scenario.schema.Phases`` and validation/mak2013/convergence.py.
+``cellshape.params.model.PhasesParams`` and validation/mak2013/convergence.py.
 
 Decisions (the thesis leaves these open):
 

@@ -1,12 +1,12 @@
-"""Scenario files: one typed, frozen description of a run, with every default in one place.
+"""Scenario files: a YAML mapping read into the run's parameters (`cellshape.params.model`).
 
-A scenario is a YAML mapping.  `load(path, overrides)` turns it into a frozen `Scenario`;
+`load(path, overrides)` turns a file into a frozen `Scenario`;
 anything wrong (unknown key, wrong type, value out of range, a cell outside the domain,
 overlapping cells, ...) raises one `ScenarioError` whose message names the file, the dotted
 key path (``cells[1].shape.a``) and what was expected.
 
-The defaults below are those of thesis Table 7.1 (and docs/model.md section 7); scenario files
-state only what differs.  Units: um, min, kg; stresses in kg/(um min^2) (= 277.78 Pa).
+The defaults, units and ranges are the parameters' (`cellshape.params.model`, thesis Table 7.1);
+scenario files state only what differs.  Units: um, min, kg; stresses in kg/(um min^2).
 """
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ import re
 import types
 import warnings
 import typing
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Union
 
@@ -27,9 +27,17 @@ from . import keypath, shipped
 from . import channel as _channel
 from .channel import SNB_KEYS, named_with_overrides  # noqa: F401 (re-exported)
 from ..support.errors import ScenarioError, ScenarioWarning, _repr_prefix, _show  # noqa: F401 (re-exported)
-from .limits import DEFAULT_LIMITS, MEMORY_BASE, MEMORY_PER_ROW, MEMORY_PER_VERTEX, Limits, check_limits, estimate, mesh_vertices
-from .yamlfile import MAX_FILE_BYTES, MAX_PARSE_SECONDS, MAX_YAML_ALIASES, MAX_YAML_DEPTH, _LINE_BREAKS, _Dumper, _bounded, _one_line, _parse, _yaml
+from .limits import (DEFAULT_LIMITS, MEMORY_BASE, MEMORY_PER_ROW,  # noqa: F401 (re-exported)
+                     MEMORY_PER_VERTEX, Limits, check_limits, estimate, mesh_vertices)
+from .yamlfile import (MAX_FILE_BYTES, MAX_PARSE_SECONDS, MAX_YAML_ALIASES,  # noqa: F401
+                       MAX_YAML_DEPTH, _LINE_BREAKS, _Dumper, _bounded, _one_line, _parse,
+                       _yaml)
 from .yamlfile import read as _read_yaml
+from ..params.checks import range_text
+from ..params.model import (SHAPES, CellDefaults, CellParams, ChannelParams, Circle,  # noqa: F401
+                            Contact, Differentiation, Domain, Ellipse, Hypocycloid, Mesh,
+                            Motility, PhasesParams, RunParams, Segment, Shape, SignalParams,
+                            Source, SubstrateParams, Time, Wound, default)
 
 
 def _label(key: Any) -> str:
@@ -37,360 +45,10 @@ def _label(key: Any) -> str:
     return repr(text) if not text or any(c in text for c in _LINE_BREAKS) else text
 
 
-# ---------------------------------------------------------------------------------------
-# Checks attached to fields: each returns None when fine, else the expectation text.
-
-def _check(description: str, predicate, bounds: tuple | None = None):
-    """A check: None for a valid value, else `description`.  `bounds` (low, high,
-    low_open, high_open), when the check is a range, is shown by `explain`."""
-    def check(value):
-        return None if predicate(value) else description
-    check.bounds = bounds
-    return check
-
-
-def within(low: float, high: float, low_open: bool = False, high_open: bool = False,
-           noun: str = "a number", below: str | None = None):
-    """The range check of a physical key: `low` <= (or <) value <= (or <) `high`.  Every
-    float key of the schema has one whose bounds keep a run's fields finite (a physical
-    range, orders of magnitude beyond the thesis's values); what they do not bound (a
-    combination driving the fields out of range) the run's finite check at each output
-    stops (`runner.check_output_fields`).  A value above the range is told the range; one
-    below it is told `below` when given (the lower bound alone: ``a number > 0``).  The
-    pairs of numbers are bounded too: the mesh bands and the cells' centres by the domain
-    (`_check_scenario`), the velocity's direction by `pair_within`."""
-    text = f"{noun} in {'(' if low_open else '['}{_num(low)}, {_num(high)}{')' if high_open else ']'}"
-
-    def check(v):
-        if v <= low if low_open else v < low:
-            return below or text
-        return None if (v < high if high_open else v <= high) else text   # NaN: `text`
-    check.bounds = (low, high, low_open, high_open)
-    return check
-
-
-def _num(x: float) -> str:
-    """A bound as written in the schema: ``1e5``, ``1e-14``, ``0.5``, ``1000``."""
-    return re.sub(r"e\+?(-?)0*(\d)", r"e\1\2", f"{x:.4g}")
-
-
-def pair_within(low: float, high: float):
-    """The range check of a pair of numbers: both in [low, high]."""
-    text = f"two numbers in [{_num(low)}, {_num(high)}]"
-
-    def check(pair):
-        return None if all(low <= v <= high for v in pair) else text
-    check.bounds = (low, high, False, False)
-    return check
-
-
-def range_text(check) -> str | None:
-    """A range check as ``0 < value <= 10`` (None for other checks)."""
-    bounds = getattr(check, "bounds", None)
-    if bounds is None:
-        return None
-    low, high, low_open, high_open = bounds
-    return (f"{_num(low)} {'<' if low_open else '<='} value "
-            f"{'<' if high_open else '<='} {_num(high)}")
-
-
-positive = _check("a number > 0", lambda v: v > 0)
-non_negative = _check("a number >= 0", lambda v: v >= 0)
-poisson = within(-1, 0.5, True, True, "a Poisson ratio")
-unit_interval = within(0, 1)
-
-
-def up_to(high: float):
-    """(0, high]: a positive physical quantity."""
-    return within(0, high, low_open=True, below="a number > 0")
-
-
-def zero_to(high: float):
-    """[0, high]: a non-negative physical quantity."""
-    return within(0, high, below="a number >= 0")
-
-
-#: The upper bound of every length and position (um): 10 cm
-LENGTH_MAX = 1e5
-
-
-def at_least(low):
-    return _check(f"an integer >= {low}", lambda v: v >= low)
-
-
-def between(low, high, noun="a number"):
-    return _check(f"{noun} in [{low}, {high}]", lambda v: low <= v <= high,
-                  (low, high, False, False))
-
-
-def _f(default, check=None, doc="", unit=None):
-    """A scenario field with its default, its range check, its meaning and its unit.
-
-    `unit` is the unit of every physical (numeric) key: "um", "1/min", "-" for a
-    dimensionless number, ...; None for switches, names and choices.
-    """
-    meta = {"check": check, "doc": doc, "unit": unit}
-    if isinstance(default, (list, dict)):
-        return field(default_factory=lambda: type(default)(default), metadata=meta)
-    return field(default=default, metadata=meta)
-
-
-def _sub(cls, doc=""):
-    return field(default_factory=cls, metadata={"doc": doc})
-
-
-# ---------------------------------------------------------------------------------------
-# The schema.  Every default lives here.
-
 @dataclass(frozen=True)
-class Time:
-    dt: float = _f(0.1, up_to(1e4), "time step (min); Table 7.2", unit="min")
-    t_end: float = _f(30.0, up_to(1e6), "simulated time (min)", unit="min")
-    output_every: int = _f(1, at_least(1), "record every this many steps", unit="steps")
-
-
-@dataclass(frozen=True)
-class Domain:
-    width: float = _f(120.0, up_to(LENGTH_MAX), "x-length x_0 of the rectangle [0, width] (um)", unit="um")
-    height: float = _f(120.0, up_to(LENGTH_MAX), "y-length y_0 of the rectangle [0, height] (um)", unit="um")
-
-
-@dataclass(frozen=True)
-class Mesh:
-    h: float = _f(2.0, up_to(LENGTH_MAX), "element size (um); the fine size where a refinement band exists", unit="um")
-    h_coarse: float | None = _f(None, up_to(LENGTH_MAX), "element size far from the band (um); None: uniform mesh", unit="um")
-    ratio: float = _f(1.25, between(1.0, 2.0), "growth of element size per element away from the band", unit="-")
-    x_band: tuple[float, float] | None = _f(None, None, "x-range of fine elements (um); None: from the channel", unit="um")
-    y_band: tuple[float, float] | None = _f(None, None, "y-range of fine elements (um); None: from the channel", unit="um")
-
-
-@dataclass(frozen=True)
-class Source:
-    x: float = _f(60.0, zero_to(LENGTH_MAX), "position (um)", unit="um")
-    y: float = _f(60.0, zero_to(LENGTH_MAX), "position (um)", unit="um")
-    k: float = _f(2.5, zero_to(1e6), "secretion rate k_s of the point source (Eq 7.1); Table 7.1", unit="(signal unit) um^2/min")
-    engulf: bool = _f(True, None, "switch the source off for good once a cell touches it")
-    at: Literal["channel_entrance", "channel_exit"] | None = _f(
-        None, None, "place the source relative to the channel: x = (entrance or exit x) + dx, "
-        "y = channel.y_axis + dy, following the geometry (x and y are then computed, not given); "
-        "null: at x, y")
-    dx: float = _f(0.0, within(-LENGTH_MAX, LENGTH_MAX), "offset along x from the `at` anchor (um)", unit="um")
-    dy: float = _f(0.0, within(-LENGTH_MAX, LENGTH_MAX), "offset along y from the channel axis with `at` (um)", unit="um")
-
-
-@dataclass(frozen=True)
-class Signal:
-    enabled: bool = _f(True, None, "solve the concentration equation (Eq 7.1)")
-    D: float = _f(200.0, up_to(1e7), "diffusion rate (um^2/min); Table 7.2", unit="um^2/min")
-    kappa_s: float = _f(100.0, zero_to(1e6), "Robin coefficient (1/um); Table 7.1", unit="1/um")
-    gamma: float = _f(1e-6, up_to(1e3), "regulariser of |grad c| in the chemotaxis term (Eq 7.9)", unit="(signal unit)/um")
-    engulf_distance: float = _f(1.0, zero_to(LENGTH_MAX),
-                                "a source within this distance of a cell's boundary (um) is touched", unit="um")
-    sources: list[Source] = _f([], None, "point sources of the signal")
-
-
-@dataclass(frozen=True)
-class Substrate:
-    enabled: bool = _f(True, None, "solve the morphoelastic substrate (Eq 7.2-7.3)")
-    E_s: float = _f(100.0, up_to(1e7), "substrate Young's modulus (kg/(um min^2)); Table 7.1", unit="kg/(um min^2)")
-    nu_s: float = _f(0.49, poisson, "substrate Poisson ratio; Table 7.1", unit="-")
-    mu_1: float = _f(33.783, zero_to(1e7), "shear viscosity (kg/(um min)); Table 7.1", unit="kg/(um min)")
-    mu_2: float = _f(22.523, zero_to(1e7), "bulk viscosity (kg/(um min)); Table 7.1", unit="kg/(um min)")
-    rho: float = _f(0.0, zero_to(1e3), "density (kg/um^3); negligible at cell scale", unit="kg/um^3")
-    alpha: float = _f(0.1, zero_to(1e3), "permanent-deformation rate (1/min); Table 7.1", unit="1/min")
-    point_forces: Literal["dirac", "gaussian"] = _f("dirac", None, "how point forces enter the load")
-    scheme: Literal["implicit", "lagged"] = _f(
-        "implicit", None, "eps x L products with the new L (docs/model.md section 4) or last step's L "
-                          "(constant operator: one triangular solve per step)")
-    rtol: float = _f(1e-10, between(1e-14, 1e-2), "relative residual of the substrate solve (implicit scheme)", unit="-")
-    gaussian_width: float = _f(1.0, up_to(LENGTH_MAX), "width of the smoothed delta (um), point_forces: gaussian", unit="um")
-
-
-@dataclass(frozen=True)
-class Motility:
-    mechanism: Literal["chemotaxis", "velocity"] = _f(
-        "chemotaxis", None, "active term of Eq 7.12: chemotaxis or a fixed velocity")
-    beta_0: float = _f(10.0, zero_to(1e4), "maximal chemotactic mobility, a speed (Table 7.1 lists it in 1/min)", unit="um/min")
-    mu_m: float = _f(1.0, zero_to(1e3), "mobility reduction coefficient; Table 7.1", unit="-")
-    V: float = _f(10.0, zero_to(1e4), "speed of the fixed-velocity mechanism (um/min)", unit="um/min")
-    direction: tuple[float, float] = _f((1.0, 0.0), pair_within(-1e6, 1e6), "direction of the fixed velocity", unit="-")
-    sigma_rw: float = _f(1.0, zero_to(1e3), "weight of the random walk; Table 7.1", unit="um/min^(1/2)")
-    noise: Literal["per_cell", "per_node"] = _f(
-        "per_cell", None, "one Wiener increment per cell (default) or per node")
-
-
-@dataclass(frozen=True)
-class Circle:
-    kind: Literal["circle"] = "circle"
-    R: float = _f(5.0, up_to(LENGTH_MAX), "radius (um)", unit="um")
-
-
-@dataclass(frozen=True)
-class Ellipse:
-    kind: Literal["ellipse"] = "ellipse"
-    a: float = _f(6.25, up_to(LENGTH_MAX), "semi-axis along the cell's x (um); Table 7.3", unit="um")
-    b: float = _f(4.0, up_to(LENGTH_MAX), "semi-axis along the cell's y (um); Table 7.3", unit="um")
-
-
-@dataclass(frozen=True)
-class Hypocycloid:
-    kind: Literal["hypocycloid"] = "hypocycloid"
-    a: float = _f(20 / math.sqrt(6), up_to(LENGTH_MAX), "base-circle radius (um); Table 7.3", unit="um")
-    b: float = _f(5 / math.sqrt(6), up_to(LENGTH_MAX), "rolling-circle radius (um); Table 7.3", unit="um")
-
-
-Shape = Union[Circle, Ellipse, Hypocycloid]
-SHAPES = {"circle": Circle, "ellipse": Ellipse, "hypocycloid": Hypocycloid}
-
-
-@dataclass(frozen=True)
-class CellDefaults:
-    E_c: float = _f(5.0, up_to(1e6), "cell elasticity, the spring constant of Eq 7.12 (1/min); Table 7.1", unit="1/min")
-    nu_c: float = _f(0.32, poisson, "cell Poisson ratio; Table 7.1", unit="-")
-    area_stiffness: float = _f(0.0, zero_to(1e6), "area (cytoplasm) stiffness k_A of the term "
-                               "-k_A (A - A_0) dA/dx_j added to Eq 7.12 (1/(um^2 min); linearly implicit, "
-                               "stable for any value); 0: the thesis model", unit="1/(um^2 min)")
-    n_nodes: int = _f(40, between(3, 2000, "an integer"), "boundary nodes N; Table 7.1", unit="nodes")
-    traction: float = _f(20.0, zero_to(1e6), "traction P per membrane length (kg/min^2), Eq 7.4; "
-                         "not in the thesis: chosen for a visible permanent area loss (Fig 7.9)", unit="kg/min^2")
-    phenotype: str = _f("fibroblast", None, "label written to the outputs")
-    softening_per_passage: float = _f(
-        1.0, within(0, 1, low_open=True),
-        "passage memory, a HYPOTHESIS to test (thesis ref. [104]: Mak et al. 2013 saw easier "
-        "deformation on later passages), not a fact: each time the cell's rear passes a "
-        "barrier's end its E_c is multiplied by this factor; 1: none (the thesis model)", unit="-")
-
-
-@dataclass(frozen=True)
-class Cell:
-    centre: tuple[float, float] = _f((60.0, 60.0), None, "initial centre (um)", unit="um")
-    shape: Shape = _f(Circle(), None, "equilibrium template")
-    angle: float = _f(0.0, within(-1e3, 1e3), "initial orientation (rad)", unit="rad")
-    E_c: float | None = _f(None, up_to(1e6), "overrides cell_defaults.E_c", unit="1/min")
-    nu_c: float | None = _f(None, poisson, "overrides cell_defaults.nu_c", unit="-")
-    area_stiffness: float | None = _f(None, zero_to(1e6), "overrides cell_defaults.area_stiffness",
-                                      unit="1/(um^2 min)")
-    n_nodes: int | None = _f(None, between(3, 2000, "an integer"), "overrides cell_defaults.n_nodes", unit="nodes")
-    traction: float | None = _f(None, zero_to(1e6), "overrides cell_defaults.traction", unit="kg/min^2")
-    phenotype: str | None = _f(None, None, "overrides cell_defaults.phenotype")
-    differentiates: bool = _f(True, None, "may differentiate when differentiation is enabled")
-
-
-@dataclass(frozen=True)
-class Differentiation:
-    enabled: bool = _f(False, None, "fibroblast -> myofibroblast differentiation (Eq 7.15)")
-    threshold: float = _f(1e-3, zero_to(1e6), "c at the cell centre that starts differentiation", unit="signal unit")
-    lambda_w: float = _f(10.0, up_to(1e4), "rate of the blend w = 1 - exp(-lambda_w (t - t_w)) (1/min)", unit="1/min")
-    target: Shape = _f(Hypocycloid(), None, "myofibroblast template")
-    traction: float = _f(60.0, zero_to(1e6), "myofibroblast traction P (kg/min^2); 3x the fibroblast default", unit="kg/min^2")
-    phenotype: str = _f("myofibroblast", None, "label of the differentiated cell")
-
-
-@dataclass(frozen=True)
-class Contact:
-    enabled: bool = _f(True, None, "cells are obstacles to each other (Eq 7.5-7.7, 7.13)")
-
-
-@dataclass(frozen=True)
-class Segment:
-    length: float | None = _f(None, up_to(LENGTH_MAX), "segment length along the channel (um); required", unit="um")
-    width: float | None = _f(None, up_to(LENGTH_MAX), "width at the segment's start (um); required", unit="um")
-    width_end: float | None = _f(None, up_to(LENGTH_MAX), "width at its end (um): the walls taper linearly "
-                                 "from width to width_end; null: width (straight walls)", unit="um")
-
-
-@dataclass(frozen=True)
-class Channel:
-    x_start: float = _f(155.0, zero_to(LENGTH_MAX), "x of the channel entrance (um); before it: the open reservoir", unit="um")
-    y_axis: float = _f(200.0, zero_to(LENGTH_MAX), "y of the channel axis (um)", unit="um")
-    lc_width: float = _f(15.0, up_to(LENGTH_MAX), "large-channel width (um); Mak et al. 2013", unit="um")
-    snb_width: float = _f(3.3, up_to(LENGTH_MAX), "subnuclear-barrier width (um); Mak et al. 2013", unit="um")
-    snb_length: float = _f(10.0, up_to(LENGTH_MAX), "subnuclear-barrier length (um); SNB10", unit="um")
-    lc_length_before: float = _f(40.0, up_to(LENGTH_MAX), "LC length before the SNB (um); not in the thesis", unit="um")
-    lc_length_after: float = _f(40.0, up_to(LENGTH_MAX), "LC length after the SNB (um); not in the thesis", unit="um")
-    segments: list[Segment] | None = _f(
-        None, None, "the width profile, entrance to exit: a list of {length, width[, width_end]} "
-        "(um) replacing the SNB shorthand keys above (lc_width ... lc_length_after, which then "
-        "must not be given); null: the shorthand's LC / SNB / LC")
-    repeat: int = _f(1, at_least(1), "the profile (segments, or the shorthand's three sections) "
-                     "repeated this many times in series (Mak et al.'s periodic device)", unit="-")
-    mu_f: float = _f(0.03, zero_to(1e3), "wall friction coefficient (Eq 7.14); Table 7.1", unit="-")
-    E_wall: float | None = _f(None, up_to(1e7), "wall Young's modulus; None: rigid wall", unit="kg/(um min^2)")
-    nu_wall: float = _f(0.49, poisson, "wall Poisson ratio (only with E_wall; PDMS ~0.49)", unit="-")
-    stop_at_exit: bool = _f(True, None, "end the run once the cell's front reaches the channel exit")
-    depth: float = _f(1.0, up_to(1e6), "depth of the channel (um), only to turn the 2D model's "
-                      "wall force per unit depth into a force (summary wall_force_max_nN); "
-                      "1 um: the thesis's implicit value (the device height is not stated)",
-                      unit="um")
-
-    def sections(self) -> tuple[tuple[float, ...], ...]:
-        """The profile as (length, width) or (length, width, width_end) sections (um),
-        entrance to exit, repeated `repeat` times: `channel.Channel`'s ``sections``.  The
-        shorthand is ((lc_length_before, lc_width), (snb_length, snb_width),
-        (lc_length_after, lc_width))."""
-        if self.segments is None:
-            one = ((self.lc_length_before, self.lc_width), (self.snb_length, self.snb_width),
-                   (self.lc_length_after, self.lc_width))
-        else:
-            one = tuple((g.length, g.width) if g.width_end is None or g.width_end == g.width
-                        else (g.length, g.width, g.width_end) for g in self.segments)
-        return one * self.repeat
-
-    @property
-    def x_end(self) -> float:
-        """x of the channel exit (um): x_start plus the sections' lengths, summed as
-        `channel.Channel` sums them."""
-        import numpy as np  # noqa: PLC0415 (numpy only; the scenario stays light)
-
-        return float(self.x_start + np.cumsum([sec[0] for sec in self.sections()])[-1])
-
-    @property
-    def max_width(self) -> float:
-        """The widest width of the profile (um)."""
-        return max(max(sec[1:]) for sec in self.sections())
-
-
-@dataclass(frozen=True)
-class Wound:
-    x: float = _f(60.0, zero_to(LENGTH_MAX), "centre (um)", unit="um")
-    y: float = _f(60.0, zero_to(LENGTH_MAX), "centre (um)", unit="um")
-    width: float = _f(40.0, up_to(LENGTH_MAX), "x-length x_w (um); Table 7.2", unit="um")
-    height: float = _f(40.0, up_to(LENGTH_MAX), "y-length y_w (um); Table 7.2", unit="um")
-
-
-@dataclass(frozen=True)
-class Phases:
-    tolerance: float = _f(0.5, zero_to(LENGTH_MAX), "phase-3 fall-back tolerance of the centre (um); docs/model.md section 6", unit="um")
-    observe_every: float | None = _f(
-        0.07, up_to(1e6), "observation interval of the transit (min): centre, front and rear read "
-        "at fixed times, interpolated between steps (phases.py); null: every step (dt-dependent). "
-        "0.07 (4.2 s frames): P(phase 3) and the durations are the same at dt 0.07, 0.035, "
-        "0.0175 (validation/mak2013/convergence.py)", unit="min")
-
-
-@dataclass(frozen=True)
-class Scenario:
-    name: str = _f("scenario", None, "name written to the outputs")
-    description: str = _f("", None, "free text")
-    seed: int = _f(0, at_least(0), "seed of the run's random generator", unit="-")
-    time: Time = _sub(Time)
-    domain: Domain = _sub(Domain)
-    mesh: Mesh = _sub(Mesh)
-    signal: Signal = _sub(Signal)
-    substrate: Substrate = _sub(Substrate)
-    motility: Motility = _sub(Motility)
-    cell_defaults: CellDefaults = _sub(CellDefaults)
-    cells: list[Cell] = _f([], None, "the cells")
-    differentiation: Differentiation = _sub(Differentiation)
-    contact: Contact = _sub(Contact)
-    channel: Channel | None = _f(None, None, "microtube (Section 7.3.5); absent: none")
-    wound: Wound | None = _f(None, None, "tracked wound subdomain; absent: none")
-    phases: Phases = _sub(Phases)
-
-    def cell_param(self, i: int, name: str):
-        """Parameter `name` of cell i: its own value, else cell_defaults'."""
-        own = getattr(self.cells[i], name)
-        return getattr(self.cell_defaults, name) if own is None else own
+class Scenario(RunParams):
+    """A run's parameters (`cellshape.params.model.RunParams`) as a scenario file states them:
+    checked at load, changed with `with_` as ``--set`` does, written back with `dump`."""
 
     def replace(self, **changes) -> "Scenario":
         """A copy with top-level fields replaced, unchecked (internal use: a run's seed or
@@ -468,13 +126,6 @@ def explain(scenario: Scenario) -> str:
     return "\n".join(lines) + "\n"
 
 
-def default(section: type, key: str):
-    """The schema's default of `key` in `section` (e.g. ``default(CellDefaults, "E_c")``):
-    the one place a default is stated, for the modules that take the same parameter."""
-    f = section.__dataclass_fields__[key]
-    return f.default_factory() if f.default is dataclasses.MISSING else f.default
-
-
 def _plain(obj):
     if dataclasses.is_dataclass(obj):
         return {f.name: _plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
@@ -509,7 +160,7 @@ class _Builder:
         if data is None:
             data = {}
         if not isinstance(data, dict):
-            self.fail(path or "(top level)", f"a mapping of {cls.__name__.lower()} keys", data)
+            self.fail(path or "(top level)", f"a mapping of {cls.__name__.removesuffix("Params").lower()} keys", data)
         hints = _hints(cls)
         fields = {f.name: f for f in dataclasses.fields(cls)}
         for key in data:

@@ -22,7 +22,7 @@ from ..geometry import shapes
 
 if TYPE_CHECKING:
     from ..cells.cell import Cell
-    from ..scenario.schema import Differentiation
+    from ..params.model import Differentiation
     from .state import CellState
 
 __all__ = ["engulf", "differentiate"]

@@ -4,8 +4,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ...scenario.schema import Substrate as _SubstrateSchema
-from ...scenario.schema import default
+from ...params.model import SubstrateParams as _SubstrateSchema
+from ...params.model import default
 
 __all__ = ["SubstrateParams", "SolveStats"]
 
@@ -19,7 +19,7 @@ def _schema(name: str) -> float:
 class SubstrateParams:
     """Material parameters of the morphoelastic substrate.
 
-    The defaults are the scenario schema's (`cellshape.scenario.schema.Substrate`, Table 7.1):
+    The defaults are the scenario schema's (`cellshape.params.model.SubstrateParams`, Table 7.1):
     stated there once and read here.
 
     Attributes

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from ...scenario import schema as _schema
+from ...params import model as _params
 from ...support.tolerances import WALL_CONTACT_TOL
 
 #: kPa per model stress unit: 1 kg/(um min^2) = 1 kg / (1e-6 m * 3600 s^2) = 277.78 Pa.
@@ -17,7 +17,7 @@ KPA_PER_STRESS_UNIT: float = 1.0 / (1.0e-6 * 3600.0) / 1000.0
 
 def _d(key: str) -> float:
     """The scenario schema's default of channel key `key` (stated there once)."""
-    return _schema.default(_schema.Channel, key)
+    return _params.default(_params.ChannelParams, key)
 
 
 _SNB_FIELDS = ("lc_width", "snb_width", "snb_length", "lc_length_before", "lc_length_after")
@@ -33,7 +33,7 @@ class Channel:
     lengths; the defaults here are 40 um before and 40 um after the barrier (a choice
     of this project, long enough for a R = 9 um cell to be fully inside an LC before
     and after the SNB).  The defaults are the scenario schema's (``channel``;
-    :func:`cellshape.scenario.schema.default`), stated there once.  The SNB keys are the
+    :func:`cellshape.params.model.default`), stated there once.  The SNB keys are the
     shorthand of the three sections ``(lc_length_before, lc_width), (snb_length,
     snb_width), (lc_length_after, lc_width)``: the same edges and widths, bit for bit.
 
