@@ -33,7 +33,8 @@ from .yamlfile import (MAX_FILE_BYTES, MAX_PARSE_SECONDS, MAX_YAML_ALIASES,  # n
                        MAX_YAML_DEPTH, _LINE_BREAKS, _Dumper, _bounded, _one_line, _parse,
                        _yaml)
 from .yamlfile import read as _read_yaml
-from ..params.checks import range_text
+from ..params.checks import (LENGTH_MAX, _check, _f, _sub, at_least, between,  # noqa: F401
+                             pair_within, poisson, range_text, up_to, within, zero_to)
 from ..params.model import (SHAPES, CellDefaults, CellParams, ChannelParams, Circle,  # noqa: F401
                             Contact, Differentiation, Domain, Ellipse, Hypocycloid, Mesh,
                             Motility, PhasesParams, RunParams, Segment, Shape, SignalParams,
@@ -160,7 +161,7 @@ class _Builder:
         if data is None:
             data = {}
         if not isinstance(data, dict):
-            self.fail(path or "(top level)", f"a mapping of {cls.__name__.removesuffix("Params").lower()} keys", data)
+            self.fail(path or "(top level)", f"a mapping of {cls.__name__.removesuffix('Params').lower()} keys", data)
         hints = _hints(cls)
         fields = {f.name: f for f in dataclasses.fields(cls)}
         for key in data:
