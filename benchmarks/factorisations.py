@@ -58,8 +58,8 @@ def main() -> None:
     for h in args.h:
         sim = Simulation(load(SCENARIO, [f"mesh.h={h}"]), seed=1)
         print(f"mesh.h = {h} um: {sim.mesh.n_vertices} vertices")
-        for name, A, spec in (("signal", sim.signal.A, "MMD_AT_PLUS_A"),
-                              ("substrate", sim.substrate._K0, "NATURAL")):
+        for name, A, spec in (("signal", sim.signal.solver.A, "MMD_AT_PLUS_A"),
+                              ("substrate", sim.substrate.solver.ops.K0, "NATURAL")):
             A = A.tocsc()
             b = rng.standard_normal(A.shape[0])
             t0 = time.perf_counter()

@@ -29,10 +29,12 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests"))
 
 from cellshape.fields.coupling import locate, point_load  # noqa: E402
 from cellshape.fields.mesh import graded_grid, uniform_grid  # noqa: E402
 from cellshape.fields.substrate import Substrate, SubstrateParams  # noqa: E402
+from oracle_fields import ReferenceSignalSolver, ReferenceSubstrateSolver  # noqa: E402
 
 
 def ring_forces(centres, R, P, N=40):
@@ -121,18 +123,19 @@ def main(argv=None) -> None:
                 reference_sub = sub
         sub = reference_sub
         x = sub.solve_floor()
-        ref, setup, ms, _ = run_substrate(mesh, load_list[: args.ref_steps], dt, fast=False)
+        ref, setup, ms, _ = run_substrate(mesh, load_list[: args.ref_steps], dt,
+                                    solver=ReferenceSubstrateSolver)
         print(f"   substrate reference (skfem assembly + spsolve): median {np.median(ms):7.1f} ms/step")
         print(f"   floor (one triangular solve, stored LU): {best(sub.solve_floor):6.3f} ms; "
-              f"operator apply {best(lambda: sub._apply(x, sub._e)):6.3f} ms; "
+              f"operator apply {best(lambda: sub.solver.apply(x, sub._e)):6.3f} ms; "
               f"assembly {best(sub.operator, 5):5.1f} ms; factorisation "
-              f"{best(lambda: sub._factorise(sub._e), 3):5.1f} ms")
+              f"{best(lambda: sub.solver._factorise(sub._e), 3):5.1f} ms")
         if Signal is not None:
             src = np.array([[float(mesh.xs.mean()), float(mesh.ys.mean())]])
             sig = Signal(mesh, 200.0, 100.0, dt)
             v = sub.v
             fast = best(lambda: sig.step(src, [2.5], velocity=v))
-            sig_ref = Signal(mesh, 200.0, 100.0, dt, fast=False)
+            sig_ref = Signal(mesh, 200.0, 100.0, dt, solver=ReferenceSignalSolver)
             slow = best(lambda: sig_ref.step(src, [2.5], velocity=v), 3)
             print(f"   signal fast {fast:6.2f} ms/step, reference {slow:7.1f} ms/step")
 

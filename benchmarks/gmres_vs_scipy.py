@@ -9,7 +9,7 @@ from cellshape.scenario import schema as scenario
 from cellshape.simulation.loop import Simulation
 s = scenario.load("scenarios/microtube_snb10.yaml", ["substrate.scheme=implicit"])
 sim = Simulation(s, seed=1)
-sub = sim.substrate
+sub = sim.substrate.solver
 captured = []
 orig = type(sub)._gmres
 def spy(self, b, x0, ec, tol):
@@ -20,11 +20,11 @@ for _ in range(120):
     sim.step()
 type(sub)._gmres = orig
 cases = captured[-40:]
-print("scipy", scipy.__version__, "solves captured", len(captured), "mesh DOFs", sub._nf)
-n = sub._nf
+print("scipy", scipy.__version__, "solves captured", len(captured), "mesh DOFs", sub.ops.nf)
+n = sub.ops.nf
 ec_now = [cases[0][2]]
-A = spla.LinearOperator((n, n), matvec=lambda x: sub._apply(x, ec_now[0]))
-M = spla.LinearOperator((n, n), matvec=lambda x: sub._factor.solve(x))
+A = spla.LinearOperator((n, n), matvec=lambda x: sub.apply(x, ec_now[0]))
+M = spla.LinearOperator((n, n), matvec=lambda x: sub.factor.solve(x))
 ec_now = [cases[0][2]]
 for rep in range(2):
     t0 = time.perf_counter(); its = []
@@ -39,7 +39,7 @@ for rep in range(2):
         x, info = spla.gmres(A, b, x0=x0, rtol=tol / np.linalg.norm(b), atol=0.0, M=M,
                              restart=30, maxiter=1, callback=cb, callback_type="pr_norm")
         its2.append(count[0])
-        worst = max(worst, np.linalg.norm(b - sub._apply(x, ec)) / np.linalg.norm(b))
+        worst = max(worst, np.linalg.norm(b - sub.apply(x, ec)) / np.linalg.norm(b))
     t_sp = (time.perf_counter() - t0) / len(cases)
     print(f"own: {1e3*t_own:.2f} ms/solve, {np.mean(its):.1f} it | scipy: {1e3*t_sp:.2f} ms/solve, "
           f"{np.mean(its2):.1f} it, worst true rel. residual {worst:.2e} (rtol {sub.rtol:g})")

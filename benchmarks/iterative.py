@@ -85,14 +85,14 @@ def main() -> None:
     P1 = sp.kron(interpolation(mf.ys, mc.ys), interpolation(mf.xs, mc.xs)).tocsr()
     for name in ("signal", "substrate"):
         if name == "signal":
-            A, P, vertex = sp.csr_matrix(fine.signal.A), P1, np.arange(mf.n_vertices)
-            factor = fine.signal._factor
+            A, P, vertex = sp.csr_matrix(fine.signal.solver.A), P1, np.arange(mf.n_vertices)
+            factor = fine.signal.solver.factor
         else:
-            rows, cols = fine.substrate._free_idx, coarse.substrate._free_idx
-            A = sp.csr_matrix(fine.substrate._K0)
+            rows, cols = fine.substrate.solver.ops.free_idx, coarse.substrate.solver.ops.free_idx
+            A = sp.csr_matrix(fine.substrate.solver.ops.K0)
             P = sp.kron(P1, sp.identity(2)).tocsr()[rows][:, cols]
             vertex = rows // 2
-            factor = fine.substrate._factor
+            factor = fine.substrate.solver.factor
         i, j = vertex % (mf.nx + 1), vertex // (mf.nx + 1)
         x_lines, y_lines = line_blocks(A, j), line_blocks(A, i)
         Ac = BlockLDL((P.T @ A @ P).tocsr())

@@ -11,16 +11,16 @@ ROOT = Path(__file__).parent.parent
 
 
 def test_bench_scenario_accounts_for_the_step(monkeypatch):
-    from cellshape.fields.substrate import Substrate
+    from cellshape.fields.substrate import GridSubstrateSolver
 
     rest = {"n": 0}
-    original = Substrate._rest_step
+    original = GridSubstrateSolver._rest_step
 
-    def counted(self):
+    def counted(self, e, Lc):
         rest["n"] += 1
-        return original(self)
+        return original(self, e, Lc)
 
-    monkeypatch.setattr(Substrate, "_rest_step", counted)
+    monkeypatch.setattr(GridSubstrateSolver, "_rest_step", counted)
     s = scenario.load(ROOT / "scenarios/microtube_snb10.yaml", ["mesh.h=4", "mesh.h_coarse=50"])
     r = bench.bench_scenario(s, 60)
     rest_in_bench = rest["n"]          # (the bench's set-up constructions take no step)
@@ -39,20 +39,19 @@ def test_bench_scenario_accounts_for_the_step(monkeypatch):
     assert r["steps_solving_every_pde"] == r["steps"] - rest_in_bench
 
 
-def test_solve_timing_wraps_and_unwraps_the_factorisations():
+def test_solve_clocks_count_the_solves_of_each_field():
     s = scenario.load(ROOT / "scenarios/microtube_snb10.yaml", ["mesh.h=4", "mesh.h_coarse=50"])
     sim = bench.Simulation(s, seed=0)
-    raw = type(sim.signal._factor)
-    timed = bench._time_solves(sim)
-    assert len(timed) == 2
+    assert [type(x).__name__ for x in bench._solvers(sim)] == ["GridSubstrateSolver",
+                                                               "GridSignalSolver"]
+    assert bench.solve_clocks(sim) == [(0, 0.0), (0, 0.0)]     # a fresh simulation's clocks
     for _ in range(3):
         sim.step()
+    (sub_calls, sub_total), (sig_calls, sig_total) = bench.solve_clocks(sim)
     # the cell is still in the reservoir: no wall contact, no load, the substrate at rest
     # takes no solve; the signal solves every step
-    assert timed[0].total == 0.0 and not sim.substrate.v.any()
-    assert timed[1].total > 0
-    bench._untime_solves(sim)
-    assert type(sim.signal._factor) is raw and type(sim.substrate._factor) is raw
+    assert sub_calls == 0 and sub_total == 0.0 and not sim.substrate.v.any()
+    assert sig_calls == 3 and sig_total > 0
 
 
 def test_projection_is_workers_over_sample_time():

@@ -26,7 +26,7 @@ def test_solves_the_signal_and_substrate_operators(mesh):
     sig = Signal(mesh, 200.0, 100.0, 0.07)
     sub = Substrate(mesh, SubstrateParams(), 0.07, scheme="lagged")
     rng = np.random.default_rng(3)
-    for A, factor in ((sig.A, sig._factor), (sub._K0, sub._factor)):
+    for A, factor in ((sig.solver.A, sig.solver.factor), (sub.solver.ops.K0, sub.solver.factor)):
         assert isinstance(factor, BlockLDL)
         b = rng.standard_normal(A.shape[0])
         x = factor.solve(b)

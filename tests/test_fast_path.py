@@ -1,7 +1,7 @@
-"""The fast field solvers reproduce the straightforward reference path (issue 7).
+"""The production field solvers reproduce the oracle's (tests/oracle_fields.py).
 
-The reference path assembles every matrix with scikit-fem forms and solves with spsolve at
-every step; the fast path assembles once, reuses factorisations and applies the
+The oracle assembles every matrix with scikit-fem forms and solves with spsolve at every
+step; the production solvers assemble once, reuse factorisations and apply the
 eps-dependent operator matrix-free.  Same seeded SNB10 transit, both paths: the node
 trajectories must agree to solver tolerance (1e-6 um) over the whole run.  The mesh is
 coarser than the shipped one (h = 4 um) only so that the reference path takes seconds.
@@ -12,13 +12,14 @@ import numpy as np
 
 from cellshape.scenario import schema as scenario
 from cellshape.simulation.loop import Simulation
+from oracle_fields import REFERENCE
 
 ROOT = Path(__file__).parent.parent
 
 
 def test_fast_and_reference_paths_give_the_same_transit():
     s = scenario.load(ROOT / "scenarios/microtube_snb10.yaml", ["mesh.h=4", "mesh.h_coarse=50"])
-    fast, reference = Simulation(s, seed=3, fast=True), Simulation(s, seed=3, fast=False)
+    fast, reference = Simulation(s, seed=3), Simulation(s, seed=3, solvers=REFERENCE)
     worst = 0.0
     for _ in range(fast.n_steps):
         fast.step()

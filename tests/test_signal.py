@@ -10,6 +10,7 @@ from skfem.helpers import dot
 from cellshape.fields.coupling import locate
 from cellshape.fields.mesh import graded_grid, uniform_grid
 from cellshape.fields.signal import Signal, assemble_matrices, convection_load
+from oracle_fields import ReferenceSignalSolver
 
 # ---------------------------------------------------------------------------------
 # Manufactured solution on the unit square (dimensionless):
@@ -160,7 +161,7 @@ def test_mass_balance_with_neumann_boundary_and_convection():
     sig = Signal(mesh, 20.0, 0.0, dt=0.05)
     src = np.array([[24.1, 19.7], [31.0, 22.2], [10.0, 10.0]])
     rates = np.array([1.5, 0.7, 0.0])  # the third source is off
-    ones_mass = sig.M.sum(axis=0).A1
+    ones_mass = sig.solver.M.sum(axis=0).A1
     for step in range(1, 11):
         sig.step(src, rates, v)
         assert ones_mass @ sig.c == pytest.approx(step * 0.05 * 2.2, rel=1e-10)
@@ -193,7 +194,7 @@ def test_fast_path_equals_reference_path(make_mesh):
     x, y = mesh.p
     bump = np.sin(np.pi * (x - x0) / (x1 - x0)) * np.sin(np.pi * (y - y0) / (y1 - y0))
     fast = Signal(mesh, 50.0, 2.0, dt=0.1)
-    ref = Signal(mesh, 50.0, 2.0, dt=0.1, fast=False)
+    ref = Signal(mesh, 50.0, 2.0, dt=0.1, solver=ReferenceSignalSolver)
     rng = np.random.default_rng(11)
     for step in range(5):
         src = np.column_stack([rng.uniform(x0 + 1, x1 - 1, 3), rng.uniform(y0 + 1, y1 - 1, 3)])
@@ -209,8 +210,8 @@ def test_fast_path_equals_reference_path(make_mesh):
 
 def test_grid_convection_is_the_exact_integral():
     """The tensor-grid stencil of int c v . grad phi_i == the reference form
-    (cellshape.fields.reference.convection) integrated exactly for linear c and v (order 3)."""
-    from cellshape.fields.reference import convection
+    (oracle_fields.convection) integrated exactly for linear c and v (order 3)."""
+    from oracle_fields import convection
     from cellshape.fields.signal import _GridConvection
 
     mesh = graded_grid(50.0, 40.0, 1.0, 6.0, x_band=(15, 30), y_band=(18, 24))
@@ -241,7 +242,7 @@ def test_source_load_is_cached_per_sources_and_rates():
 
 def test_grid_step_load_is_mass_source_and_convection():
     """The fused grid right-hand side == M c / dt + base + the convection load (reference form)."""
-    from cellshape.fields.reference import convection
+    from oracle_fields import convection
     from cellshape.fields.signal import _GridConvection
 
     mesh = graded_grid(50.0, 40.0, 1.0, 6.0, x_band=(15, 30), y_band=(18, 24))

@@ -21,13 +21,13 @@ def test_cached_solvers_give_the_runs_of_new_ones():
     first = _run(simm.Simulation(s, seed=4), 120)            # builds and caches
     assert len(simm._SOLVERS) == 1
     signal0, substrate0 = next(iter(simm._SOLVERS.values()))
-    K0 = substrate0._K0.copy()
+    K0 = substrate0.solver.ops.K0.copy()
     again = _run(simm.Simulation(s, seed=4), 120)            # from the cache, after a run
     for a, b in zip(first, again):
         assert np.array_equal(a, b)
     # the cached solvers are still at rest and their operators unchanged
     assert not substrate0.v.any() and not substrate0._e.any() and not signal0.c.any()
-    assert (substrate0._K0 != K0).nnz == 0
+    assert (substrate0.solver.ops.K0 != K0).nnz == 0
     simm._SOLVERS.clear()
     new = _run(simm.Simulation(s, seed=4), 120)              # built anew
     for a, b in zip(first, new):

@@ -6,7 +6,7 @@ from skfem.models.elasticity import lame_parameters, linear_elasticity
 
 from cellshape.fields.coupling import locate, point_load
 from cellshape.fields.mesh import graded_grid, uniform_grid
-from cellshape.fields.reference import SubstrateReference, strain_update
+from oracle_fields import ReferenceSubstrateSolver, SubstrateReference, strain_update
 from cellshape.fields.substrate import Substrate, SubstrateParams
 from cellshape.fields.substrate.assembly import _components
 
@@ -94,7 +94,7 @@ def test_fast_path_equals_reference_path(small, scheme, rho):
     """Moving pulling cell, alpha > 0, convection on: fast == skfem/spsolve reference."""
     par = SubstrateParams(alpha=0.1, rho=rho)
     fast = Substrate(small, par, 0.1, scheme=scheme, rtol=1e-12)
-    ref = Substrate(small, par, 0.1, fast=False, scheme=scheme)
+    ref = Substrate(small, par, 0.1, solver=ReferenceSubstrateSolver, scheme=scheme)
     for k in range(10):
         F = ring_load(small, (8.0 + 0.3 * k, 10.3))
         fast.step(F)
@@ -113,7 +113,7 @@ def test_refactorisation_keeps_the_solution(small):
     """A large strain with a stale preconditioner forces refactorisations; still == reference."""
     par = SubstrateParams(alpha=0.1)
     fast = Substrate(small, par, 0.1, refactor_after=2)
-    ref = Substrate(small, par, 0.1, fast=False)
+    ref = Substrate(small, par, 0.1, solver=ReferenceSubstrateSolver)
     rng = np.random.default_rng(3)
     e0 = 0.3 * rng.standard_normal((small.n_elements, 2, 2))
     fast.eps = e0
@@ -181,7 +181,7 @@ def test_long_time_displacement_is_the_linear_elastic_solution(scheme):
     assert err < 0.01, err
     assert np.abs(s.v).max() < 1e-6 * np.abs(s.u).max() / 0.1  # steady: v ~ 0
     # and the strain is the symmetric gradient of u (to the same accuracy)
-    Lu = np.einsum("aei,eaj->eij", s.u[mesh.t], s._G)
+    Lu = np.einsum("aei,eaj->eij", s.u[mesh.t], s.solver.ops.G)
     assert np.abs(s.eps - 0.5 * (Lu + np.swapaxes(Lu, 1, 2))).max() < 0.01 * np.abs(s.eps).max()
 
 
@@ -265,11 +265,11 @@ def test_convection_of_the_strain(small):
     v = rng.standard_normal((small.n_vertices, 2))
     # a constant strain is not changed by transport
     const = np.tile(np.array([0.1, -0.02, 0.05])[:, None], (1, small.n_elements))
-    assert np.allclose(s._convect(const, v), const, rtol=0, atol=1e-15)
+    assert np.allclose(s.solver.convect(const, v), const, rtol=0, atol=1e-15)
     # the production (grid stencil) and reference (edge-by-edge) upwind operators agree
     e = 0.01 * rng.standard_normal((small.n_elements, 2, 2))
     e = e + np.swapaxes(e, 1, 2)
-    fast = s._convect(_components(e), 0.3 * v)
+    fast = s.solver.convect(_components(e), 0.3 * v)
     ref, _ = SubstrateReference(small).convect(e, 0.3 * v, 0.1)
     assert np.allclose(fast, _components(ref), rtol=0, atol=1e-14)
     # uniform flow over a linear strain eps_xx = g . x: eps_xx changes by -dt (v . g).
@@ -280,7 +280,7 @@ def test_convection_of_the_strain(small):
     for vel, grad in (((2.0, 0.0), (0.01, 0.0)), ((0.5, -1.5), (0.004, 0.007))):
         lin = np.zeros((3, small.n_elements))
         lin[0] = np.asarray(grad) @ cent
-        out = s._convect(lin, np.tile(vel, (small.n_vertices, 1)))
+        out = s.solver.convect(lin, np.tile(vel, (small.n_vertices, 1)))
         change = (out[0] - lin[0]).reshape(-1, 2)  # rows: grid rectangles (lower, upper half)
         expect = -0.1 * float(np.dot(vel, grad))
         pair = change.mean(axis=1)[inner.reshape(-1, 2).all(axis=1)]
@@ -337,13 +337,13 @@ def test_grid_kernels_equal_the_reference_operators():
     rng = np.random.default_rng(5)
     v = rng.standard_normal((mesh.n_vertices, 2))
     v[mesh.boundary_vertices] = 0.0
-    L = (s._B @ v.ravel()).reshape(4, -1)
-    assert rel(s._grid.grad(v.ravel()), L) < 1e-14
-    assert rel(_gradient_tensor(s._grid.grad(v.ravel())), ref.gradient(v.ravel())) < 1e-14
+    L = (s.solver.ops.B @ v.ravel()).reshape(4, -1)
+    assert rel(s.solver.grid.grad(v.ravel()), L) < 1e-14
+    assert rel(_gradient_tensor(s.solver.grid.grad(v.ravel())), ref.gradient(v.ravel())) < 1e-14
     e = 1e-2 * rng.standard_normal((3, mesh.n_elements))
     for scale in (1e-2, 40.0):          # Courant bound met (1 sub-step) and failed (several)
         want, n_ref = ref.convect(_to_tensor(e), scale * v, 0.1)
-        stencil = s._convect(e, scale * v)
+        stencil = s.solver.convect(e, scale * v)
         assert s.stats.substeps == n_ref
         assert rel(stencil - e, _components(want) - e) < 1e-12
     assert n_ref > 1
@@ -352,21 +352,21 @@ def test_grid_kernels_equal_the_reference_operators():
     Lc = 1e-2 * rng.standard_normal((4, mesh.n_elements))
     load = rng.standard_normal(2 * mesh.n_vertices)
     Y, S = np.empty_like(e), np.empty_like(e)
-    _lagged_known(e, Lc, 0.1, s._c2mu, s._clam, Y, S)
+    _lagged_known(e, Lc, 0.1, s.solver.ops.c2mu, s.solver.ops.clam, Y, S)
     S4 = np.stack([S[0], S[1], S[1], S[2]])
-    sparse = load[s._free_idx] - s._load_of_stress(S4)[s._free_idx]
-    Yg, b = s._grid.known_load(e, Lc, 0.1, s._c2mu, s._clam, load, s._free_idx)
+    sparse = load[s.solver.ops.free_idx] - s.solver.ops.load_of_stress(S4)[s.solver.ops.free_idx]
+    Yg, b = s.solver.grid.known_load(e, Lc, 0.1, s.solver.ops.c2mu, s.solver.ops.clam, load, s.solver.ops.free_idx)
     assert np.array_equal(Yg, Y)
     assert rel(b, sparse) < 1e-13
     # the eps-dependent part of the implicit operator applied to free-DOF vectors ==
     # the element matrices it stands for (K(eps) - K0, assembled)
-    K_eps = s._assemble(e) - s._K0
-    for x in (v.ravel()[s._free_idx], rng.standard_normal(s._free_idx.size)):
-        grid = s._grid.eps_load(x, s._free_idx, e, s._k2mu, s._klam)
+    K_eps = s.solver.ops.assemble(e) - s.solver.ops.K0
+    for x in (v.ravel()[s.solver.ops.free_idx], rng.standard_normal(s.solver.ops.free_idx.size)):
+        grid = s.solver.grid.eps_load(x, s.solver.ops.free_idx, e, s.solver.ops.k2mu, s.solver.ops.klam)
         assert rel(grid, K_eps @ x) < 1e-12
     # a uniform strain is not changed by its transport (every upwind jump is zero)
     uniform = np.repeat([[1e-2], [-3e-3], [5e-3]], mesh.n_elements, axis=1)
-    assert np.array_equal(s._convect(uniform, 40.0 * v), uniform)
+    assert np.array_equal(s.solver.convect(uniform, 40.0 * v), uniform)
 
 
 def test_fill_reducing_order_shrinks_the_factorisation():
@@ -378,17 +378,17 @@ def test_fill_reducing_order_shrinks_the_factorisation():
 
     mesh = graded_grid(120.0, 120.0, 2.0, 20.0, x_band=(40, 80), y_band=(50, 70))
     s = Substrate(mesh, SubstrateParams(), 0.1, scheme="implicit")
-    lu = spla.splu(s._assemble(s._e).tocsc(), permc_spec="NATURAL")   # as `_factorise`'s LU
+    lu = spla.splu(s.solver.ops.assemble(s._e).tocsc(), permc_spec="NATURAL")   # as `_factorise`'s LU
     K = s.operator()                               # increasing DOF order
     own = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A")
     assert lu.L.nnz + lu.U.nnz < 0.95 * (own.L.nnz + own.U.nnz)
     b = np.random.default_rng(6).standard_normal(K.shape[0])
-    natural = np.argsort(s._free_idx)       # internal position of each DOF in increasing order
+    natural = np.argsort(s.solver.ops.free_idx)       # internal position of each DOF in increasing order
     b_internal = np.empty_like(b)
     b_internal[natural] = b
     x = lu.solve(b_internal)[natural]
     assert rel(x, own.solve(b)) < 1e-10
-    assert rel(s._factor.solve(b_internal)[natural], x) < 1e-10     # K0's L D L^T
+    assert rel(s.solver.factor.solve(b_internal)[natural], x) < 1e-10     # K0's L D L^T
 
 
 @pytest.mark.parametrize("scheme", ["implicit", "lagged"])
@@ -397,7 +397,7 @@ def test_rest_step_is_the_full_step(small, scheme):
     arithmetic would take, and the steps after it are unchanged."""
     a = Substrate(small, SubstrateParams(), 0.1, scheme=scheme)
     b = Substrate(small, SubstrateParams(), 0.1, scheme=scheme)
-    b._at_rest = lambda: False                     # b always does the arithmetic
+    b.solver._at_rest = lambda *a: False                    # b always does the arithmetic
     zero = np.zeros((small.n_vertices, 2))
     for _ in range(3):
         a.step(zero)
@@ -436,14 +436,14 @@ def test_implicit_preconditioner_is_the_factor_of_K0_and_fresh_copies_share_it(s
     from cellshape.fields.cholesky import BlockLDL
 
     s = Substrate(small, SubstrateParams(), 0.1, refactor_after=2)
-    assert isinstance(s._factor, BlockLDL) and s._factor is s._k0_factor()
-    x = np.random.default_rng(2).standard_normal(s._nf)
-    assert rel(s._factor.solve(s._K0 @ x), x) < 1e-12
+    assert isinstance(s.solver.factor, BlockLDL) and s.solver.factor is s.solver.ops.k0_factor()
+    x = np.random.default_rng(2).standard_normal(s.solver.ops.nf)
+    assert rel(s.solver.factor.solve(s.solver.ops.K0 @ x), x) < 1e-12
     s.eps = 0.3 * np.random.default_rng(3).standard_normal((small.n_elements, 2, 2))
     s.step(ring_load(small, (10.0, 10.0)))          # > 2 iterations: refactorises
-    assert s.stats.refactorisations >= 1 and not isinstance(s._factor, BlockLDL)
+    assert s.stats.refactorisations >= 1 and not isinstance(s.solver.factor, BlockLDL)
     new = s.fresh()
-    assert new._factor is s._k0_factor() and new.stats.refactorisations == 0
+    assert new.solver.factor is s.solver.ops.k0_factor() and new.stats.refactorisations == 0
 
 
 def test_matrix_free_operator_is_the_assembled_one(small):
@@ -453,8 +453,8 @@ def test_matrix_free_operator_is_the_assembled_one(small):
     for rho in (0.0, 2.0):
         s = Substrate(small, SubstrateParams(rho=rho), 0.1)
         ec = _components(0.02 * rng.standard_normal((small.n_elements, 2, 2)))
-        x = rng.standard_normal(s._nf)
-        assert rel(s._apply(x, ec), s._assemble(ec) @ x) < 1e-13
+        x = rng.standard_normal(s.solver.ops.nf)
+        assert rel(s.solver.apply(x, ec), s.solver.ops.assemble(ec) @ x) < 1e-13
 
 
 @pytest.mark.parametrize("guess", ["previous", "extrapolate"])

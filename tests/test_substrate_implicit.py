@@ -10,10 +10,10 @@ import scipy.sparse.linalg as spla
 
 from cellshape.scenario import schema as scenario
 from cellshape.fields.mesh import graded_grid
-from cellshape.fields.reference import strain_update
+from oracle_fields import REFERENCE, strain_update
 from cellshape.simulation.loop import Simulation
 from cellshape.fields.substrate import Substrate, SubstrateParams
-from cellshape.fields.substrate.assembly import _components, _gradient_tensor, _to_tensor
+from cellshape.fields.substrate.assembly import _components, _elastic_flat, _gradient_tensor, _to_tensor
 from cellshape.fields.substrate.kernels import _implicit_strain
 from cellshape.fields.substrate.solver import _add_combination, _orthogonalise
 
@@ -42,11 +42,11 @@ def test_fused_operator_is_the_assembled_one_on_a_graded_grid(graded, rho):
     with a0 = b0 = 0 the pass is the eps-dependent part alone (K(eps) - K0)."""
     s = Substrate(graded, SubstrateParams(rho=rho), 0.1)
     ec = strain(graded, 0.02, 1)
-    x = np.random.default_rng(2).standard_normal(s._nf)
-    K = s._assemble(ec)
-    assert rel(s._apply(x, ec), K @ x) < 1e-13
-    eps_part = s._grid.eps_load(x, s._free_idx, ec, s._k2mu, s._klam)
-    assert rel(eps_part, K @ x - s._K0 @ x) < 1e-11
+    x = np.random.default_rng(2).standard_normal(s.solver.ops.nf)
+    K = s.solver.ops.assemble(ec)
+    assert rel(s.solver.apply(x, ec), K @ x) < 1e-13
+    eps_part = s.solver.grid.eps_load(x, s.solver.ops.free_idx, ec, s.solver.ops.k2mu, s.solver.ops.klam)
+    assert rel(eps_part, K @ x - s.solver.ops.K0 @ x) < 1e-11
     assert np.abs(eps_part).max() > 1e-3 * np.abs(K @ x).max()     # the strain part is there
 
 
@@ -60,9 +60,9 @@ def test_preconditioned_gmres_equals_a_direct_solve(graded, peak, bound):
     s = Substrate(graded, SubstrateParams(), 0.1)
     ec = strain(graded, 1.0, 3)
     ec *= peak / np.abs(ec).max()
-    b = np.random.default_rng(4).standard_normal(s._nf)
-    x = s._solve_fast(b, ec)
-    K = s._assemble(ec).tocsc()
+    b = np.random.default_rng(4).standard_normal(s.solver.ops.nf)
+    x = s.solver.solve_implicit(b, ec)
+    K = s.solver.ops.assemble(ec).tocsc()
     direct = spla.spsolve(K, b)
     assert np.linalg.norm(b - K @ x) <= s.rtol * np.linalg.norm(b)
     assert rel(x, direct) < 1e-8
@@ -93,17 +93,17 @@ def test_arnoldi_step_orthogonalises_against_the_basis():
 
 def test_compiled_passes_around_the_solve_are_the_reference_formulas(graded):
     """The implicit step's known load (b = f - int c C : eps* : grad w) and its strain
-    update (:func:`cellshape.fields.reference.strain_update` with L = L^{n+1}) as compiled."""
+    update (:func:`oracle_fields.strain_update` with L = L^{n+1}) as compiled."""
     s = Substrate(graded, SubstrateParams(), 0.1)
     rng = np.random.default_rng(6)
     ec = strain(graded, 0.01, 7)
     load = rng.standard_normal(s.n_dofs)
-    b = s._grid.strain_load(ec, s._c2mu, s._clam, load, s._free_idx)
-    sparse = (load - s._load_of_stress(s._c * s._elastic_flat(ec)))[s._free_idx]
+    b = s.solver.grid.strain_load(ec, s.solver.ops.c2mu, s.solver.ops.clam, load, s.solver.ops.free_idx)
+    sparse = (load - s.solver.ops.load_of_stress(s.solver.ops.c * _elastic_flat(ec, *s.params.lame)))[s.solver.ops.free_idx]
     assert rel(b, sparse) < 1e-12
-    Lc = s._grid.grad(rng.standard_normal(s.n_dofs))
+    Lc = s.solver.grid.grad(rng.standard_normal(s.n_dofs))
     out = np.empty_like(ec)
-    _implicit_strain(ec, Lc, s._c, s.dt, out)
+    _implicit_strain(ec, Lc, s.solver.ops.c, s.dt, out)
     ref = strain_update(_to_tensor(ec), _gradient_tensor(Lc), s.dt, s.params.alpha)
     assert rel(_to_tensor(out), ref) < 1e-13
 
@@ -113,7 +113,7 @@ def test_fast_and_reference_paths_give_the_same_migration():
     fast and reference paths: the nodes agree to solver tolerance over 60 steps; the
     fast solves take at most 4 iterations a step on average (3.95 measured)."""
     s = scenario.load(ROOT / "scenarios/migration.yaml", ["mesh.h=4"])
-    fast, reference = Simulation(s, seed=2, fast=True), Simulation(s, seed=2, fast=False)
+    fast, reference = Simulation(s, seed=2), Simulation(s, seed=2, solvers=REFERENCE)
     assert fast.substrate.scheme == "implicit"
     worst = 0.0
     for _ in range(60):

@@ -17,7 +17,7 @@ So one step solves
 
 with M the mass, K the stiffness and R the boundary mass matrix, ``C_i = int c v .
 grad phi_i`` and the point sources tested against the P1 basis (the Dirac delta).  The
-matrix is constant and symmetric positive definite: the fast path assembles it once
+matrix is constant and symmetric positive definite: :class:`GridSignalSolver` assembles it once
 (scikit-fem), factorises it once (L D L^T, :class:`cellshape.fields.cholesky.BlockLDL`) and does one
 forward and one backward solve per step.  Explicit
 convection makes the scheme first order in time (as backward Euler is anyway); it is
@@ -27,9 +27,9 @@ for D ~ 200 um^2/min.  Point sources are taken at their positions and rates of t
 time level (the caller passes them); a source outside the domain is clamped to the
 nearest boundary point (:func:`cellshape.fields.coupling.locate`).
 
-Cost: the convection load is a compiled grid stencil (`_GridConvection`; the
-reference is the scikit-fem form :func:`cellshape.fields.reference.convection`), skipped where v = 0 (it is exactly
-zero there), and the point-source load is cached while the sources and rates stay the
+The step is done by a solver object (:class:`cellshape.fields.solvers.SignalSolver`); the
+production one is :class:`GridSignalSolver`.  Cost: the convection load is a compiled
+grid stencil (`_GridConvection`), skipped where v = 0 (it is exactly zero there), and the point-source load is cached while the sources and rates stay the
 same; the recovered grad c is evaluated only at the vertices around the sampled points.
 
 Units: lengths um, time min, D um^2/min, kappa 1/um, source rates k_s in
@@ -45,9 +45,11 @@ from cellshape.fields.cholesky import BlockLDL
 from cellshape.fields.coupling import GradientRecovery, Located, interpolate, locate, point_load
 from cellshape.fields.mesh import GridMesh
 
+from cellshape.fields.solvers import SolveClock
+
 from ..support.jit import kernel
 
-__all__ = ["Signal", "assemble_matrices", "convection_load"]
+__all__ = ["GridSignalSolver", "Signal", "assemble_matrices", "convection_load"]
 
 
 def assemble_matrices(mesh: GridMesh) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix]:
@@ -161,92 +163,39 @@ def convection_load(mesh: GridMesh, c, v) -> np.ndarray:
     return _GridConvection(mesh)(np.asarray(c, float), np.asarray(v, float).reshape(-1, 2))
 
 
-class Signal:
-    """Backward-Euler P1 solver of Eq 7.1 on a fixed mesh (module docstring has the scheme).
+class GridSignalSolver:
+    """The production :class:`cellshape.fields.solvers.SignalSolver` of Eq 7.1 on a GridMesh.
 
-    Parameters
-    ----------
-    mesh : GridMesh
-        The fixed Eulerian mesh (um).
-    D : float
-        Diffusion coefficient (um^2/min).
-    kappa : float
-        Robin coefficient (1/um): ``dc/dn + kappa c = 0``, i.e. the boundary flux is
-        ``D dc/dn = -D kappa c``; it enters as ``D kappa int_dOmega c w``.
-    dt : float
-        Time step (min).
-    fast : bool
-        True: system matrix assembled and factorised once (L D L^T), one solve per step.
-        False: the reference implementation (:func:`cellshape.fields.reference.signal_step`):
-        every step assembles the matrices, the convection and the point sources with
-        scikit-fem forms and solves with ``spsolve``; slow, the oracle of the tests.
-
-    Attributes
-    ----------
-    c : (nv,) ndarray
-        Nodal concentration, initially 0 (settable).
-    time : float
-        Elapsed time (min).
+    ``M / dt + D K + D kappa R`` assembled once (scikit-fem) and factorised once (L D L^T,
+    :class:`cellshape.fields.cholesky.BlockLDL`); a step forms the right-hand side in one
+    compiled pass over the grid (:class:`_GridConvection`) and does one forward and one
+    backward solve (timed by ``clock``, :class:`cellshape.fields.solvers.SolveClock`).  The
+    point-source load is cached while the sources and rates stay the same.
     """
 
-    def __init__(self, mesh: GridMesh, D: float, kappa: float, dt: float, fast: bool = True) -> None:
-        if not isinstance(mesh, GridMesh):
-            raise TypeError(f"Signal needs a cellshape.fields.mesh.GridMesh, got {type(mesh).__name__}")
-        if not (D > 0 and kappa >= 0 and dt > 0):
-            raise ValueError(f"Signal needs D > 0, kappa >= 0, dt > 0; got D={D}, kappa={kappa}, dt={dt}")
+    def __init__(self, mesh: GridMesh, D: float, kappa: float, dt: float) -> None:
         self.mesh = mesh
-        self._D = float(D)
-        self._kappa = float(kappa)
-        self._dt = float(dt)
-        self.fast = bool(fast)
-        self._grad_cache: np.ndarray | None = None
-        self.c = np.zeros(mesh.n_vertices)
-        self.time = 0.0
-        self.recovery = GradientRecovery(mesh)
-        if self.fast:
-            self.M, K, R = assemble_matrices(mesh)
-            self._steady_matrix = (self.D * K + self.D * self.kappa * R).tocsc()
-            self.A = (self.M / self.dt + self._steady_matrix).tocsc()
-            self._factor = BlockLDL(self.A)         # SPD: one factor, solved each step
-            self._steady_factor = None
-            self._convection = _GridConvection(mesh)
+        self.dt = float(dt)
+        self.M, K, R = assemble_matrices(mesh)
+        self.steady_matrix = (D * K + D * kappa * R).tocsc()
+        self.A = (self.M / self.dt + self.steady_matrix).tocsc()
+        self.factor = BlockLDL(self.A)          # SPD: one factor, solved each step
+        self._steady_factor = None
+        self._convection = _GridConvection(mesh)
         self._source_cache: tuple | None = None  # (sources bytes, rates bytes, load)
+        self.clock = SolveClock()
 
-    def fresh(self) -> "Signal":
-        """A signal with c = 0 at time 0 sharing this one's matrices and factorisation
-        (a step never changes them).  Costs microseconds instead of a set-up."""
+    def fresh(self) -> "GridSignalSolver":
+        """A solver sharing this one's matrices and factorisation, with no cached sources
+        and a new clock."""
         new = object.__new__(type(self))      # not copy.copy: that pickles (refactorises)
         new.__dict__.update(self.__dict__)
-        new.c = np.zeros(self.mesh.n_vertices)
-        new.time = 0.0
         new._source_cache = None
+        new.clock = SolveClock()
         return new
 
-    # the factorised matrix depends on these, so they are read-only
-    D = property(lambda self: self._D, doc="Diffusion coefficient (um^2/min).")
-    kappa = property(lambda self: self._kappa, doc="Robin coefficient (1/um).")
-    dt = property(lambda self: self._dt, doc="Time step (min).")
-
-    @property
-    def c(self) -> np.ndarray:
-        """Nodal concentration (nv,)."""
-        return self._c
-
-    @c.setter
-    def c(self, value) -> None:
-        value = np.array(value, dtype=float).ravel()
-        if value.size != self.mesh.n_vertices:
-            raise ValueError(f"c must have {self.mesh.n_vertices} values, got {value.size}")
-        self._c = value
-        self._grad_cache = None
-
-    # ------------------------------------------------------------ stepping
     def source_load(self, sources, rates) -> np.ndarray:
-        """Nodal load ``sum_s k_s phi_i(x_s)`` of point sources (m, 2) (um) with rates (m,)."""
-        return self._source_load(sources, rates).copy()
-
-    def _source_load(self, sources, rates) -> np.ndarray:
-        """:meth:`source_load` as a read-only array, cached for the last (sources, rates)."""
+        """Nodal load ``sum_s k_s phi_i(x_s)`` (read-only), cached for the last (sources, rates)."""
         rates = np.asarray(rates, dtype=float).ravel()
         nv = self.mesh.n_vertices
         if rates.size == 0:
@@ -267,6 +216,103 @@ class Signal:
         self._source_cache = (key, load)
         return load
 
+    def step(self, c, sources, rates, v, extra_load) -> np.ndarray:
+        """c^{n+1}: the right-hand side in one grid pass, one solve with the factor."""
+        moving = v is not None and v.any()   # the convection load is exactly 0 where v = 0
+        rhs = self._convection.step_load(c, v if moving else None, 1.0 / self.dt,
+                                         self.source_load(sources, rates))
+        if extra_load is not None:
+            rhs += extra_load
+        return self.clock.solve(self.factor, rhs)   # a new (nv,) float array
+
+    def steady(self, load: np.ndarray) -> np.ndarray:
+        """``(D K + D kappa R) c = load`` with its own factorisation (built on first use)."""
+        if self._steady_factor is None:
+            self._steady_factor = BlockLDL(self.steady_matrix)
+        return self._steady_factor.solve(load)
+
+    def solve_floor(self) -> np.ndarray:
+        """One triangular solve with the stored factorisation (benchmark 'floor')."""
+        return self.factor.solve(np.ones(self.mesh.n_vertices))
+
+
+class Signal:
+    """The signal concentration of Eq 7.1 on a fixed mesh, advanced by a solver object.
+
+    Parameters
+    ----------
+    mesh : GridMesh
+        The fixed Eulerian mesh (um).
+    D : float
+        Diffusion coefficient (um^2/min).
+    kappa : float
+        Robin coefficient (1/um): ``dc/dn + kappa c = 0``, i.e. the boundary flux is
+        ``D dc/dn = -D kappa c``; it enters as ``D kappa int_dOmega c w``.
+    dt : float
+        Time step (min).
+    solver : callable, optional
+        ``solver(mesh, D, kappa, dt)`` builds the
+        :class:`cellshape.fields.solvers.SignalSolver` that does the steps; default
+        :class:`GridSignalSolver` (the module docstring has the scheme).
+
+    Attributes
+    ----------
+    c : (nv,) ndarray
+        Nodal concentration, initially 0 (settable).
+    time : float
+        Elapsed time (min).
+    solver : SignalSolver
+    """
+
+    def __init__(self, mesh: GridMesh, D: float, kappa: float, dt: float, solver=None) -> None:
+        if not isinstance(mesh, GridMesh):
+            raise TypeError(f"Signal needs a cellshape.fields.mesh.GridMesh, got {type(mesh).__name__}")
+        if not (D > 0 and kappa >= 0 and dt > 0):
+            raise ValueError(f"Signal needs D > 0, kappa >= 0, dt > 0; got D={D}, kappa={kappa}, dt={dt}")
+        self.mesh = mesh
+        self._D = float(D)
+        self._kappa = float(kappa)
+        self._dt = float(dt)
+        self._grad_cache: np.ndarray | None = None
+        self.c = np.zeros(mesh.n_vertices)
+        self.time = 0.0
+        self.recovery = GradientRecovery(mesh)
+        self.solver = (GridSignalSolver if solver is None else solver)(mesh, self.D, self.kappa,
+                                                                       self.dt)
+
+    def fresh(self) -> "Signal":
+        """A signal with c = 0 at time 0 whose solver shares this one's matrices and
+        factorisation (a step never changes them).  Costs microseconds instead of a set-up."""
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new.c = np.zeros(self.mesh.n_vertices)
+        new.time = 0.0
+        new.solver = self.solver.fresh()
+        return new
+
+    # the solver's matrices depend on these, so they are read-only
+    D = property(lambda self: self._D, doc="Diffusion coefficient (um^2/min).")
+    kappa = property(lambda self: self._kappa, doc="Robin coefficient (1/um).")
+    dt = property(lambda self: self._dt, doc="Time step (min).")
+
+    @property
+    def c(self) -> np.ndarray:
+        """Nodal concentration (nv,)."""
+        return self._c
+
+    @c.setter
+    def c(self, value) -> None:
+        value = np.array(value, dtype=float).ravel()
+        if value.size != self.mesh.n_vertices:
+            raise ValueError(f"c must have {self.mesh.n_vertices} values, got {value.size}")
+        self._c = value
+        self._grad_cache = None
+
+    # ------------------------------------------------------------ stepping
+    def source_load(self, sources, rates) -> np.ndarray:
+        """Nodal load ``sum_s k_s phi_i(x_s)`` of point sources (m, 2) (um) with rates (m,)."""
+        return np.array(self.solver.source_load(sources, rates))
+
     def step(self, sources=None, rates=None, velocity=None, extra_load=None) -> np.ndarray:
         """Advance one time step dt; returns the new ``c``.
 
@@ -280,19 +326,8 @@ class Signal:
         if sources is None:
             sources, rates = np.zeros((0, 2)), np.zeros(0)
         v = None if velocity is None else np.asarray(velocity, dtype=float).reshape(-1, 2)
-        if self.fast:
-            moving = v is not None and v.any()   # the convection load is exactly 0 where v = 0
-            rhs = self._convection.step_load(self.c, v if moving else None, 1.0 / self.dt,
-                                             self._source_load(sources, rates))
-            if extra_load is not None:
-                rhs += extra_load
-            self._c = self._factor.solve(rhs)      # a new (nv,) float array: no setter checks
-            self._grad_cache = None
-        else:
-            from .reference import signal_step
-
-            self.c = signal_step(self.mesh, self.c, self.D, self.kappa, self.dt, sources,
-                                 rates, v, extra_load)
+        self._c = self.solver.step(self._c, sources, rates, v, extra_load)
+        self._grad_cache = None
         self.time += self.dt
         return self.c
 
@@ -301,16 +336,12 @@ class Signal:
 
         Returns the field; does not change ``c``.  Needs kappa > 0 (else singular).
         """
-        if not self.fast:
-            raise ValueError("solve_steady needs a Signal built with fast=True")
         if self.kappa <= 0:
             raise ValueError("solve_steady needs kappa > 0 (pure Neumann problem is singular)")
-        if self._steady_factor is None:
-            self._steady_factor = BlockLDL(self._steady_matrix)
         b = self.source_load(sources, rates)
         if extra_load is not None:
             b = b + extra_load
-        return self._steady_factor.solve(b)
+        return self.solver.steady(b)
 
     # ------------------------------------------------------------ sampling
     def sample(self, located: Located) -> np.ndarray:

@@ -68,49 +68,28 @@ def _peak_rss_mb() -> float:
 FLOOR_BLOCK = 10
 
 
+def _solvers(sim: Simulation) -> list:
+    """The field solvers of `sim` that time their triangular solves (a ``clock``,
+    :class:`cellshape.fields.solvers.SolveClock`): substrate first, then signal."""
+    fields = (sim.substrate, sim.signal)
+    return [f.solver for f in fields if f is not None and hasattr(f.solver, "clock")]
+
+
 def floor_samples(sim: Simulation, repeats: int = 50) -> list[float]:
     """Times (s) of one triangular solve per PDE with the stored factorisations, back to back."""
     times = []
-    rhs = np.ones(sim.mesh.n_vertices)
+    solvers = _solvers(sim)
     for _ in range(repeats):
         t0 = time.perf_counter()
-        if sim.signal is not None:
-            sim.signal._factor.solve(rhs)
-        if sim.substrate is not None:
-            sim.substrate.solve_floor()
+        for solver in solvers:
+            solver.solve_floor()
         times.append(time.perf_counter() - t0)
     return times
 
 
-class _TimedSolves:
-    """Stands in for a stored factorisation and adds up the time of its ``solve`` calls."""
-
-    def __init__(self, factor) -> None:
-        self.factor, self.total, self.calls = factor, 0.0, 0
-
-    def solve(self, rhs):
-        t0 = time.perf_counter()
-        x = self.factor.solve(rhs)
-        self.total += time.perf_counter() - t0
-        self.calls += 1
-        return x
-
-
-def _time_solves(sim: Simulation) -> list[_TimedSolves]:
-    """Wrap the solvers' factorisations (again if a refactorisation replaced one)."""
-    out = []
-    for solver in (sim.substrate, sim.signal):
-        if solver is not None and getattr(solver, "_factor", None) is not None:
-            if not isinstance(solver._factor, _TimedSolves):
-                solver._factor = _TimedSolves(solver._factor)
-            out.append(solver._factor)
-    return out
-
-
-def _untime_solves(sim: Simulation) -> None:
-    for solver in (sim.substrate, sim.signal):
-        if solver is not None and isinstance(getattr(solver, "_factor", None), _TimedSolves):
-            solver._factor = solver._factor.factor
+def solve_clocks(sim: Simulation) -> list[tuple[int, float]]:
+    """(calls, total s) of each field solver's triangular solves so far (:func:`_solvers`)."""
+    return [(s.clock.calls, s.clock.total) for s in _solvers(sim)]
 
 
 def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
@@ -135,18 +114,16 @@ def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
             if k % FLOOR_BLOCK == 0:
                 floor += floor_samples(sim, FLOOR_BLOCK)
             before = dict(sim.timings)
-            timed = _time_solves(sim)
-            in_solves = sum(t.total for t in timed)
-            calls = {id(t): t.calls for t in timed}
+            clocks = solve_clocks(sim)
             t0 = time.perf_counter()
             sim.step()
             t1 = time.perf_counter()
             done = after_step(sim, rec)     # exactly what `runner.run` does after a step
             t2 = time.perf_counter()
-            after = _time_solves(sim)
-            solves.append(sum(t.total for t in after) - in_solves)
-            # every PDE solved in this step (a refactorisation's new wrapper counts from 0)
-            full.append(all(t.calls > calls.get(id(t), 0) for t in after))
+            after = solve_clocks(sim)
+            solves.append(sum(t for _, t in after) - sum(t for _, t in clocks))
+            # every PDE solved in this step
+            full.append(all(a[0] > b[0] for a, b in zip(after, clocks)))
             per_step.append(t2 - t0)
             for k in PARTS[:-1]:
                 parts[k].append(sim.timings.get(k, 0.0) - before.get(k, 0.0))
@@ -155,7 +132,6 @@ def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
                 break
         writer.close({"status": "bench"})
     steps = len(per_step)
-    _untime_solves(sim)
     ms = 1e3 * np.asarray(per_step)
     full = np.asarray(full, dtype=bool)
     # the statistics of the step are over the steps that solve every PDE, as the floor

@@ -532,7 +532,7 @@ class _FiguresProcess:
 
 def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | None = None,
         gif: bool = True, plots: bool = True, vtk: bool = False, progress: bool | None = None,
-        fast: bool = True, stop=None, gif_every: int = 1, fps: float = 10.0,
+        solvers=None, stop=None, gif_every: int = 1, fps: float = 10.0,
         gif_substrate: bool = False, vtk_every: int = 1,
         provenance: typing.Sequence[str] = (),
         fields_read: bool = True, figure_options=None, overwrite: bool = False
@@ -568,7 +568,7 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
     """
     start = wallclock.perf_counter()
     _at_once(stop, True)                   # a signal in the set-up: nothing written yet
-    sim = Simulation(scenario, seed=seed, fast=fast, fields_read=fields_read or out_dir is not None)
+    sim = Simulation(scenario, seed=seed, solvers=solvers, fields_read=fields_read or out_dir is not None)
     resolved = scenario.replace(seed=sim.seed)
     writer = snaps = fields = None
     _at_once(stop, False)                  # noted, acted on before the first step

@@ -57,6 +57,7 @@ from ..geometry import polygon as geometry, shapes
 from ..geometry import channel as channelmod
 from ..contact import walls
 from ..fields.mesh import GridMesh, graded_grid, uniform_grid
+from ..fields.solvers import FieldSolvers
 from ..observation.phases import PhaseTracker, detect_phases
 from ..support.errors import SimulationError  # noqa: F401 (re-exported)
 from ..scenario.schema import Scenario
@@ -132,25 +133,27 @@ _SOLVERS: dict[tuple, tuple] = {}
 _SOLVERS_KEPT = 4
 
 
-def _field_solvers(s: Scenario, mesh: GridMesh, fast: bool, signal: bool = True):
-    """(signal, substrate) at rest for scenario s on mesh (None where disabled, and the
-    signal None unless `signal`: not built when nothing reads it)."""
+def _field_solvers(s: Scenario, mesh: GridMesh, solvers: FieldSolvers, signal: bool = True):
+    """(signal, substrate) at rest for scenario s on mesh, built by `solvers` (None where
+    disabled, and the signal None unless `signal`: not built when nothing reads it)."""
     from ..fields.signal import Signal
     from ..fields.substrate import Substrate, SubstrateParams
 
     sg, sb = s.signal, s.substrate
     with_signal = sg.enabled and signal
-    key = (mesh.xs.tobytes(), mesh.ys.tobytes(), s.time.dt, fast,
+    key = (mesh.xs.tobytes(), mesh.ys.tobytes(), s.time.dt, solvers,
            (sg.D, sg.kappa_s) if with_signal else None,
            (sb.E_s, sb.nu_s, sb.mu_1, sb.mu_2, sb.rho, sb.alpha, sb.scheme, sb.rtol)
            if sb.enabled else None)
     cached = _SOLVERS.pop(key, None)
     if cached is None:
         cached = (
-            Signal(mesh, sg.D, sg.kappa_s, s.time.dt, fast=fast) if with_signal else None,
+            Signal(mesh, sg.D, sg.kappa_s, s.time.dt, solver=solvers.signal)
+            if with_signal else None,
             Substrate(mesh, SubstrateParams(E=sb.E_s, nu=sb.nu_s, mu_1=sb.mu_1, mu_2=sb.mu_2,
-                                            rho=sb.rho, alpha=sb.alpha), s.time.dt, fast=fast,
-                      scheme=sb.scheme, rtol=sb.rtol) if sb.enabled else None)
+                                            rho=sb.rho, alpha=sb.alpha), s.time.dt,
+                      solver=solvers.substrate, scheme=sb.scheme, rtol=sb.rtol)
+            if sb.enabled else None)
     _SOLVERS[key] = cached                       # most recently used last
     while len(_SOLVERS) > _SOLVERS_KEPT:
         del _SOLVERS[next(iter(_SOLVERS))]
@@ -180,8 +183,9 @@ class Simulation:
     scenario : Scenario
     seed : int, optional
         Seed of the run's generator; default `scenario.seed`.
-    fast : bool
-        Fast field solvers (default) or the straightforward reference path.
+    solvers : FieldSolvers, optional
+        The solver of each field (:class:`cellshape.fields.solvers.FieldSolvers`); default
+        the production solvers.
     fields_read : bool
         True (default): the caller reads the fields between steps (snapshots, VTK, the
         animation), so every field of the scenario is solved.  False: a field that no part
@@ -192,8 +196,8 @@ class Simulation:
         records.
     """
 
-    def __init__(self, scenario: Scenario, seed: int | None = None, fast: bool = True,
-                 fields_read: bool = True):
+    def __init__(self, scenario: Scenario, seed: int | None = None,
+                 solvers: FieldSolvers | None = None, fields_read: bool = True):
         s = scenario
         self.scenario = s
         self.seed = s.seed if seed is None else int(seed)
@@ -207,7 +211,8 @@ class Simulation:
         self.timings: dict[str, float] = {}
 
         signal_read = fields_read or s.motility.mechanism == "chemotaxis" or s.differentiation.enabled
-        self.signal, self.substrate = _field_solvers(s, self.mesh, fast, signal=signal_read)
+        self.signal, self.substrate = _field_solvers(s, self.mesh, solvers or FieldSolvers(),
+                                                     signal=signal_read)
         self.sources = np.array([[src.x, src.y] for src in s.signal.sources], float).reshape(-1, 2)
         self.rates = np.array([src.k for src in s.signal.sources], float)
         self.engulfs = np.array([src.engulf for src in s.signal.sources], bool)

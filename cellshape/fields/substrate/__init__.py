@@ -49,8 +49,8 @@ Discretisation (decisions; the README's model section repeats them)
   symmetric positive definite K0, factorised once as L D L^T (:mod:`cellshape.fields.cholesky`):
   one forward and one backward solve per step, equally first order in dt.
 
-Fast path (``fast=True``, default)
-----------------------------------
+Production solver (:class:`GridSubstrateSolver`, the default of :class:`Substrate`)
+-----------------------------------------------------------------------------------
 The eps-independent part of the operator K0 (viscosity, the ``c dt C : sym(L)`` part of
 the elastic update, ``rho/dt M``; c = 1/(1 + alpha dt)) is assembled once and factorised
 as L D L^T in the 2x2 blocks of the vertices (:class:`cellshape.fields.cholesky.BlockLDL`, the
@@ -68,9 +68,10 @@ that needs ``refactor_after`` iterations, or fails to converge, refactorises K(e
 the current strain by sparse LU (assembled by vectorised numpy into a fixed CSR pattern)
 for the steps that follow; a `fresh` copy starts again from K0's factor.  The known load
 ``b = f - int c C : eps* : grad w``, the gradient L^{n+1} and the strain update are
-compiled passes as in the lagged step.  The reference path (``fast=False``,
-:mod:`cellshape.fields.reference`) assembles the whole operator with scikit-fem forms every
-step, calls ``spsolve`` and updates the strain in tensor form, convection edge by edge.
+compiled passes as in the lagged step.  The tests' oracle (``tests/oracle_fields.py``,
+the same :class:`cellshape.fields.solvers.SubstrateSolver` interface) assembles the whole
+operator with scikit-fem forms every step, calls ``spsolve`` and updates the strain in
+tensor form, convection edge by edge.
 
 Measured cost of an implicit step (the migration scenario, 3721 vertices, 6962 free
 DOFs; CPU time of ``Substrate.step`` in the scenario's run, median over 300 steps, 3
@@ -96,14 +97,15 @@ the residual check is evaluated only when read
 the arithmetic of a step whose every term is exactly zero.
 
 Layout: :mod:`.params` (material parameters, solve statistics), :mod:`.assembly` (P1
-gradients, element matrices, the fixed CSR pattern, the factorisation), :mod:`.solver`
-(GMRES, the lagged scheme's solve), :mod:`.transport` (upwind strain transport),
-:mod:`.kernels` (the compiled grid stencils), :mod:`.core` (the :class:`Substrate`:
-state, step, sampling).  The reference implementation, the oracle of the tests, is
-:mod:`cellshape.fields.reference`.
+gradients, element matrices, the fixed CSR pattern, K0: :class:`.assembly.Operators`),
+:mod:`.solver` (:class:`GridSubstrateSolver`: the step, GMRES, the lagged scheme's solve),
+:mod:`.transport` (upwind strain transport), :mod:`.kernels` (the compiled grid
+stencils), :mod:`.core` (the :class:`Substrate`: state, step through its solver,
+sampling).
 """
 from .assembly import p1_gradients
 from .core import Substrate
 from .params import SolveStats, SubstrateParams
+from .solver import GridSubstrateSolver
 
-__all__ = ["SubstrateParams", "SolveStats", "Substrate", "p1_gradients"]
+__all__ = ["GridSubstrateSolver", "SubstrateParams", "SolveStats", "Substrate", "p1_gradients"]

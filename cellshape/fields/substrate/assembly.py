@@ -4,7 +4,9 @@ matrices, the fixed CSR pattern over the free DOFs, the mass matrix, the factori
 ``L = B v`` with the sparse P1 gradient operator B (4 ne x 2 nv); the element matrices of
 a linear stress map ``|e| sigma(L(phi_ak)) : grad phi_bi``; K0 (the eps-independent part:
 viscosity, ``c dt C : sym(L)``, ``rho/dt M``) assembled once, K(eps) = K0 + the
-eps-dependent part for the preconditioner.  Units: um, min, kg.
+eps-dependent part for the preconditioner; held by :class:`Operators`, the part of the
+production solver (:class:`cellshape.fields.substrate.GridSubstrateSolver`) that a step
+never changes.  Units: um, min, kg.
 """
 from __future__ import annotations
 
@@ -15,7 +17,7 @@ import scipy.sparse.linalg as spla
 from ..cholesky import BlockLDL
 from .kernels import _eps_stress
 
-__all__ = ["p1_gradients"]
+__all__ = ["Operators", "p1_gradients"]
 
 
 def p1_gradients(p: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -96,8 +98,50 @@ def _gradient_tensor(Lc: np.ndarray) -> np.ndarray:
 
 
 
-class _Assembly:
-    """The assembly methods of :class:`cellshape.fields.substrate.Substrate` (its operators)."""
+class Operators:
+    """The substrate's operators on a mesh: the coefficients of the step, the P1
+    gradients, the free DOFs in a fill-reducing order, B, the mass matrix, the fixed CSR
+    pattern over the free DOFs and K0.  Built once; a step never changes them.
+
+    Coefficients (c = 1/(1 + alpha dt)): ``c``, ``k2mu`` = c dt 2 mu, ``klam`` = c dt
+    lambda, ``c2mu`` = c 2 mu, ``clam`` = c lambda, and ``a0`` = k2mu + mu_1, ``b0`` =
+    klam + mu_2: the eps-independent stress of L^{n+1} is a0 sym(L) + b0 tr(L) I.
+    """
+
+    def __init__(self, mesh, params, dt: float) -> None:
+        self.mesh = mesh
+        p, t = np.asarray(mesh.p, float), np.asarray(mesh.t)
+        bnd = np.asarray(mesh.boundary_vertices)
+        self.t = t
+        self.n_vertices = nv = p.shape[1]
+        self.n_elements = t.shape[1]
+        self.n_dofs = 2 * nv
+        self.G, self.area = p1_gradients(p, t)
+
+        lam, mu = params.lame
+        self.lam, self.mu = lam, mu
+        self.c = 1.0 / (1.0 + params.alpha * dt)
+        self.k2mu = self.c * dt * 2.0 * mu  # c dt 2 mu
+        self.klam = self.c * dt * lam  # c dt lambda
+        self.c2mu = self.c * 2.0 * mu  # c 2 mu
+        self.clam = self.c * lam  # c lambda
+        self.a0 = self.k2mu + params.mu_1  # the eps-independent stress of L^{n+1}:
+        self.b0 = self.klam + params.mu_2  # a0 sym(L) + b0 tr(L) I
+
+        free = np.ones(self.n_dofs, dtype=bool)
+        free[2 * bnd] = False
+        free[2 * bnd + 1] = False
+        # the free DOFs, numbered in a fill-reducing order: every free-DOF vector and
+        # matrix (K0, the LU, B restricted to the free columns) uses this order
+        self.free_idx = _fill_reducing_order(t, np.flatnonzero(free), nv)
+        self.nf = self.free_idx.size
+
+        self._setup_gradient_operator()
+        self.rho = params.rho
+        self.mass = self._mass_matrix() if params.rho > 0 else None
+        self.mass_free = None if self.mass is None else \
+            ((params.rho / dt) * self.mass[self.free_idx][:, self.free_idx]).tocsr()
+        self._setup_pattern()
 
     def _setup_gradient_operator(self) -> None:
         """Sparse B (4 ne, 2 nv): (B @ v.ravel()).reshape(4, ne) = (L00, L01, L10, L11).
@@ -105,7 +149,7 @@ class _Assembly:
         Row ``(2 i + j) ne + e`` is d v_i / d x_j on element e.  ``B.T @ (area S).ravel()``
         is the load ``int S : grad w`` of a P0 tensor field S in the same component order.
         """
-        ne, t, G = self.n_elements, self._t, self._G
+        ne, t, G = self.n_elements, self.t, self.G
         rows, cols, vals = [], [], []
         for i in range(2):  # the 4 tensor components, not elements
             for j in range(2):
@@ -114,54 +158,47 @@ class _Assembly:
                 vals.append(G[:, :, j].ravel())
         B = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                           shape=(4 * ne, self.n_dofs))
-        self._B = B
+        self.B = B
         self._BT = B.T.tocsr()
 
-    def _elastic_flat(self, ec: np.ndarray) -> np.ndarray:
-        """C : eps = 2 mu eps + lambda tr(eps) I, as (4, ne) components from (3, ne)."""
-        tr = self._lam * (ec[0] + ec[2])
-        m2 = 2.0 * self._mu
-        return np.stack([m2 * ec[0] + tr, m2 * ec[1], m2 * ec[1], m2 * ec[2] + tr])
-
-    def _const_stress_flat(self, Lc: np.ndarray) -> np.ndarray:
+    def const_stress_flat(self, Lc: np.ndarray) -> np.ndarray:
         """eps-independent part of sigma^{n+1}(L): (c dt 2 mu + mu_1) sym L + (c dt lam + mu_2) tr L I."""
-        a = self._a0
-        b = self._b0 * (Lc[0] + Lc[3])
+        a = self.a0
+        b = self.b0 * (Lc[0] + Lc[3])
         off = 0.5 * a * (Lc[1] + Lc[2])
         return np.stack([a * Lc[0] + b, off, off, a * Lc[3] + b])
 
-    def _eps_stress_flat(self, Lc: np.ndarray, ec: np.ndarray) -> np.ndarray:
+    def eps_stress_flat(self, Lc: np.ndarray, ec: np.ndarray) -> np.ndarray:
         """eps-dependent part of sigma^{n+1}(L): c dt C : [skw(L) eps - eps skw(L) - tr(eps) sym(L)].
 
         Lc (4, ne), ec (3, ne) -> (4, ne); the formula is :func:`kernels._eps_stress_at`.
         """
         out = np.empty((4, ec.shape[1]))
-        _eps_stress(np.ascontiguousarray(Lc), np.ascontiguousarray(ec), self._k2mu,
-                    self._klam, out)
+        _eps_stress(np.ascontiguousarray(Lc), np.ascontiguousarray(ec), self.k2mu,
+                    self.klam, out)
         return out
 
-    def _load_of_stress(self, S: np.ndarray) -> np.ndarray:
+    def load_of_stress(self, S: np.ndarray) -> np.ndarray:
         """int S : grad w for every P1 test function (flattened, all DOFs); S (4, ne)."""
-        return self._BT @ (S * self._area).ravel()
+        return self._BT @ (S * self.area).ravel()
 
-    def _element_matrices(self, stress_flat) -> np.ndarray:
+    def element_matrices(self, stress_flat) -> np.ndarray:
         """(ne, 6, 6) element matrices ``|e| sigma(L(phi_ak)) : grad phi_bi`` of a linear stress map.
 
         Rows (b, i), columns (a, k) in local order, DOF ``2 t[b] + i``.
         """
-        ne, G = self.n_elements, self._G
+        ne, G = self.n_elements, self.G
         Ke = np.empty((ne, 3, 2, 3, 2))
         for a in range(3):  # the 6 local unit DOFs, not elements
             for k in range(2):
                 Lc = np.zeros((4, ne))
                 Lc[2 * k] = G[:, a, 0]  # L_{k q} = G[a, q]
                 Lc[2 * k + 1] = G[:, a, 1]
-                S = stress_flat(Lc) * self._area  # (4, ne) = S_ij
+                S = stress_flat(Lc) * self.area  # (4, ne) = S_ij
                 Ke[:, :, 0, a, k] = S[0][:, None] * G[:, :, 0] + S[1][:, None] * G[:, :, 1]
                 Ke[:, :, 1, a, k] = S[2][:, None] * G[:, :, 0] + S[3][:, None] * G[:, :, 1]
         return Ke.reshape(ne, 6, 6)
 
-    # ------------------------------------------------------------------- convection
     def _mass_matrix(self) -> sp.csr_matrix:
         """Consistent P1 vector mass matrix (all DOFs), um^2."""
         import skfem
@@ -175,28 +212,26 @@ class _Assembly:
 
         return vmass.assemble(basis).tocsr()
 
-    def _setup_fast(self) -> None:
-        """Fixed CSR pattern over the free DOFs, COO->CSR map, K0, first factorisation."""
-        edofs = (2 * self._t.T[:, :, None] + np.arange(2)).reshape(-1, 6)
+    def _setup_pattern(self) -> None:
+        """Fixed CSR pattern over the free DOFs, COO->CSR map, K0."""
+        edofs = (2 * self.t.T[:, :, None] + np.arange(2)).reshape(-1, 6)
         renum = -np.ones(self.n_dofs, dtype=np.int64)
-        renum[self._free_idx] = np.arange(self._nf)
+        renum[self.free_idx] = np.arange(self.nf)
         rows = renum[np.repeat(edofs, 6, axis=1).ravel()]
         cols = renum[np.tile(edofs, (1, 6)).ravel()]
         keep = (rows >= 0) & (cols >= 0)
-        nf = self._nf
+        nf = self.nf
         ukey, inv = np.unique(rows[keep] * nf + cols[keep], return_inverse=True)
         self._pat_indices = (ukey % nf).astype(np.int32)
         self._pat_indptr = np.searchsorted(ukey // nf, np.arange(nf + 1)).astype(np.int32)
         self._pat_keep = keep
         self._pat_inv = inv.ravel()
         self._pat_nnz = ukey.size
-        K0 = self._csr(self._scatter(self._element_matrices(self._const_stress_flat)))
-        if self._mass_free is not None:
-            K0 = (K0 + self._mass_free).tocsr()
+        K0 = self._csr(self._scatter(self.element_matrices(self.const_stress_flat)))
+        if self.mass_free is not None:
+            K0 = (K0 + self.mass_free).tocsr()
         K0.sort_indices()
-        self._K0 = K0
-        self._factorise(self._e)
-        self.stats.refactorisations = 0
+        self.K0 = K0
 
     def _scatter(self, Ke: np.ndarray) -> np.ndarray:
         """CSR data (fixed pattern over the free DOFs) of element matrices Ke (ne, 6, 6)."""
@@ -204,59 +239,53 @@ class _Assembly:
                            minlength=self._pat_nnz)
 
     def _csr(self, data: np.ndarray) -> sp.csr_matrix:
-        return sp.csr_matrix((data, self._pat_indices, self._pat_indptr), shape=(self._nf, self._nf))
+        return sp.csr_matrix((data, self._pat_indices, self._pat_indptr), shape=(self.nf, self.nf))
 
-    def operator(self, eps=None) -> sp.csr_matrix:
-        """The full system matrix K(eps) over the free DOFs (CSR, fast path only).
-
-        ``eps`` (ne, 2, 2) defaults to the current strain.  Assembled by vectorised numpy
-        into the fixed pattern.  Rows and columns are the free DOFs in increasing order
-        (the solver works in a fill-reducing order of them internally).
-        """
-        if not self.fast:
-            raise RuntimeError("Substrate.operator is available on the fast path (fast=True) only")
-        K = self._assemble(self._e if eps is None else _components(eps))
-        natural = np.argsort(self._free_idx)  # internal (fill-reducing) -> increasing DOF order
+    def operator(self, ec: np.ndarray) -> sp.csr_matrix:
+        """The full system matrix K(eps) over the free DOFs for strain components ec
+        (3, ne), rows and columns the free DOFs in increasing order (the solver works in
+        the fill-reducing order of them internally)."""
+        K = self.assemble(ec)
+        natural = np.argsort(self.free_idx)  # internal (fill-reducing) -> increasing DOF order
         return K[natural][:, natural].tocsr()
 
-    def _assemble(self, ec: np.ndarray) -> sp.csr_matrix:
-        """K0 + the eps-dependent part for strain components ec (3, ne), fixed CSR pattern."""
-        Ke = self._element_matrices(lambda Lc: self._eps_stress_flat(Lc, ec))
-        return (self._K0 + self._csr(self._scatter(Ke))).tocsr()
+    def assemble(self, ec: np.ndarray) -> sp.csr_matrix:
+        """K0 + the eps-dependent part for strain components ec (3, ne), fixed CSR pattern
+        (vectorised numpy)."""
+        Ke = self.element_matrices(lambda Lc: self.eps_stress_flat(Lc, ec))
+        return (self.K0 + self._csr(self._scatter(Ke))).tocsr()
 
-    def _factorise(self, ec: np.ndarray) -> None:
-        """Factorise K(eps), the preconditioner of the solves that follow.
-
-        The free DOFs are already in a fill-reducing order, a vertex's two together
-        (:func:`_fill_reducing_order`), which both factorisations keep.  Lagged scheme,
-        and the implicit scheme at zero strain (where K(0) = K0): K0, symmetric positive
-        definite, as L D L^T in the 2x2 blocks of the vertices
-        (:class:`cellshape.fields.cholesky.BlockLDL`; :meth:`_k0_factor`, factorised once).
-        Implicit scheme at a nonzero strain: K(eps), not symmetric, by sparse LU."""
-        if self.scheme == "lagged" or not ec.any():
-            self._factor = self._k0_factor()
-        else:
-            self._factor = spla.splu(self._assemble(ec).tocsc(), permc_spec="NATURAL")
-        self.stats.refactorisations += 1
-
-    def _k0_factor(self) -> BlockLDL:
-        """The L D L^T factor of K0 (built on first use, then shared with `fresh` copies)."""
+    def k0_factor(self) -> BlockLDL:
+        """The L D L^T factor of K0 (built on first use, then shared with `fresh` copies
+        of the solver, which share this object)."""
         f = self.__dict__.get("_factor0")
         if f is None:
-            f = self._factor0 = BlockLDL(self._K0, ordered=True)
+            f = self._factor0 = BlockLDL(self.K0, ordered=True)
         return f
 
-    def _inertia_load(self, v: np.ndarray) -> np.ndarray:
+    def __getstate__(self) -> dict:
+        """Picklable state: K0's factor is dropped and rebuilt on first use."""
+        state = self.__dict__.copy()
+        state.pop("_factor0", None)
+        return state
+
+    def inertia_load(self, v: np.ndarray) -> np.ndarray:
         """int [(v . grad) v + v div v] . w, one-point quadrature (centroid), flattened."""
-        Lc = (self._B @ v.reshape(-1)).reshape(4, -1)
-        vc = v[self._t].mean(axis=0)  # (ne, 2) centroid values
+        Lc = (self.B @ v.reshape(-1)).reshape(4, -1)
+        vc = v[self.t].mean(axis=0)  # (ne, 2) centroid values
         div = Lc[0] + Lc[3]
         a0 = Lc[0] * vc[:, 0] + Lc[1] * vc[:, 1] + vc[:, 0] * div
         a1 = Lc[2] * vc[:, 0] + Lc[3] * vc[:, 1] + vc[:, 1] * div
-        wgt = self._area / 3.0
+        wgt = self.area / 3.0
         out = np.zeros((self.n_vertices, 2))
         for c, a in enumerate((a0, a1)):  # 2 components
-            out[:, c] = np.bincount(self._t.ravel(), weights=np.tile(a * wgt, 3),
+            out[:, c] = np.bincount(self.t.ravel(), weights=np.tile(a * wgt, 3),
                                     minlength=self.n_vertices)
         return out.ravel()
 
+
+def _elastic_flat(ec: np.ndarray, lam: float, mu: float) -> np.ndarray:
+    """C : eps = 2 mu eps + lambda tr(eps) I, as (4, ne) components from (3, ne)."""
+    tr = lam * (ec[0] + ec[2])
+    m2 = 2.0 * mu
+    return np.stack([m2 * ec[0] + tr, m2 * ec[1], m2 * ec[1], m2 * ec[2] + tr])

@@ -2,7 +2,7 @@
 
 The production implementation of the eps-dependent stress, the strain update of the
 lagged scheme, the P1 gradient and the loads of P0 stresses on a
-:class:`cellshape.fields.mesh.GridMesh`; the reference is :mod:`cellshape.fields.reference`.
+:class:`cellshape.fields.mesh.GridMesh`; the tests' oracle is ``tests/oracle_fields.py``.
 Units: um, min, kg.
 """
 from __future__ import annotations

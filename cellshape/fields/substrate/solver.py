@@ -1,5 +1,7 @@
-"""The substrate's linear solves: GMRES preconditioned by the factor of the constant
-operator K0 (implicit scheme), one triangular solve with that factor (lagged scheme).
+"""The production substrate solver (:class:`GridSubstrateSolver`): the step of Eq 7.2-7.3
+after the operators of :mod:`.assembly`, with GMRES preconditioned by the factor of the
+constant operator K0 (implicit scheme) or one triangular solve with that factor (lagged
+scheme), and the compiled grid stencils of :mod:`.kernels` around the solve.
 
 The GMRES is written out (not ``scipy.sparse.linalg.gmres``): right-preconditioned, so
 that the stopping test is on the true residual ``||b - K v|| <= rtol ||b||`` of the free
@@ -12,11 +14,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.sparse.linalg as spla
 
 from ...support.jit import kernel
 from ...support.errors import SolverError
+from ..solvers import SolveClock
+from .assembly import Operators
+from .kernels import _GridKernels, _implicit_strain, _lagged_strain, _on_all_dofs
+from .params import SolveStats
 
-__all__: list[str] = []
+__all__ = ["GridSubstrateSolver"]
 
 
 def _norm(x: np.ndarray) -> float:
@@ -30,24 +37,179 @@ def _norm(x: np.ndarray) -> float:
 
 
 
-class _Solver:
-    """The solve methods of :class:`cellshape.fields.substrate.Substrate`."""
+class GridSubstrateSolver:
+    """The production :class:`cellshape.fields.solvers.SubstrateSolver` on a GridMesh.
 
-    def _apply(self, x: np.ndarray, ec: np.ndarray) -> np.ndarray:
+    Built from a :class:`cellshape.fields.substrate.Substrate` (its mesh, parameters, dt,
+    scheme, convection and the solver options rtol, refactor_after, max_iterations,
+    initial_guess).  Holds the :class:`.assembly.Operators` (``ops``), the compiled grid
+    stencils (``grid``), the current preconditioner / factor (``factor``), the solve
+    statistics (``stats``) and the clock of the triangular solves (``clock``).  The
+    package docstring (:mod:`cellshape.fields.substrate`) states the step.
+    """
+
+    def __init__(self, sub) -> None:
+        self.dt = float(sub.dt)
+        self.scheme = sub.scheme
+        self.convection = sub.convection
+        self.rtol = sub.rtol
+        self.refactor_after = sub.refactor_after
+        self.max_iterations = sub.max_iterations
+        self.initial_guess = sub.initial_guess
+        self.ops = ops = Operators(sub.mesh, sub.params, self.dt)
+        self.n_dofs = ops.n_dofs
+        self._dt_area = self.dt / ops.area
+        self._dt_area_max = float(self._dt_area.max())
+        self.grid = _GridKernels(sub.mesh)
+        self.stats = SolveStats()
+        self.clock = SolveClock()
+        self._factorise(np.zeros((3, ops.n_elements)))
+        self.stats.refactorisations = 0
+
+    def __getstate__(self) -> dict:
+        """Picklable state: the factorisation is dropped (:meth:`restore` rebuilds it)."""
+        state = self.__dict__.copy()
+        state.pop("factor", None)
+        state.pop("_krylov", None)
+        return state
+
+    def restore(self, e: np.ndarray) -> None:
+        """Refactorise after unpickling, at strain components e (implicit scheme)."""
+        refactorisations = self.stats.refactorisations
+        self._factorise(e if self.scheme == "implicit" else np.zeros_like(e))
+        self.stats.refactorisations = refactorisations
+
+    def fresh(self) -> "GridSubstrateSolver":
+        """A solver sharing the operators, with new statistics, a new clock and K0's
+        factor (the preconditioner at rest; a strained original's LU is not)."""
+        new = object.__new__(type(self))      # not copy.copy: that pickles (refactorises)
+        new.__dict__.update(self.__dict__)
+        new.stats = SolveStats(refactorisations=0)
+        new.clock = SolveClock()
+        new.factor = self.ops.k0_factor()
+        return new
+
+    # -------------------------------------------------------------------- stepping
+    def step(self, e, Lc, v, v_prev, moving, load):
+        """One step (:class:`cellshape.fields.solvers.SubstrateSolver`): the transport,
+        then the implicit or lagged solve and strain update."""
+        if not moving and self._at_rest(e, Lc, v) and not load.any():
+            return self._rest_step(e, Lc)
+        ec = self.convect(e, v) if self.convection else e
+        if self.scheme == "lagged":
+            return self._lagged_step(load, ec, Lc, v)
+        return self._implicit_step(load, ec, v, v_prev)
+
+    def convect(self, ec: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Components (3, ne) of eps - dt (v . grad) eps: the upwind transport of
+        :mod:`cellshape.fields.substrate.transport` (compiled grid stencil, sub-cycled)."""
+        e, self.stats.substeps = self.grid.convect(ec, v, self._dt_area, self._dt_area_max)
+        return e
+
+    def _inertia(self, b: np.ndarray, v: np.ndarray) -> None:
+        """b += the rho terms of the right-hand side (free DOFs), when rho > 0."""
+        ops = self.ops
+        if ops.mass is not None:
+            rho = ops.rho
+            b += ((rho / self.dt) * (ops.mass @ v.reshape(-1))
+                  - rho * ops.inertia_load(v))[ops.free_idx]
+
+    def _implicit_step(self, load, ec, v, v_prev):
+        """The rest of an implicit step after the transport: K(eps*) v = b by GMRES, then
+        eps^{n+1} = c (eps* + dt [skw(L) eps* - eps* skw(L) - tr(eps*) sym(L) + sym(L)])
+        with L = L^{n+1}.
+
+        The stress known before the solve is c C : eps*, and b = load - its load
+        (:meth:`_GridKernels.strain_load`); L^{n+1} and eps^{n+1} by compiled passes
+        (:func:`kernels._implicit_strain`).
+        """
+        ops = self.ops
+        ec = np.ascontiguousarray(ec)
+        b = self.grid.strain_load(ec, ops.c2mu, ops.clam,
+                                  np.ascontiguousarray(load, dtype=float).reshape(-1),
+                                  ops.free_idx)
+        self._inertia(b, v)
+        vf = self.solve_implicit(b, ec, v, v_prev)
+        vflat = np.empty(self.n_dofs)
+        _on_all_dofs(vf, ops.free_idx, vflat)
+        Lc = self.grid.grad(vflat)
+        e = np.empty_like(ec)
+        _implicit_strain(ec, Lc, ops.c, self.dt, e)
+        return vflat, Lc, e
+
+    def _lagged_step(self, load, ec, Lc_old, v):
+        """The rest of a lagged step after the transport: one solve with K0.
+
+        With Lp = L^n and X = skw(Lp) eps* - eps* skw(Lp) - tr(eps*) sym(Lp) (components
+        xx, xy, yy), the strain update is eps^{n+1} = c (Y + dt sym(L^{n+1})) with
+        Y = eps* + dt X, and the part of sigma^{n+1} known before the solve is c C : Y;
+        X is formed once and serves both.
+        """
+        ops = self.ops
+        dt, c = self.dt, ops.c
+        ec = np.ascontiguousarray(ec)
+        Y, b = self.grid.known_load(ec, Lc_old, dt, ops.c2mu, ops.clam,
+                                    np.ascontiguousarray(load, dtype=float).reshape(-1),
+                                    ops.free_idx)
+        self._inertia(b, v)
+        vf = self.solve_constant(b)
+        vflat = np.empty(self.n_dofs)
+        _on_all_dofs(vf, ops.free_idx, vflat)
+        Lc = self.grid.grad(vflat)
+        _lagged_strain(Y, Lc, c, c * dt)
+        return vflat, Lc, Y
+
+    @staticmethod
+    def _at_rest(e, Lc, v) -> bool:
+        """v^n = 0, eps^n = 0 and L^n = 0 exactly: with no load the step changes nothing."""
+        return not (v.any() or e.any() or Lc.any())
+
+    def _rest_step(self, e, Lc):
+        """The step of a substrate at rest under zero load, without the arithmetic.
+
+        Every term of the step is then exactly zero (b = 0, so v^{n+1} = 0; eps and L stay
+        0; u is unchanged), so this is the same step; the solver statistics count it as
+        its scheme would (one solve for "lagged", none for "implicit").
+        """
+        st = self.stats
+        st.iterations = 1 if self.scheme == "lagged" else 0
+        st.residual = 0.0
+        st.total_iterations += st.iterations
+        st.substeps = 1
+        return np.zeros(self.n_dofs), np.zeros_like(Lc), e
+
+    # ---------------------------------------------------------------------- solves
+    def _factorise(self, ec: np.ndarray) -> None:
+        """Factorise K(eps), the preconditioner of the solves that follow.
+
+        The free DOFs are already in a fill-reducing order, a vertex's two together
+        (:func:`.assembly._fill_reducing_order`), which both factorisations keep.  Lagged
+        scheme, and the implicit scheme at zero strain (where K(0) = K0): K0, symmetric
+        positive definite, as L D L^T in the 2x2 blocks of the vertices
+        (:class:`cellshape.fields.cholesky.BlockLDL`; :meth:`.assembly.Operators.k0_factor`,
+        factorised once).  Implicit scheme at a nonzero strain: K(eps), not symmetric, by
+        sparse LU."""
+        if self.scheme == "lagged" or not ec.any():
+            self.factor = self.ops.k0_factor()
+        else:
+            self.factor = spla.splu(self.ops.assemble(ec).tocsc(), permc_spec="NATURAL")
+        self.stats.refactorisations += 1
+
+    def apply(self, x: np.ndarray, ec: np.ndarray) -> np.ndarray:
         """K(eps) x over the free DOFs, matrix-free: one compiled pass over the grid
         rectangles for the stress of the gradient of x (:meth:`_GridKernels.stress_load`),
         plus ``rho/dt M x`` when rho > 0."""
-        out = self._grid.stress_load(x, self._free_idx, ec, self._k2mu, self._klam,
-                                     self._a0, self._b0)
-        if self._mass_free is not None:
-            out += self._mass_free @ x
+        ops = self.ops
+        out = self.grid.stress_load(x, ops.free_idx, ec, ops.k2mu, ops.klam, ops.a0, ops.b0)
+        if ops.mass_free is not None:
+            out += ops.mass_free @ x
         return out
 
-    def _solve_constant(self, b: np.ndarray) -> np.ndarray:
+    def solve_constant(self, b: np.ndarray) -> np.ndarray:
         """K0 v = b with the stored factorisation of the constant operator (lagged scheme)."""
         st = self.stats
-        x = self._factor.solve(b)
-        K0 = self._K0
+        x = self.clock.solve(self.factor, b)
+        K0 = self.ops.K0
 
         def residual() -> float:
             nb = _norm(b)
@@ -58,8 +220,9 @@ class _Solver:
         st.total_iterations += 1
         return x
 
-    def _solve_fast(self, b: np.ndarray, ec: np.ndarray) -> np.ndarray:
-        """K(eps*) v = b by preconditioned GMRES (:attr:`initial_guess`); refactorises as needed.
+    def solve_implicit(self, b: np.ndarray, ec: np.ndarray, v=None, v_prev=None) -> np.ndarray:
+        """K(eps*) v = b by preconditioned GMRES (``initial_guess``: 0, or from v^n (nv, 2)
+        and v^{n-1}); refactorises as needed.
 
         A cycle of at most ``max_iterations`` iterations; if it does not converge the
         operator is refactorised at the current strain and one more cycle runs from the
@@ -78,9 +241,10 @@ class _Solver:
         if self.initial_guess == "zero":
             x = None                  # r = b: the initial residual costs no operator product
         else:
-            x = self.v.reshape(-1)[self._free_idx]
+            free = self.ops.free_idx
+            x = v.reshape(-1)[free]
             if self.initial_guess == "extrapolate":
-                x = 2.0 * x - self._v_prev.reshape(-1)[self._free_idx]
+                x = 2.0 * x - v_prev.reshape(-1)[free]
         total = 0
         refreshed = False
         while True:
@@ -122,7 +286,7 @@ class _Solver:
         rotations, updated column by column (its residual is |g_{j+1}|).
         """
         m = self.max_iterations
-        r = b if x0 is None else b - self._apply(x0, ec)
+        r = b if x0 is None else b - self.apply(x0, ec)
         beta = _norm(r)
         if beta <= tol:
             return (np.zeros_like(b) if x0 is None else x0), beta, 0
@@ -133,8 +297,8 @@ class _Solver:
         _scaled(r, 1.0 / beta, V[0])
         res, j = beta, 0
         for j in range(m):  # Krylov iterations
-            Z[j] = self._factor.solve(V[j])
-            w = self._apply(Z[j], ec)
+            Z[j] = self.clock.solve(self.factor, V[j])
+            w = self.apply(Z[j], ec)
             hn = _orthogonalise(V, j, w, h)   # w -> V[j + 1] unless it vanishes
             col = h[: j + 1].tolist()
             for i in range(j):                # the rotations of the earlier columns
@@ -164,9 +328,7 @@ class _Solver:
 
     def solve_floor(self) -> np.ndarray:
         """One triangular solve with the stored factorisation (benchmark 'floor'), free DOFs."""
-        if not self.fast:
-            raise RuntimeError("Substrate.solve_floor needs the fast path (fast=True)")
-        return self._factor.solve(np.ones(self._nf))
+        return self.factor.solve(np.ones(self.ops.nf))
 
 
 
