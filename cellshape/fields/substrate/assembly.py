@@ -15,7 +15,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..cholesky import BlockLDL
-from .kernels import _eps_stress
+from .kernels import _eps_stress, symmetric_stress
 
 __all__ = ["Operators", "p1_gradients"]
 
@@ -162,11 +162,9 @@ class Operators:
         self._BT = B.T.tocsr()
 
     def const_stress_flat(self, Lc: np.ndarray) -> np.ndarray:
-        """eps-independent part of sigma^{n+1}(L): (c dt 2 mu + mu_1) sym L + (c dt lam + mu_2) tr L I."""
-        a = self.a0
-        b = self.b0 * (Lc[0] + Lc[3])
-        off = 0.5 * a * (Lc[1] + Lc[2])
-        return np.stack([a * Lc[0] + b, off, off, a * Lc[3] + b])
+        """eps-independent part of sigma^{n+1}(L): (c dt 2 mu + mu_1) sym L + (c dt lam + mu_2) tr L I
+        (:func:`kernels.symmetric_stress`), (4, ne) from Lc (4, ne)."""
+        return symmetric_stress(Lc, self.a0, self.b0)
 
     def eps_stress_flat(self, Lc: np.ndarray, ec: np.ndarray) -> np.ndarray:
         """eps-dependent part of sigma^{n+1}(L): c dt C : [skw(L) eps - eps skw(L) - tr(eps) sym(L)].
@@ -285,7 +283,6 @@ class Operators:
 
 
 def _elastic_flat(ec: np.ndarray, lam: float, mu: float) -> np.ndarray:
-    """C : eps = 2 mu eps + lambda tr(eps) I, as (4, ne) components from (3, ne)."""
-    tr = lam * (ec[0] + ec[2])
-    m2 = 2.0 * mu
-    return np.stack([m2 * ec[0] + tr, m2 * ec[1], m2 * ec[1], m2 * ec[2] + tr])
+    """C : eps = 2 mu eps + lambda tr(eps) I, as (4, ne) components from (3, ne)
+    (:func:`kernels.symmetric_stress`)."""
+    return symmetric_stress(ec, 2.0 * mu, lam)

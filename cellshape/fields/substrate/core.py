@@ -13,7 +13,7 @@ import numpy as np
 from ..coupling import GradientRecovery, interpolate
 from ..mesh import GridMesh
 from .assembly import _components, _elastic_flat, _gradient_tensor, _to_tensor
-from .kernels import _displace
+from .kernels import _displace, symmetric_stress
 from .params import SubstrateParams, _schema
 from .solver import GridSubstrateSolver
 
@@ -212,13 +212,9 @@ class Substrate:
         ``E/(1+nu)[eps + nu/(1-2nu) tr(eps) I] + mu_1 sym(L) + mu_2 tr(sym L) I`` with the
         current strain and the last step's velocity gradient.
         """
-        Lc = self._Lc
-        m1, m2 = self.params.mu_1, self.params.mu_2
-        div = m2 * (Lc[0] + Lc[3])
         lam, mu = self.params.lame
-        S = _elastic_flat(self._e, lam, mu) + np.stack(
-            [m1 * Lc[0] + div, 0.5 * m1 * (Lc[1] + Lc[2]), 0.5 * m1 * (Lc[1] + Lc[2]),
-             m1 * Lc[3] + div])
+        S = _elastic_flat(self._e, lam, mu) + symmetric_stress(self._Lc, self.params.mu_1,
+                                                               self.params.mu_2)
         return _gradient_tensor(S)
 
     def velocity_at(self, located) -> np.ndarray:

@@ -1,9 +1,12 @@
 """The substrate step's element operators as compiled stencils on a tensor grid (numba).
 
-The production implementation of the eps-dependent stress, the strain update of the
-lagged scheme, the P1 gradient and the loads of P0 stresses on a
-:class:`cellshape.fields.mesh.GridMesh`; the tests' oracle is ``tests/oracle_fields.py``.
-Units: um, min, kg.
+The pointwise formulas are stated once, as inline kernels that every path calls: the
+strain update of Eq 7.2 (:func:`_strain_step_at`, both schemes), the isotropic stress
+maps of Eq 7.3 (:func:`_isotropic_at`: C : eps, the viscous stress, the eps-independent
+operator) and the eps-dependent stress linear in L (:func:`_eps_stress_at`, the
+matrix-free operator and the assembled one).  Around them: the P1 gradient and the
+loads of P0 stresses on a :class:`cellshape.fields.mesh.GridMesh`; the tests' oracle is
+``tests/oracle_fields.py``.  Units: um, min, kg.
 """
 from __future__ import annotations
 
@@ -135,27 +138,48 @@ def _grid_gradient(v, nx, ny, inv_hx, inv_hy, L):
             L3[lo + 1] = (y01 - y00) * ihy
 
 
+@kernel(inline=True)
+def _isotropic_at(x0, x1, x2, a, b):
+    """(xx, xy, yy) of ``a X + b tr(X) I`` for a symmetric X of components (x0, x1, x2).
+
+    The one formula of the isotropic linear maps of the stress (Eq 7.3): C : eps with
+    (a, b) = (2 mu, lambda) (times c in the step), the viscous stress of sym(L) with
+    (mu_1, mu_2), and the eps-independent stress of L^{n+1} with (a0, b0)."""
+    tr = b * (x0 + x2)
+    return a * x0 + tr, a * x1, a * x2 + tr
+
+
+@kernel(inline=True)
+def _strain_step_at(e0, e1, e2, P0, P1, P2, P3, S0, S1, S2, S3, dt):
+    """(xx, xy, yy) of ``eps + dt [skw(P) eps - eps skw(P) - tr(eps) sym(P) + sym(S)]``.
+
+    The one formula of the strain update of Eq 7.2 (convection excluded): eps (e0, e1,
+    e2), the gradient P (00, 01, 10, 11) of the products with eps and the gradient S of
+    the source, 1/min; dt min.  The implicit scheme takes P = S = L^{n+1} and multiplies
+    by c = 1/(1 + alpha dt) (:func:`_implicit_strain`); the lagged scheme takes P = L^n,
+    S = 0 before the solve (Y of :func:`_lagged_known`) and adds c dt sym(L^{n+1}) after
+    it (:func:`_lagged_strain`).  With w = skw(P)_01 the commutator is
+    ``[[2 w e01, w (e11 - e00)], [., -2 w e01]]``."""
+    w = 0.5 * (P1 - P2)
+    tre = e0 + e2
+    return (e0 + dt * (2.0 * w * e1 - tre * P0 + S0),
+            e1 + dt * (w * (e2 - e0) + 0.5 * (S1 + S2 - tre * (P1 + P2))),
+            e2 + dt * (-2.0 * w * e1 - tre * P3 + S3))
+
+
 @kernel
 def _lagged_known(ec, Lc, dt, c2mu, clam, Y, S):
     """The lagged step's known parts per element: Y = eps* + dt X and S = c C : Y.
 
     X = skw(Lp) eps* - eps* skw(Lp) - tr(eps*) sym(Lp), components (xx, xy, yy), with
-    Lp = L^n (components 00, 01, 10, 11); C : Y = 2 mu Y + lam tr(Y) I.
+    Lp = L^n (components 00, 01, 10, 11) (:func:`_strain_step_at` with no source);
+    C : Y = 2 mu Y + lam tr(Y) I (:func:`_isotropic_at`).
     """
     for k in range(ec.shape[1]):
-        e0, e1, e2 = ec[0, k], ec[1, k], ec[2, k]
-        L0, L1, L2, L3 = Lc[0, k], Lc[1, k], Lc[2, k], Lc[3, k]
-        tre = e0 + e2
-        skew2 = L1 - L2                                # 2 skw(Lp)_01
-        we1 = skew2 * e1
-        y0 = (we1 - tre * L0) * dt + e0
-        y1 = (0.5 * (skew2 * (e2 - e0) - tre * (L1 + L2))) * dt + e1
-        y2 = (-we1 - tre * L3) * dt + e2
+        y0, y1, y2 = _strain_step_at(ec[0, k], ec[1, k], ec[2, k], Lc[0, k], Lc[1, k],
+                                     Lc[2, k], Lc[3, k], 0.0, 0.0, 0.0, 0.0, dt)
         Y[0, k], Y[1, k], Y[2, k] = y0, y1, y2
-        trY = clam * (y0 + y2)
-        S[0, k] = c2mu * y0 + trY
-        S[1, k] = c2mu * y1
-        S[2, k] = c2mu * y2 + trY
+        S[0, k], S[1, k], S[2, k] = _isotropic_at(y0, y1, y2, c2mu, clam)
 
 
 @kernel
@@ -201,7 +225,7 @@ def _scatter_stress(F, a00, row, hx, hy, lxx, lxy, lyy, uxx, uxy, uyy):
 @kernel(inline=True)
 def _eps_stress_at(L00, L01, L10, L11, e00, e01, e11, k2mu, klam):
     """(xx, xy, yy) of the eps-dependent stress c dt C : [skw(L) eps - eps skw(L) - tr(eps) sym(L)]
-    of one element; k2mu = c dt 2 mu, klam = c dt lambda (kg/(um min)).
+    of one element, linear in L; k2mu = c dt 2 mu, klam = c dt lambda (kg/(um min)).
 
     With w = skw(L)_01 the commutator is ``[[2 w e01, w (e11 - e00)], [., -2 w e01]]``
     (symmetric, traceless: C acts on it as 2 mu).  The one formula of this term: the
@@ -218,10 +242,11 @@ def _eps_stress_at(L00, L01, L10, L11, e00, e01, e11, k2mu, klam):
 @kernel(inline=True)
 def _stress_at(L00, L01, L10, L11, e00, e01, e11, k2mu, klam, a0, b0):
     """(xx, xy, yy) of ``S_eps(L) + a0 sym(L) + b0 tr(L) I`` of one element
-    (:func:`_eps_stress_at` plus the eps-independent viscous and elastic part)."""
+    (:func:`_eps_stress_at` plus the eps-independent viscous and elastic part,
+    :func:`_isotropic_at` of sym(L))."""
     xx, xy, yy = _eps_stress_at(L00, L01, L10, L11, e00, e01, e11, k2mu, klam)
-    vol = b0 * (L00 + L11)
-    return xx + (a0 * L00 + vol), xy + (0.5 * a0) * (L01 + L10), yy + (a0 * L11 + vol)
+    cxx, cxy, cyy = _isotropic_at(L00, 0.5 * (L01 + L10), L11, a0, b0)
+    return xx + cxx, xy + cxy, yy + cyy
 
 
 @kernel
@@ -301,16 +326,40 @@ def _lagged_strain(Y, Lc, c, cdt):
 @kernel
 def _implicit_strain(ec, Lc, c, dt, out):
     """out = eps^{n+1} = c (eps* + dt [skw(L) eps* - eps* skw(L) - tr(eps*) sym(L) + sym(L)])
-    of the implicit scheme, L = L^{n+1} (components 00, 01, 10, 11), eps* = ec and out
-    (xx, xy, yy)."""
+    of the implicit scheme (:func:`_strain_step_at` with P = S = L), L = L^{n+1}
+    (components 00, 01, 10, 11), eps* = ec and out (xx, xy, yy)."""
     for k in range(ec.shape[1]):
-        e0, e1, e2 = ec[0, k], ec[1, k], ec[2, k]
         L0, L1, L2, L3 = Lc[0, k], Lc[1, k], Lc[2, k], Lc[3, k]
-        w = 0.5 * (L1 - L2)
-        tre = e0 + e2
-        out[0, k] = c * (e0 + dt * (2.0 * w * e1 - tre * L0 + L0))
-        out[1, k] = c * (e1 + dt * (w * (e2 - e0) + 0.5 * (L1 + L2 - tre * (L1 + L2))))
-        out[2, k] = c * (e2 + dt * (-2.0 * w * e1 - tre * L3 + L3))
+        y0, y1, y2 = _strain_step_at(ec[0, k], ec[1, k], ec[2, k], L0, L1, L2, L3,
+                                     L0, L1, L2, L3, dt)
+        out[0, k] = c * y0
+        out[1, k] = c * y1
+        out[2, k] = c * y2
+
+
+@kernel
+def _symmetric_stress(X, a, b, out):
+    """out (4, ne; 00, 01, 10, 11) = ``a X + b tr(X) I`` per element (:func:`_isotropic_at`)
+    for X (3, ne; xx, xy, yy) symmetric components, or, when X has 4 rows, for the
+    symmetric part of the gradient X (00, 01, 10, 11)."""
+    full = X.shape[0] == 4
+    for e in range(X.shape[1]):
+        if full:
+            xx, xy, yy = _isotropic_at(X[0, e], 0.5 * (X[1, e] + X[2, e]), X[3, e], a, b)
+        else:
+            xx, xy, yy = _isotropic_at(X[0, e], X[1, e], X[2, e], a, b)
+        out[0, e] = xx
+        out[1, e] = xy
+        out[2, e] = xy
+        out[3, e] = yy
+
+
+def symmetric_stress(X: np.ndarray, a: float, b: float) -> np.ndarray:
+    """``a X + b tr(X) I`` as (4, ne) components: of symmetric components X (3, ne), or
+    of sym(L) for a gradient X (4, ne) (:func:`_symmetric_stress`)."""
+    out = np.empty((4, X.shape[1]))
+    _symmetric_stress(np.ascontiguousarray(X, dtype=float), float(a), float(b), out)
+    return out
 
 
 @kernel
