@@ -17,7 +17,7 @@ from oracle_fields import REFERENCE
 ROOT = Path(__file__).parent.parent
 
 
-def test_fast_and_reference_paths_give_the_same_transit():
+def test_production_and_oracle_solvers_give_the_same_transit():
     s = scenario.load(ROOT / "scenarios/microtube_snb10.yaml", ["mesh.h=4", "mesh.h_coarse=50"])
     fast, reference = Simulation(s, seed=3), Simulation(s, seed=3, solvers=REFERENCE)
     worst = 0.0

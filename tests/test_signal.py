@@ -1,5 +1,5 @@
 """Verification of cellshape.fields.signal (Eq 7.1): manufactured solution with convection, Robin
-data and time dependence; the steady point source; conservation; fast == reference path."""
+data and time dependence; the steady point source; conservation; production solver == the oracle."""
 import math
 
 import numpy as np
@@ -188,7 +188,7 @@ def test_source_with_zero_rate_is_off():
     lambda: uniform_grid(30.0, 24.0, 1.5),
     lambda: graded_grid(60.0, 60.0, 1.0, 8.0, x_band=(20, 40), y_band=(27, 33)),
 ])
-def test_fast_path_equals_reference_path(make_mesh):
+def test_production_solver_equals_the_oracle(make_mesh):
     mesh = make_mesh()
     x0, x1, y0, y1 = mesh.bounds
     x, y = mesh.p

@@ -87,11 +87,11 @@ def test_strain_follows_eulerian_strain_of_a_stretch():
     assert np.allclose(e2, np.eye(2) / 1.05)
 
 
-# --------------------------------------------------------------- fast vs reference
+# ------------------------------------------------------- production vs the oracle
 @pytest.mark.parametrize("scheme", ["implicit", "lagged"])
 @pytest.mark.parametrize("rho", [0.0, 2.0])
-def test_fast_path_equals_reference_path(small, scheme, rho):
-    """Moving pulling cell, alpha > 0, convection on: fast == skfem/spsolve reference."""
+def test_production_solver_equals_the_oracle(small, scheme, rho):
+    """Moving pulling cell, alpha > 0, convection on: production == the skfem/spsolve oracle."""
     par = SubstrateParams(alpha=0.1, rho=rho)
     fast = Substrate(small, par, 0.1, scheme=scheme, rtol=1e-12)
     ref = Substrate(small, par, 0.1, solver=ReferenceSubstrateSolver, scheme=scheme)
@@ -352,12 +352,17 @@ def test_grid_kernels_equal_the_reference_operators():
     Lc = 1e-2 * rng.standard_normal((4, mesh.n_elements))
     load = rng.standard_normal(2 * mesh.n_vertices)
     Y, S = np.empty_like(e), np.empty_like(e)
-    _lagged_known(e, Lc, 0.1, s.solver.ops.c2mu, s.solver.ops.clam, Y, S)
+    ops = s.solver.ops
+    _lagged_known(e, Lc, 0.1, ops.c2mu, ops.clam, Y, S)
     S4 = np.stack([S[0], S[1], S[1], S[2]])
-    sparse = load[s.solver.ops.free_idx] - s.solver.ops.load_of_stress(S4)[s.solver.ops.free_idx]
-    Yg, b = s.solver.grid.known_load(e, Lc, 0.1, s.solver.ops.c2mu, s.solver.ops.clam, load, s.solver.ops.free_idx)
+    sparse = load[ops.free_idx] - ops.load_of_stress(S4)[ops.free_idx]
+    Yg, b = s.solver.grid.known_load(e, Lc, 0.1, ops.c2mu, ops.clam, load, ops.free_idx)
     assert np.array_equal(Yg, Y)
     assert rel(b, sparse) < 1e-13
+    # Y = eps* + dt X(L^n): the oracle's strain update with products of L^n and no source
+    lagged = strain_update(_to_tensor(e), np.zeros((mesh.n_elements, 2, 2)), 0.1, 0.0,
+                           _gradient_tensor(Lc))
+    assert rel(_to_tensor(Y), lagged) < 1e-13
     # the eps-dependent part of the implicit operator applied to free-DOF vectors ==
     # the element matrices it stands for (K(eps) - K0, assembled)
     K_eps = s.solver.ops.assemble(e) - s.solver.ops.K0

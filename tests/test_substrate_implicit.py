@@ -98,8 +98,9 @@ def test_compiled_passes_around_the_solve_are_the_reference_formulas(graded):
     rng = np.random.default_rng(6)
     ec = strain(graded, 0.01, 7)
     load = rng.standard_normal(s.n_dofs)
-    b = s.solver.grid.strain_load(ec, s.solver.ops.c2mu, s.solver.ops.clam, load, s.solver.ops.free_idx)
-    sparse = (load - s.solver.ops.load_of_stress(s.solver.ops.c * _elastic_flat(ec, *s.params.lame)))[s.solver.ops.free_idx]
+    ops = s.solver.ops
+    b = s.solver.grid.strain_load(ec, ops.c2mu, ops.clam, load, ops.free_idx)
+    sparse = (load - ops.load_of_stress(ops.c * _elastic_flat(ec, *s.params.lame)))[ops.free_idx]
     assert rel(b, sparse) < 1e-12
     Lc = s.solver.grid.grad(rng.standard_normal(s.n_dofs))
     out = np.empty_like(ec)
@@ -108,9 +109,9 @@ def test_compiled_passes_around_the_solve_are_the_reference_formulas(graded):
     assert rel(_to_tensor(out), ref) < 1e-13
 
 
-def test_fast_and_reference_paths_give_the_same_migration():
+def test_production_and_oracle_solvers_give_the_same_migration():
     """The migration scenario (implicit scheme, four cells, chemotaxis) on a coarser mesh,
-    fast and reference paths: the nodes agree to solver tolerance over 60 steps; the
+    production and oracle solvers: the nodes agree to solver tolerance over 60 steps; the
     fast solves take at most 4 iterations a step on average (3.95 measured)."""
     s = scenario.load(ROOT / "scenarios/migration.yaml", ["mesh.h=4"])
     fast, reference = Simulation(s, seed=2), Simulation(s, seed=2, solvers=REFERENCE)

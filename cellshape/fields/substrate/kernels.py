@@ -19,7 +19,7 @@ __all__: list[str] = []
 
 
 class _GridKernels:
-    """The fast step's element operators as compiled stencils on a tensor grid (GridMesh).
+    """The production step's element operators as compiled stencils on a tensor grid (GridMesh).
 
     On :class:`cellshape.fields.mesh.GridMesh` (rectangle (i, j) split into the lower-right
     triangle (v00, v10, v11) and the upper-left one (v00, v11, v01); vertex and element

@@ -3,8 +3,9 @@
 First-order upwind finite volumes across the interior element edges with the previous
 velocity, ``(v . grad) eps ~ sum_f q_f (eps_upwind - eps_e) / |e|``, edge flux
 ``q_f = |f| n_f . (v_a + v_b)/2`` (exact for P1 v), sub-cycled when the Courant number
-exceeds 0.9; as one compiled pass over a :class:`cellshape.fields.mesh.GridMesh`.  The reference
-(edge by edge, any mesh), the tests' oracle, is ``SubstrateReference.convect`` in ``tests/oracle_fields.py``.
+exceeds 0.9; as one compiled pass over a :class:`cellshape.fields.mesh.GridMesh`.  The
+tests' oracle (edge by edge, any mesh) is ``SubstrateReference.convect`` in
+``tests/oracle_fields.py``.
 Units: um, min.
 """
 from __future__ import annotations
