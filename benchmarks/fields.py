@@ -122,11 +122,11 @@ def main(argv=None) -> None:
             if rtol == 1e-10 and scheme == "implicit":
                 reference_sub = sub
         sub = reference_sub
-        x = sub.solve_floor()
+        x = sub.solver.solve_floor()
         ref, setup, ms, _ = run_substrate(mesh, load_list[: args.ref_steps], dt,
-                                    solver=ReferenceSubstrateSolver)
+                                          solver=ReferenceSubstrateSolver)
         print(f"   substrate reference (skfem assembly + spsolve): median {np.median(ms):7.1f} ms/step")
-        print(f"   floor (one triangular solve, stored LU): {best(sub.solve_floor):6.3f} ms; "
+        print(f"   floor (one triangular solve, stored LU): {best(sub.solver.solve_floor):6.3f} ms; "
               f"operator apply {best(lambda: sub.solver.apply(x, sub._e)):6.3f} ms; "
               f"assembly {best(sub.operator, 5):5.1f} ms; factorisation "
               f"{best(lambda: sub.solver._factorise(sub._e), 3):5.1f} ms")

@@ -565,6 +565,7 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
     comments at the top of scenario.yaml (the CLI records its command and its ``--set``
     overrides).  `fields_read` False (no `out_dir` only): the fields that nothing in the
     step reads are not solved (`Simulation`'s ``fields_read``; the records are the same).
+    `solvers`: the field solvers (`Simulation`'s ``solvers``; default the production ones).
     """
     start = wallclock.perf_counter()
     _at_once(stop, True)                   # a signal in the set-up: nothing written yet
