@@ -102,6 +102,7 @@ def steps_scaling(long: int = 800, block: int = 100) -> dict:
         for _ in range(long):
             t0 = time.perf_counter()
             sim.step()
+            rec.observer.collect(sim)
             if sim.step_index % s.time.output_every == 0:
                 rec()
             per_step.append(time.perf_counter() - t0)
@@ -114,7 +115,7 @@ def steps_scaling(long: int = 800, block: int = 100) -> dict:
               for n in (100, 200, 400, 800) if n <= long]
     exit_step = None
     if sim.channel is not None:
-        fronts = sim.track[: sim.step_index + 1, 0, 3]
+        fronts = rec.observer.track[: sim.step_index + 1, 0, 3]
         done = np.flatnonzero(fronts >= sim.channel.x_end)
         exit_step = int(done[0]) if done.size else None
     return {"blocks": blocks, "totals": totals, "exit_step": exit_step}

@@ -16,6 +16,7 @@ import pytest
 from cellshape.cells import step as cell_step, cell as cellmod
 from cellshape.geometry import channel as channelmod, polygon as geometry
 from cellshape.scenario import schema as scenario
+from cellshape.observation.transit import TransitObserver
 from cellshape.simulation.loop import Simulation
 
 ROOT = Path(__file__).parent.parent
@@ -113,19 +114,24 @@ class _Reference(Simulation):
 
 def _same_run(s, seed: int, steps: int, channel: bool) -> tuple[int, int]:
     fused, reference = Simulation(s, seed=seed), _Reference(s, seed=seed)
+    observed = TransitObserver(), TransitObserver()
+    for o, sim in zip(observed, (fused, reference)):
+        o.collect(sim)
     assert not fused._touching
     for _ in range(steps):
         fused.step()
         reference.step()
+        for o, sim in zip(observed, (fused, reference)):
+            o.collect(sim)
         for a, b in zip(fused.cells, reference.cells):
             assert np.array_equal(a.nodes, b.nodes), f"step {fused.step_index}"
         for a, b in zip(fused.states, reference.states):
             assert (a.corner is None) == (b.corner is None)
             assert a.corner is None or np.array_equal(a.corner, b.corner)
         assert fused.backoffs == reference.backoffs
-        if channel and fused.transit_done():
+        if channel and observed[0].transit_done():
             break
-    assert np.array_equal(fused.track, reference.track, equal_nan=True)
+    assert np.array_equal(observed[0].track, observed[1].track, equal_nan=True)
     return fused.step_index, fused.backoffs
 
 

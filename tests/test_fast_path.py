@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from cellshape.scenario import schema as scenario
+from cellshape.observation.transit import TransitObserver
 from cellshape.simulation.loop import Simulation
 
 ROOT = Path(__file__).parent.parent
@@ -19,14 +20,19 @@ ROOT = Path(__file__).parent.parent
 def test_fast_and_reference_paths_give_the_same_transit():
     s = scenario.load(ROOT / "scenarios/microtube_snb10.yaml", ["mesh.h=4", "mesh.h_coarse=50"])
     fast, reference = Simulation(s, seed=3, fast=True), Simulation(s, seed=3, fast=False)
+    observed = TransitObserver(), TransitObserver()
+    for o, sim in zip(observed, (fast, reference)):
+        o.collect(sim)
     worst = 0.0
     for _ in range(fast.n_steps):
         fast.step()
         reference.step()
+        for o, sim in zip(observed, (fast, reference)):
+            o.collect(sim)
         worst = max(worst, float(np.abs(fast.cells[0].nodes - reference.cells[0].nodes).max()))
-        if fast.transit_done():
+        if observed[0].transit_done():
             break
-    assert fast.transit_done() and reference.transit_done()
+    assert observed[0].transit_done() and observed[1].transit_done()
     assert fast.step_index > 150
     assert worst < 1e-6
     assert np.abs(fast.substrate.v).max() > 0          # the substrate really was loaded

@@ -309,6 +309,7 @@ def test_transit_phases_from_the_files_are_the_runs_at_every_barrier(tmp_path):
     from cellshape.output import figures, rundata
     from cellshape.scenario import schema as scenario
     from cellshape.cli import main
+    from cellshape.observation.transit import barrier_stretches
     from cellshape.simulation.loop import Simulation
 
     out = tmp_path / "periodic"
@@ -316,8 +317,9 @@ def test_transit_phases_from_the_files_are_the_runs_at_every_barrier(tmp_path):
                  "--no-gif", "-q"]) == 0
     run = rundata.load(out)
     sim = Simulation(scenario.load(SCENARIOS / "microtube_periodic.yaml"))
-    assert figures.barrier_stretches(sim.channel) == sim.barrier_stretches()
     summary = json.loads((out / "summary.json").read_text())
+    assert barrier_stretches(run.channel) == barrier_stretches(sim.channel) == [
+        (b["x_from"], b["s0"], b["s1"], b["x_to"]) for b in summary["barriers"]]
     per_barrier = figures.transit_phases(run)
     assert len(per_barrier) == len(summary["barriers"]) == 4
     for ph, mine in zip(per_barrier, summary["barriers"]):

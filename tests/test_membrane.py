@@ -17,6 +17,7 @@ from cellshape.contact import cellcell as contact
 from cellshape.geometry import polygon as geometry
 from cellshape.fields import reference
 from cellshape.scenario import schema as scenario
+from cellshape.observation.transit import TransitObserver
 from cellshape.simulation.loop import Simulation, build_channel
 from wallcheck import area_in_walls, wall_solids
 
@@ -114,10 +115,14 @@ def test_sharpened_flags_a_fold_is_simple_lets_pass():
 
 
 def _run(s, n_steps=None):
+    """The simulation after each step, with its observer (`TransitObserver`)."""
     sim = Simulation(s)
+    observer = TransitObserver()
+    observer.collect(sim)
     for _ in range(n_steps or sim.n_steps):
         sim.step()
-        yield sim
+        observer.collect(sim)
+        yield sim, observer
 
 
 @pytest.mark.parametrize("E_c", [1.0, 5.0])
@@ -127,14 +132,14 @@ def test_snb10_transit_keeps_the_cell_out_of_the_walls_and_simple(E_c):
     ch = build_channel(s)
     solids = wall_solids(ch)
     worst = 0.0
-    for sim in _run(s):
+    for sim, observer in _run(s):
         x = sim.cells[0].nodes
         assert geometry.is_simple(x) and geometry.area(x) > 0
         if sim.step_index % 5 == 0:
             worst = max(worst, area_in_walls(ch, x, solids))
-        if sim.transit_done():
+        if observer.transit_done():
             break
-    assert sim.transit_done()
+    assert observer.transit_done()
     assert worst < 1e-6
 
 

@@ -348,7 +348,7 @@ def test_tracker_matches_detect_phases_on_snb10_transits():
         summary, rec = run(s, None, seed=seed, gif=False, plots=False, progress=False)
         assert summary["status"] == "completed" and summary["transit_complete"]
         sim = rec.sim
-        tr = sim.track[: sim.step_index + 1, 0]
+        tr = rec.observer.track[: sim.step_index + 1, 0]
         ch = sim.channel
         geom = dict(x_start=ch.x_start, s0=ch.snb_start, s1=ch.snb_end, x_end=ch.x_end)
         m = summary["max_fallback"]

@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cellshape.observation.transit import wound_area_ratio
 from cellshape.runs import runner
 from cellshape.scenario import schema as scenario
 from cellshape.runs.runner import SPEED_WINDOW, Recorder, after_step
@@ -15,7 +16,7 @@ ROOT = Path(__file__).parent.parent
 SNB10 = ROOT / "scenarios/microtube_snb10.yaml"
 
 
-def reference_rows(sim):
+def reference_rows(sim, observer):
     """The rows as the previous Recorder built them: each value from the cell itself
     (cell.centre, .area, .perimeter, .csi, node extremes), the speed |centre - centre 1 min
     before| / (t - t_before) with math.hypot (NaN before 1 min), and the phase by detect_phases over the whole trajectory so far
@@ -23,11 +24,11 @@ def reference_rows(sim):
     t = sim.t
     phase = barrier = None
     if sim.channel is not None:
-        per = sim.barrier_phases(0)
+        per = observer.barrier_phases(0)
         barrier = max([b for b, p in enumerate(per) if p.events["s0"] is not None], default=0)
         phase = int(per[barrier].labels[-1])
-    wound_ratio = sim.wound_area_ratio()
-    track = sim.track[: sim.step_index + 1]
+    wound_ratio = wound_area_ratio(sim)
+    track = observer.track[: sim.step_index + 1]
     back = sim.step_index - int(round(SPEED_WINDOW / sim.dt))     # NaN under a minute of track
     rows = []
     for i, (cell, extra) in enumerate(zip(sim.cells, sim.extra)):
@@ -64,7 +65,7 @@ class CheckedRecorder(Recorder):
     checked = 0
 
     def __call__(self):
-        expected = reference_rows(self.sim)
+        expected = reference_rows(self.sim, self.observer)
         first = len(self.rows)
         super().__call__()
         got = self.rows[first:]
@@ -93,10 +94,10 @@ def test_snb10_rows_are_the_cell_measures_and_the_phase_of_the_trajectory_so_far
     # the membrane rules of issue 13: seed 5, which fell back 0.52 um before, now 0.37)
     rec = drive(scenario.load(SNB10), 1)
     sim = rec.sim
-    assert sim.transit_done() and rec.checked == sim.step_index + 1   # every step an output
+    assert rec.observer.transit_done() and rec.checked == sim.step_index + 1   # every step an output
     phases = [r[rec.columns.index("phase")] for r in rec.rows]
     assert set(phases) == {0, 1, 2, 3, 4, 5}
-    assert sim.phases(0).phase3 and phases[-1] == 5
+    assert rec.observer.phases(0).phase3 and phases[-1] == 5
 
 
 def test_outputs_every_few_steps_feed_every_trajectory_row_to_the_phases():
@@ -116,7 +117,7 @@ def test_periodic_rows_give_the_barrier_and_its_phase():
     the trajectory so far (reference_rows), not the PhaseTrackers."""
     s = scenario.load(ROOT / "scenarios/microtube_periodic.yaml", ["time.output_every=5"])
     rec = drive(s, 1)
-    assert rec.sim.transit_done() and rec.checked > 100
+    assert rec.observer.transit_done() and rec.checked > 100
     pairs = {(r[rec.columns.index("barrier")], r[rec.columns.index("phase")]) for r in rec.rows}
     assert {(0, 1), (0, 2), (1, 2), (2, 2), (3, 2), (3, 4), (3, 5)} <= pairs
 

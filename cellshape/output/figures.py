@@ -184,16 +184,6 @@ PHASE_NAMES = {1: "phase 1: front in the LC before the barrier",
                4: "phase 4: rear past the barrier"}
 
 
-def barrier_stretches(ch) -> list[tuple[float, float, float, float]]:
-    """(x_from, s0, s1, x_to) um per barrier of the channel `ch`: the LC before it (from
-    the entrance or the previous barrier's end), the barrier, the LC after it (to the
-    next barrier or the exit), as ``Simulation.barrier_stretches`` (a test compares)."""
-    spans = list(ch.barriers)
-    return [(ch.x_start if b == 0 else spans[b - 1][1], s0, s1,
-             ch.x_end if b == len(spans) - 1 else spans[b + 1][0])
-            for b, (s0, s1) in enumerate(spans)]
-
-
 def transit_phases(run, cell: int = 0) -> list:
     """The transit phases of `cell` at each barrier (`phases.Phases`, docs/model.md 6),
     detected on the output rows of timeseries.csv (centre x, front, rear) with the
@@ -201,6 +191,7 @@ def transit_phases(run, cell: int = 0) -> list:
     is an output (``time.output_every: 1``, the shipped channels), else at output
     resolution."""
     from ..observation.phases import detect_phases
+    from ..observation.transit import barrier_stretches
 
     t, x, front, rear = (run.column(c, cell) for c in ("t", "x", "front", "rear"))
     ph = run.scenario.phases

@@ -54,6 +54,7 @@ from ..output.files import RunWriter
 from ..scenario import shipped
 from ..support.errors import ScenarioError
 from ..scenario.schema import Scenario, load
+from ..observation.transit import TransitObserver
 from ..simulation.loop import Simulation
 
 PARTS = ["sense", "cells_contact", "forces", "substrate", "signal", "behaviours", "output"]
@@ -123,12 +124,13 @@ def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
     Simulation(s, seed=seed)  # a process's first sample: assembly and factorisations
     setup_ms = 1e3 * (time.perf_counter() - t_setup)
     t_setup = time.perf_counter()
-    sim = Simulation(s, seed=seed)  # every later sample: the solvers' set-up is cached
+    observer = TransitObserver()
+    sim = Simulation(s, seed=seed, passages=observer.passages)  # the solvers' set-up cached
     setup_cached_ms = 1e3 * (time.perf_counter() - t_setup)
     steps = min(steps, sim.n_steps)
     with tempfile.TemporaryDirectory() as tmp:
         writer = RunWriter(tmp, columns_for(s), s.dump())
-        rec = Recorder(sim, writer, keep_fields=False)
+        rec = Recorder(sim, writer, keep_fields=False, observer=observer)
         rec()
         per_step, parts, solves, floor, full = [], {k: [] for k in PARTS}, [], [], []
         for k in range(steps):

@@ -34,6 +34,7 @@ from ..output.files import RunWriter, output_error, package_versions
 from ..output.progress import Progress
 from ..output.snapshots import SnapshotWriter
 from ..output.vtk import VtkWriter
+from ..observation.transit import TransitObserver, wound_area_ratio
 from ..scenario.schema import Scenario
 from ..simulation.loop import KPA, Simulation, SimulationError
 
@@ -105,17 +106,21 @@ class Recorder:
     """Rows, node arrays and field snapshots at output times, streamed to a RunWriter.
 
     A row's centre, front and rear are those of the step's trajectory row
-    (``Simulation.track``: node mean, largest and smallest node x of the final nodes of
+    (``observer.track``: node mean, largest and smallest node x of the final nodes of
     the step), its area, perimeter and CSI come from one `geometry.area_perimeter` call,
-    and the phase column from ``Simulation.tracker(0)`` (a `phases.PhaseTracker` fed the
+    and the phase column from ``observer.tracker(0)`` (a `phases.PhaseTracker` fed the
     trajectory rows since it was last asked): the same values as ``cell.centre``, ``cell.area``, ``cell.perimeter``,
-    ``cell.csi`` and ``sim.phases(0).labels[-1]``, without re-detecting the phases over
-    the whole trajectory at every output (O(n) an output, O(n^2) a run).
+    ``cell.csi`` and ``observer.phases(0).labels[-1]``, without re-detecting the phases over
+    the whole trajectory at every output (O(n) an output, O(n^2) a run).  `observer`
+    (`transit.TransitObserver`, a new one by default) has collected step 0 on return.
     """
 
     def __init__(self, sim: Simulation, writer: RunWriter | None, keep_fields: bool,
-                 snapshots: SnapshotWriter | None = None, vtk=None):
+                 snapshots: SnapshotWriter | None = None, vtk=None,
+                 observer: TransitObserver | None = None):
         self.sim, self.writer, self.keep_fields = sim, writer, keep_fields
+        self.observer = TransitObserver() if observer is None else observer
+        self.observer.collect(sim)
         self.snapshots, self.vtk = snapshots, vtk
         self.columns = columns_for(sim.scenario)
         self.rows: list[list] = []
@@ -127,11 +132,11 @@ class Recorder:
 
     def _phase(self) -> tuple[int | None, int | None]:
         """(phase label, barrier index) of cell 0 at the current step
-        (`Simulation.current_barrier`; one barrier: ``sim.phases(0).labels[-1]``, 0)."""
+        (`TransitObserver.current_barrier`; one barrier: ``phases(0).labels[-1]``, 0)."""
         sim = self.sim
         if sim.channel is None or not sim.cells:
             return None, None
-        b, label = sim.current_barrier(0)
+        b, label = self.observer.current_barrier(0)
         return label, b
 
     def __call__(self) -> None:
@@ -140,9 +145,9 @@ class Recorder:
         k = sim.step_index
         check_output_fields(sim)
         phase, barrier = self._phase()
-        wound_ratio = sim.wound_area_ratio()
+        wound_ratio = wound_area_ratio(sim)
         channel = sim.channel is not None
-        track = sim.track
+        track = self.observer.track
         now = track[k].tolist()                 # per cell: t, centre x, centre y, front, rear
         back = k - int(round(SPEED_WINDOW / sim.dt))     # < 0: under a minute of track
         then = track[max(back, 0)].tolist()
@@ -242,17 +247,19 @@ def _within(values, bound):
 
 
 def after_step(sim: Simulation, rec: Recorder) -> bool:
-    """What a run does after each step: at an output time, check and record.
+    """What a run does after each step: observe (``rec.observer.collect``); at an output
+    time, check and record.
 
     An output time is every ``time.output_every`` steps, the last step, and the step at
     which every cell's front reached the channel exit when ``channel.stop_at_exit``
-    (the run then ends: the return value is True).  At an output time the cell polygons
+    (`TransitObserver.stop`; the run then ends: the return value is True).  At an output time the cell polygons
     are checked for self-intersection (`Simulation.check_polygons`, raising
     SimulationError) and `rec` records the state.  `run` and ``cellshape bench`` both
     call this, so the bench times what a run does.
     """
     s = sim.scenario
-    done = bool(s.channel is not None and s.channel.stop_at_exit and sim.transit_done())
+    rec.observer.collect(sim)
+    done = rec.observer.stop()
     k = sim.step_index
     if k % s.time.output_every == 0 or done or k == sim.n_steps:
         sim.check_polygons()
@@ -262,6 +269,7 @@ def after_step(sim: Simulation, rec: Recorder) -> bool:
 
 def summarise(sim: Simulation, rec: Recorder, status: str, reason: str | None, wall: float) -> dict:
     s = sim.scenario
+    observer = rec.observer
     summary = {
         "status": status,
         "reason": reason,
@@ -290,30 +298,29 @@ def summarise(sim: Simulation, rec: Recorder, status: str, reason: str | None, w
             "csi": cell.csi,
             "csi_min": min(csis) if csis else None,
             "E_c": cell.E_c,
-            "barriers_passed": (sum(t.complete for t in sim.trackers(i))
-                                if sim.channel is not None else None),
+            "barriers_passed": (observer.passages(i) if sim.channel is not None else None),
             "differentiation_weight": extra.w,
             "differentiation_started": extra.t_w,
         })
     if sim.wound is not None:
-        summary["wound_area_ratio"] = sim.wound_area_ratio()
+        summary["wound_area_ratio"] = wound_area_ratio(sim)
     summary["sources_on"] = (sim.rates > 0).tolist()
     if sim.channel is not None and sim.cells:
-        per_barrier = sim.barrier_phases(0)
+        per_barrier = observer.barrier_phases(0)
         ph = per_barrier[0]           # the single-barrier keys are barrier 0's
         summary["phase3"] = bool(ph.phase3)
         summary["phase_durations"] = ph.durations
         summary["phase_intervals"] = ph.intervals
         summary["phase_events"] = ph.events
         summary["phase3_tolerance"] = s.phases.tolerance
-        summary["max_fallback"] = sim.max_fallback(0)
+        summary["max_fallback"] = observer.max_fallback(0)
         summary["transit_complete"] = per_barrier[-1].events.get("exit") is not None
         summary["barriers"] = [
             {"barrier": b, "x_from": a, "s0": s0, "s1": s1, "x_to": z,
              "phase3": bool(p.phase3), "phase_durations": p.durations,
              "phase_intervals": p.intervals, "phase_events": p.events,
              "max_fallback": p.max_fallback, "complete": bool(p.complete)}
-            for b, ((a, s0, s1, z), p) in enumerate(zip(sim.barrier_stretches(), per_barrier))]
+            for b, ((a, s0, s1, z), p) in enumerate(zip(observer.barrier_stretches(), per_barrier))]
         loads = [r[rec.columns.index("hertz_load")] for r in rec.rows]
         stresses = [r[rec.columns.index("wall_stress")] for r in rec.rows]
         # (pi/4) d_max E*, a force per length in kPa um: the thesis's "pressure" (kPa)
@@ -568,7 +575,9 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
     """
     start = wallclock.perf_counter()
     _at_once(stop, True)                   # a signal in the set-up: nothing written yet
-    sim = Simulation(scenario, seed=seed, fast=fast, fields_read=fields_read or out_dir is not None)
+    observer = TransitObserver()
+    sim = Simulation(scenario, seed=seed, fast=fast, fields_read=fields_read or out_dir is not None,
+                     passages=observer.passages)
     resolved = scenario.replace(seed=sim.seed)
     writer = snaps = fields = None
     _at_once(stop, False)                  # noted, acted on before the first step
@@ -580,7 +589,8 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
                                steps_planned=sim.n_steps, overwrite=overwrite)
             snaps = SnapshotWriter(writer.staging)
             fields = VtkWriter(writer.staging, sim, vtk_every) if vtk else None
-        rec = Recorder(sim, writer, keep_fields=False, snapshots=snaps, vtk=fields)
+        rec = Recorder(sim, writer, keep_fields=False, snapshots=snaps, vtk=fields,
+                       observer=observer)
         bar = Progress(sim.n_steps, progress, describe=lambda: f"t = {sim.t:.4g} min")
     summary, error, data_done = None, None, False
     stage = "at the end of the time loop"

@@ -22,7 +22,8 @@ One step of length dt (thesis section 7.2, docs/model.md sections 1-5), data flo
 8. record every `time.output_every` steps (the runner).
 
 Each cell's state is its polygon (`cells.Cell`) and a `state.CellState` beside it
-(`Simulation.states`); `Simulation.track` records the trajectory.
+(`Simulation.states`); the trajectory and the transit phases are observed from outside
+(`observation.transit.TransitObserver`).
 
 The fields live on a fixed Eulerian mesh (see `signal` and `substrate`), so nothing is
 reassembled or refactorised in the loop.  One `numpy.random.Generator`, seeded from the
@@ -57,7 +58,6 @@ from ..geometry import polygon as geometry, shapes
 from ..geometry import channel as channelmod
 from ..contact import walls
 from ..fields.mesh import GridMesh, graded_grid, uniform_grid
-from ..observation.phases import PhaseTracker, detect_phases
 from ..support.errors import SimulationError  # noqa: F401 (re-exported)
 from ..scenario.schema import Scenario
 from .state import CellState, Frame
@@ -190,10 +190,14 @@ class Simulation:
         centres); nothing else reads it (it does not act on the cells or the substrate),
         so the run is the same.  For a Monte Carlo sample, which keeps only the cells'
         records.
+    passages : callable, optional
+        ``passages(i, step)``: the barriers cell i has been observed to pass on the
+        trajectory up to `step` (`observation.transit.TransitObserver.passages`, collected
+        after every step); needed by ``cell_defaults.softening_per_passage`` with a channel.
     """
 
     def __init__(self, scenario: Scenario, seed: int | None = None, fast: bool = True,
-                 fields_read: bool = True):
+                 fields_read: bool = True, passages=None):
         s = scenario
         self.scenario = s
         self.seed = s.seed if seed is None else int(seed)
@@ -235,13 +239,15 @@ class Simulation:
         self.wound_area_initial = float(geometry.area(self.wound)) if self.wound is not None else None
         self.backoffs = 0     # cell-steps that needed a smaller displacement (_move_cells)
         self._touching = s.contact.enabled and len(self.cells) > 1   # cell-cell contact on
-        # per-step trajectory (for speeds and transit phases): t, centre x, y, front, rear
-        self.track = np.full((self.n_steps + 1, len(self.cells), 5), np.nan)
+        self.passages = passages
+        if passages is None and self.channel is not None and \
+                s.cell_defaults.softening_per_passage != 1.0:
+            raise ValueError("cell_defaults.softening_per_passage needs the observed passages: "
+                             "Simulation(..., passages=TransitObserver().passages), collected "
+                             "after every step")
         self._offsets = np.cumsum([0] + [c.n_nodes for c in self.cells])
         self._draw_order = _canonical_order(self.cells)
         self._located: tuple[np.ndarray, coupling.Located] | None = None  # nodes, their location
-        self._trackers: list[PhaseTracker] = []   # per cell, fed lazily (`tracker`)
-        self._track_now()
 
     # ---------------------------------------------------------------- per-cell views
     @property
@@ -291,7 +297,7 @@ class Simulation:
         self.step_index += 1
         self.t = round(self.step_index * self.dt, 12)
         self._behave(loc_centres)                                          # 7
-        self._check_health()        # and the track row (8: the runner records)
+        self._check_health()        # 8: the runner observes and records
         lap("behaviours")
 
     # ---------------------------------------------------------------- 1-2: sense, node steps
@@ -623,11 +629,11 @@ class Simulation:
     def _soften(self, factor: float) -> None:
         """Passage memory (a hypothesis, `cell_defaults.softening_per_passage`): E_c <-
         factor E_c once for each barrier whose end the cell's rear has been observed past
-        (`phases.PhaseTracker.complete`, on the trajectory up to the previous step: this
-        step's track row is written after the behaviours)."""
+        (`passages`, on the trajectory up to the previous step: this step's is observed
+        after the step)."""
         for i, cell in enumerate(self.cells):
             st = self.states[i]
-            passed = sum(t.complete for t in self.trackers(i, upto=self.step_index - 1))
+            passed = self.passages(i, self.step_index - 1)
             while st.passages < passed:
                 cell.E_c = cell.E_c * factor
                 st.passages += 1
@@ -643,116 +649,19 @@ class Simulation:
                                       self.t + self.dt, i)
 
     def _check_health(self) -> None:
-        """Every node finite and in the domain, every polygon of positive area; records
-        the step's track row (t, centre, front, rear) from the same pass (`_track_now`)."""
+        """Every node finite and in the domain, every polygon of positive area."""
         W, H = self.scenario.domain.width, self.scenario.domain.height
-        row = self.track[self.step_index]
         for i, cell in enumerate(self.cells):
-            x0, y0, x1, y1, area, cx, cy = geometry.extent(cell.nodes)
+            x0, y0, x1, y1, area, _, _ = geometry.extent(cell.nodes)
             if not (math.isfinite(x0 + y0) and math.isfinite(x1 + y1)):
                 raise SimulationError("a node position is not finite (NaN/inf)", self.step_index, self.t, i)
             if x0 < 0 or x1 > W or y0 < 0 or y1 > H:
                 raise SimulationError("a node left the domain", self.step_index, self.t, i)
             if area <= 0:
                 raise SimulationError("the cell polygon inverted (area <= 0)", self.step_index, self.t, i)
-            row[i] = (self.t, cx, cy, x1, x0)
 
     def check_polygons(self) -> None:
         """Self-intersection check of every cell (shapely; run at output times)."""
         for i, cell in enumerate(self.cells):
             if not geometry.is_simple(cell.nodes):
                 raise SimulationError("the cell polygon self-intersects", self.step_index, self.t, i)
-
-    # ---------------------------------------------------------------- records
-    def _track_now(self) -> None:
-        row = self.track[self.step_index]
-        for i, cell in enumerate(self.cells):
-            x = cell.nodes
-            row[i, 0] = self.t
-            row[i, 1:3] = x.sum(axis=0) / x.shape[0]   # the centre (node mean)
-            row[i, 3] = x[:, 0].max()
-            row[i, 4] = x[:, 0].min()
-
-    def barrier_stretches(self) -> list[tuple[float, float, float, float]]:
-        """Per barrier b (`channel.Channel.barriers`, entrance to exit) the geometry of its
-        phases (um): (x_from, s0, s1, x_to), x_from the start of the LC before it (x_start
-        for b = 0, else barrier b-1's s1) and x_to the end of the LC after it (barrier
-        b+1's s0, x_end for the last).  With one barrier: (x_start, s0, s1, x_end)."""
-        ch = self.channel
-        spans = ch.barriers
-        out = []
-        for b, (s0, s1) in enumerate(spans):
-            x_from = ch.x_start if b == 0 else spans[b - 1][1]
-            x_to = ch.x_end if b == len(spans) - 1 else spans[b + 1][0]
-            out.append((x_from, s0, s1, x_to))
-        return out
-
-    def barrier_phases(self, i: int = 0) -> list | None:
-        """Transit phases of cell i so far as observed, one `phases.Phases` per barrier
-        (docs/model.md 6: each barrier's phases 1-4 on its stretch `barrier_stretches`),
-        or None without a channel."""
-        if self.channel is None:
-            return None
-        tr = self.track[: self.step_index + 1, i]
-        ph = self.scenario.phases
-        return [detect_phases(tr[:, 0], tr[:, 1], tr[:, 3], tr[:, 4], x_start=a, s0=s0, s1=s1,
-                              x_end=z, tolerance=ph.tolerance, observe_every=ph.observe_every)
-                for a, s0, s1, z in self.barrier_stretches()]
-
-    def phases(self, i: int = 0):
-        """Transit phases of cell i at barrier 0 so far as observed (docs/model.md 6), or
-        None without a channel (with one barrier: the whole channel's)."""
-        if self.channel is None:
-            return None
-        return self.barrier_phases(i)[0]
-
-    def trackers(self, i: int = 0, upto: int | None = None) -> list[PhaseTracker]:
-        """Cell i's `phases.PhaseTracker` per barrier (channel only) fed the trajectory up
-        to this step (or to step `upto`, whose track row must be written): barrier b's
-        ``label`` is ``barrier_phases(i)[b].labels[-1]``."""
-        ph = self.scenario.phases
-        while len(self._trackers) < len(self.cells):
-            self._trackers.append([PhaseTracker(x_start=a, s0=s0, s1=s1, x_end=z,
-                                                tolerance=ph.tolerance,
-                                                observe_every=ph.observe_every)
-                                   for a, s0, s1, z in self.barrier_stretches()])
-        mine = self._trackers[i]
-        last = self.step_index if upto is None else upto
-        if mine[0].samples <= last:        # rows not fed yet (none when asked again)
-            for t, cx, _, front, rear in self.track[mine[0].samples: last + 1, i].tolist():
-                for tracker in mine:
-                    tracker.update(t, cx, front, rear)
-        return mine
-
-    def tracker(self, i: int = 0) -> PhaseTracker:
-        """Cell i's barrier-0 `phases.PhaseTracker` (`trackers`): its ``label`` is
-        ``phases(i).labels[-1]`` and ``front`` the latest observed front."""
-        return self.trackers(i)[0]
-
-    def current_barrier(self, i: int = 0) -> tuple[int, int]:
-        """(b, label): the barrier whose phases cell i is in - the last one whose s0 its
-        front has reached (0 before the first) - and its phase label there (0-5).  With
-        one barrier: (0, ``phases(i).labels[-1]``)."""
-        mine = self.trackers(i)
-        b = 0
-        for k, tracker in enumerate(mine):
-            if tracker.reached_s0:
-                b = k
-        return b, mine[b].label
-
-    def transit_done(self) -> bool:
-        """True once every cell's front has been observed at the channel exit (at an
-        observation time of ``phases.observe_every``; at this step if that is None)."""
-        if self.channel is None:
-            return False
-        x_end = self.channel.x_end
-        return all(self.tracker(i).front >= x_end for i in range(len(self.cells)))
-
-    def max_fallback(self, i: int = 0) -> float:
-        """Cell i's largest observed fall-back in the SNB so far (um; `phases.max_fallback`)."""
-        return self.tracker(i).max_fallback
-
-    def wound_area_ratio(self) -> float | None:
-        if self.wound is None:
-            return None
-        return float(geometry.area(self.wound)) / self.wound_area_initial
