@@ -157,7 +157,7 @@ def test_two_cells_pressed_together_smooth_and_order_independent():
     runs = []
     for swap in (False, True):
         frames = []
-        for sim in _run(_two_cells(swap)):
+        for sim, _ in _run(_two_cells(swap)):
             a, b = (c.nodes.copy() for c in sim.cells)
             assert not contact.overlap(a, b, tol=0.0)
             for x in (a, b):

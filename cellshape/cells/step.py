@@ -1,5 +1,5 @@
 """A cell's membrane step in compiled passes: the node step with the walls on its nodes,
-then each proposal's placement and acceptance checks (the time loop's `_move_cells`).
+then each proposal's placement and acceptance checks (`membrane.move`).
 
 - :func:`walled_node_step`: the active rate (chemotaxis in the same pass, any other
   mechanism through its ``rate``), the Euler-Maruyama step of Eq 7.12
@@ -254,7 +254,7 @@ def step_alone(cell: Cell, mechanism, grad_c, substrate_velocity, dt: float, sig
     until one passes; when no level changes, the whole cell goes to the last level (0: the
     start polygon), and if that fails too it is kept (KEPT_INVALID).
 
-    The loop of ``Simulation._move_cells`` for one cell, in the same order and with the
+    The loop of `membrane.move` for one cell, in the same order and with the
     same kernels, so the result is its bit for bit; the arguments are those of
     :func:`walled_node_step` plus `fractions` (the back-off fractions, the last 0) and
     `max_turn_deg` (the turning-angle limit of :func:`check`, deg).

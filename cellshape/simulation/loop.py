@@ -5,7 +5,7 @@ One step of length dt (thesis section 7.2, docs/model.md sections 1-5), data flo
 1. sense: sample grad c and the substrate velocity v at every cell node;
 2. move: the node step of Eq 7.12 for every cell (`cells.node_step`; with 3 in one
    compiled pass a cell, `cell_step`, when no two cells can touch);
-3. contact (`_move_cells`): microtube walls on the nodes (`channel.constrain_step`,
+3. contact (`cells.membrane.move`): microtube walls on the nodes (`channel.constrain_step`,
    Eq 7.13-7.14, with last step's repelling node forces for the friction) and on the edges
    (`channel.hold_edges`: no edge cuts a wall corner), other cells together on shared flat
    interfaces (`contact.resolve_contacts`, Eq 7.13 for both cells at once, independent of
@@ -51,6 +51,7 @@ import numpy as np
 
 from . import behaviours
 from ..cells import cell as cellmod
+from ..cells import membrane
 from ..cells import step as cell_step
 from ..contact import cellcell as contact, forces
 from ..fields import coupling
@@ -60,6 +61,7 @@ from ..contact import walls
 from ..fields.mesh import GridMesh, graded_grid, uniform_grid
 from ..support.errors import SimulationError  # noqa: F401 (re-exported)
 from ..scenario.schema import Scenario
+from .contacts import CellContacts
 from .state import CellState, Frame
 from ..support.tolerances import CELL_CONTACT_TOL
 
@@ -278,7 +280,7 @@ class Simulation:
         grad_c, v_nodes = self._sense()                                    # 1
         lap("sense")
         if self._touching:
-            self._move_cells(self._node_steps(grad_c, v_nodes), True)        # 2, 3
+            self._move_cells(self._node_steps(grad_c, v_nodes))        # 2, 3
         else:
             self._move_alone(grad_c, v_nodes)                                # 2, 3
         lap("cells_contact")
@@ -446,118 +448,27 @@ class Simulation:
         """Bounding boxes of the cells, (n, 2, 2): [i, 0] = (x_min, y_min), [i, 1] = maxima (um)."""
         return contact.boxes(np.concatenate([c.nodes for c in self.cells]), self._offsets)
 
-    #: Fractions of a cell's displacement tried in turn until its new polygon is valid
-    #: (`_move_cells`); 0 keeps the previous, valid, polygon (the cell sits the step out).
-    BACKOFF = (1.0, 0.5, 0.25, 0.125, 0.0)
+    #: The membrane's back-off fractions and turning-angle limit (`cells.membrane`).
+    BACKOFF = membrane.BACKOFF
+    MAX_TURN = membrane.MAX_TURN
 
-    #: Largest turning angle (deg) a step may create at a node (`geometry.sharpened`), or
-    #: the template's own angle there if sharper (the cusps of a hypocycloid): a node whose
-    #: edges would double back (a fold too flat for `is_simple`, a spike) backs off.
-    MAX_TURN = 150.0
-
-    def _move_cells(self, displacements: list[np.ndarray], touching: bool) -> None:
-        """Move every cell by its (wall-constrained) displacement so that the new state is
-        valid by construction: every polygon simple and counter-clockwise with no node
-        turning sharper than `MAX_TURN` (or its template's angle there) unless it
-        already did (no fold, not even a flat
-        one that `is_simple` lets pass: two edges doubling back on each other), its
-        edges clear of the walls (`channel.hold_edges`) and no two cells overlapping.
-
-        1. Each node's proposal x_j + f_j dx_j (f_j = 1 first; dx the node step of Eq
-           7.12 after `channel.constrain_step`, Eq 7.13-7.14 and the squeeze) is clamped
-           to the channel and the cell's edges are held off the wall corners
-           (`channel.hold_edges`).  (Re-applying constrain_step to the shorter step, so
-           that a backed-off node is squeezed only if it still enters the narrower
-           section, was measured worse: 6 of 30 E_c = 1 Monte Carlo samples jammed at the
-           SNB entrance instead of 3; backing off only the nodes of crossing segments
-           jammed 26-28 of 30; both measured with the least-norm lever rule of
-           `hold_edges` that caused the jams, since replaced: 0 of 100 jam now.)
-        2. Cells whose boxes meet are put on shared flat interfaces together
-           (`contact.resolve_contacts`: symmetric, independent of the cells' order).
-        3. The three nodes of a sharpened angle try again with the next fraction f_j of
-           `BACKOFF` (1/2, 1/4, 1/8, then 0: the node stays); a cell that is not simple,
-           inverted, not clear of the walls or still overlapping another does so with all
-           its nodes.
-           With f = 0 for all nodes the cell keeps its previous polygon, which was valid.
-        The self-intersection check at output times (`check_polygons`) stays as a safety net.
-        """
-        cells, ch = self.cells, self.channel
-        n = len(cells)
-        if not all(np.isfinite(dx).all() for dx in displacements):
-            for cell, dx in zip(cells, displacements):   # no back-off hides it: the check
-                cell.nodes = cell.nodes + dx                 # of the step (_check_nodes) stops
-            return                                           # the run before the fields
-        starts = [c.nodes for c in cells]
-        levels = [None] * n                   # per-node index into BACKOFF, once needed
-        last = len(self.BACKOFF) - 1
-        fractions = np.array(self.BACKOFF)
-        compliances = [contact.compliance(c.E_c, c.nu_c) for c in cells] if touching else None
-        while True:
-            proposed, corners, ok = [], [], []
-            for i in range(n):
-                lv = levels[i]
-                if lv is not None and lv.min() == last:
-                    proposed.append(starts[i])
-                    corners.append(self.states[i].corner)
-                    ok.append(True)
-                    continue
-                # constrain_step clamped the full step; a backed-off one is clamped here
-                x, corner, held = cell_step.propose(starts[i], displacements[i], lv, fractions, ch)
-                proposed.append(x)
-                corners.append(corner)
-                ok.append(held)
-            pairs = []
-            if touching:
-                pairs = contact.box_pairs(contact.boxes(np.concatenate(proposed), self._offsets), 0.0)
-                if pairs:
-                    fixed = [lv is not None and lv.min() == last for lv in levels]
-                    proposed = contact.resolve_contacts(proposed, compliances, pairs, fixed=fixed)
-            bad_cell = [False] * n
-            bad_nodes = [None] * n
-            for i in range(n):
-                if not ok[i]:
-                    bad_cell[i] = True
-                    continue
-                # simple (the compiled `geometry.is_simple`: 3.8 us for 40 nodes against
-                # shapely's 10.6-19.9 us), counter-clockwise, clear of the walls if the
-                # contact moved it; nodes j-1, j, j+1 of a sharpened angle at j
-                verdict, grow = cell_step.check(starts[i], proposed[i], cells[i].xhat,
-                                                self.MAX_TURN, ch, moved=bool(pairs))
-                if verdict == cell_step.BAD_CELL:
-                    bad_cell[i] = True
-                elif verdict == cell_step.BAD_NODES:
-                    bad_nodes[i] = grow
-            for i, k in pairs:
-                if not (bad_cell[i] or bad_cell[k]) and contact.overlap(proposed[i], proposed[k]):
-                    bad_cell[i] = bad_cell[k] = True
-            if not any(bad_cell) and all(b is None for b in bad_nodes):
-                break
-            stuck = True
-            for i in range(n):
-                if not bad_cell[i] and bad_nodes[i] is None:
-                    continue
-                lv = levels[i] if levels[i] is not None else np.zeros(len(starts[i]), int)
-                grow = np.ones(len(lv), bool) if bad_cell[i] else bad_nodes[i]
-                if bad_cell[i] and lv.min() == last:
-                    continue                   # already its previous polygon
-                new = np.where(grow, np.minimum(lv + 1, last), lv)
-                if not np.array_equal(new, lv):
-                    stuck = False
-                levels[i] = new
-            if stuck:       # what is left is moved by hold_edges/contact: keep the bad cells'
-                done = True                 # previous polygons, the others adapt to them
-                for i in range(n):
-                    if (bad_cell[i] or bad_nodes[i] is not None) and levels[i].min() < last:
-                        levels[i] = np.full(len(starts[i]), last)
-                        done = False
-                if done:
-                    log.warning("step %d: a cell's previous polygon is not valid",
-                                self.step_index + 1)
-                    break
-        self.backoffs += sum(1 for lv in levels if lv is not None)
-        for i, cell in enumerate(cells):
-            cell.nodes = proposed[i]
-            self.states[i].corner = corners[i]
+    def _move_cells(self, displacements: list[np.ndarray]) -> None:
+        """Move the cells that may touch by their (wall-constrained) displacements under
+        the membrane's acceptance rule (`cells.membrane.move`, with the contact
+        resolution of `contacts.CellContacts`): every accepted state is valid by
+        construction.  The self-intersection check at output times (`check_polygons`)
+        stays as a safety net."""
+        cells = self.cells
+        contacts = CellContacts(self._offsets, [contact.compliance(c.E_c, c.nu_c) for c in cells])
+        moved = membrane.move([c.nodes for c in cells], displacements,
+                              [st.corner for st in self.states], [c.xhat for c in cells],
+                              self.channel, contacts)
+        if moved.kept_invalid:
+            log.warning("step %d: a cell's previous polygon is not valid", self.step_index + 1)
+        self.backoffs += moved.backed_off
+        for cell, st, x, corner in zip(cells, self.states, moved.nodes, moved.corners):
+            cell.nodes = x
+            st.corner = corner
 
     # ---------------------------------------------------------------- forces
     def _frames(self) -> list["Frame"]:
