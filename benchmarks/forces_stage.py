@@ -38,9 +38,9 @@ def main() -> int:
         for _ in range(pre):
             sim.step()
         frames = sim._frames()
-        sim._load(frames)
+        loads = sim._load(frames)
         t = min(timeit.repeat(lambda: sim._load(frames), number=30, repeat=7)) / 30 * 1e6
-        touching = int(sum(st.contact_force > 0 for st in sim.states))
+        touching = int(sum(f > 0 for f in loads.contact_force))
         print(f"{name:18s} cells {len(sim.cells):3d} touching {touching:3d}  forces stage "
               f"{t:8.1f} us  per cell {t / len(sim.cells):7.1f} us", flush=True)
     return 0

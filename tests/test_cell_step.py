@@ -40,7 +40,7 @@ def _reference_move(sim: Simulation, grad_c, v_nodes) -> None:
                                mot.sigma_rw, None, mot.noise, z=z[i])
         if ch is not None:
             st = sim.states[i]
-            dx = channelmod.constrain_step(ch, cell.nodes, dx, st.wall_node_force,
+            dx = channelmod.constrain_step(ch, cell.nodes, dx, sim.loads.wall_node_force[i],
                                            s.channel.mu_f, corner=st.corner)
         displacements.append(dx)
     if not all(np.isfinite(dx).all() for dx in displacements):

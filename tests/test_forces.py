@@ -33,14 +33,22 @@ def oracle_near(box, pad):
     return [np.flatnonzero(row).tolist() for row in meet]
 
 
+class OracleLoads:
+    """What `oracle_load` finds per cell: the Hertz force, the overlap depth, the wall load."""
+
+    def __init__(self, n):
+        self.contact_force = [0.0] * n
+        self.penetration = [0.0] * n
+        self.wall = [None] * n
+
+
 def oracle_load(cells, states, frames, near, channel=None, E_wall=np.inf,
                 nu_wall=walls.NU_WALL):
-    """The point forces cell by cell in Python (Eq 7.4-7.8)."""
+    """The point forces cell by cell in Python (Eq 7.4-7.8): (points, forces, OracleLoads)."""
     pts, frc = [], []
+    out = OracleLoads(len(cells))
     for i, cell in enumerate(cells):
         st = states[i]
-        st.contact_force = 0.0
-        st.penetration = 0.0
         touching = []
         if near is not None:
             for k in near[i]:
@@ -59,14 +67,13 @@ def oracle_load(cells, states, frames, near, channel=None, E_wall=np.inf,
                 l_m = float(length[seg].sum())
                 q = math.pi / 4 * d * e_star / l_m
                 force[seg] = -q * normal[seg] * length[seg, None]
-                st.contact_force += q * l_m
-                st.penetration = max(st.penetration, d)
+                out.contact_force[i] += q * l_m
+                out.penetration[i] = max(out.penetration[i], d)
         if channel is not None:
             wall = walls.wall_forces(channel, cell.nodes, frames[i].equilibrium,
                                           frames[i].centre, cell.E_c, cell.nu_c,
                                           E_wall=E_wall, nu_wall=nu_wall, corner=st.corner)
-            st.wall = wall
-            st.wall_node_force = wall.node_force
+            out.wall[i] = wall
             if force is not None:
                 force[wall.segments] = 0.0
             pts.append(wall.points)
@@ -75,8 +82,8 @@ def oracle_load(cells, states, frames, near, channel=None, E_wall=np.inf,
             pts.append(mid)
             frc.append(force)
     if not pts:
-        return np.zeros((0, 2)), np.zeros((0, 2))
-    return np.concatenate(pts), np.concatenate(frc)
+        return np.zeros((0, 2)), np.zeros((0, 2)), out
+    return np.concatenate(pts), np.concatenate(frc), out
 
 
 FOUR = """name: four_pressed
@@ -100,16 +107,20 @@ def _compare(sim, shifts):
         cell.nodes = cell.nodes + np.asarray(dx, float)
     frames = sim._frames()
     box = np.array([[c.nodes.min(0), c.nodes.max(0)] for c in sim.cells])
-    ref_states = copy.deepcopy(sim.states)
-    ref_p, ref_f = oracle_load(sim.cells, ref_states, frames, oracle_near(box, CELL_CONTACT_TOL))
-    p, f = forces.substrate_load(sim.cells, sim.states, frames,
-                                 contact.box_neighbours(box, CELL_CONTACT_TOL))
-    np.testing.assert_allclose(p, ref_p, rtol=1e-13, atol=1e-12)
-    np.testing.assert_allclose(f, ref_f, rtol=1e-12, atol=1e-12)
-    for st, ref in zip(sim.states, ref_states):
-        assert np.isclose(st.contact_force, ref.contact_force, rtol=1e-12, atol=0)
-        assert st.penetration == ref.penetration
-    return ref_states
+    before = copy.deepcopy(sim.states)
+    ref_p, ref_f, ref = oracle_load(sim.cells, sim.states, frames,
+                                    oracle_near(box, CELL_CONTACT_TOL))
+    loads = forces.substrate_load(sim.cells, sim.states, frames,
+                                  contact.box_neighbours(box, CELL_CONTACT_TOL))
+    np.testing.assert_allclose(loads.points, ref_p, rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(loads.forces, ref_f, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(loads.contact_force, ref.contact_force, rtol=1e-12, atol=0)
+    assert loads.penetration == tuple(ref.penetration)
+    for st, was in zip(sim.states, before):      # a pure function: the states unchanged
+        for name, value in vars(was).items():
+            now = getattr(st, name)
+            assert (now is None and value is None) or np.array_equal(now, value), name
+    return ref
 
 
 def test_four_cells_equal_the_python_loop():
@@ -117,13 +128,13 @@ def test_four_cells_equal_the_python_loop():
     # cells 0-2 pushed 1.5 um into each other (their nodes inside the others), cell 3 alone
     # with no traction: it exerts nothing and is left out
     ref = _compare(sim, [(1.5, 1.5), (-1.5, 1.5), (1.5, -1.5), (0.0, 0.0)])
-    assert sum(st.contact_force > 0 for st in ref) == 3
-    assert ref[3].contact_force == 0.0
+    assert sum(f > 0 for f in ref.contact_force) == 3
+    assert ref.contact_force[3] == 0.0
     # after steps of the simulation (cells on shared interfaces, nodes within tol)
     for _ in range(3):
         sim.step()
     ref = _compare(sim, [(0.0, 0.0)] * 4)
-    assert sum(st.contact_force > 0 for st in ref) >= 2
+    assert sum(f > 0 for f in ref.contact_force) >= 2
 
 
 def test_one_cell_in_a_channel_equals_the_python_loop():
@@ -135,12 +146,13 @@ def test_one_cell_in_a_channel_equals_the_python_loop():
     for _ in range(60):
         sim.step()
         frames = sim._frames()
-        ref_states = copy.deepcopy(sim.states)
-        ref_p, ref_f = oracle_load(sim.cells, ref_states, frames, None, sim.channel, **kw)
-        p, f = forces.substrate_load(sim.cells, sim.states, frames, None, sim.channel, **kw)
-        np.testing.assert_allclose(p, ref_p, rtol=1e-13, atol=1e-12)
-        np.testing.assert_allclose(f, ref_f, rtol=1e-12, atol=1e-12)
-        walled += bool(ref_states[0].wall.segments.any())
+        ref_p, ref_f, ref = oracle_load(sim.cells, sim.states, frames, None, sim.channel, **kw)
+        loads = forces.substrate_load(sim.cells, sim.states, frames, None, sim.channel, **kw)
+        np.testing.assert_allclose(loads.points, ref_p, rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(loads.forces, ref_f, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(loads.wall_node_force[0], ref.wall[0].node_force)
+        assert np.array_equal(loads.wall[0].segments, ref.wall[0].segments)
+        walled += bool(ref.wall[0].segments.any())
     assert walled > 0
 
 

@@ -255,7 +255,7 @@ def test_repelling_force_is_hertz_for_the_penetration_depth():
         mask = contact.contact_segments(contact.contact_nodes(c0.nodes, c1.nodes))
         if not mask.any():
             continue
-        points, forces = sim._forces()
+        forces = sim._forces().forces
         mid, length, normal = geometry.segments(c0.nodes)
         f0 = forces[:c0.n_nodes]
         outward = np.einsum("ij,ij->i", f0[mask], -normal[mask])

@@ -14,10 +14,15 @@ Thesis Eq 7.4-7.8 (docs/model.md section 3).  For every cell, at every segment m
 
 A cell with P = 0 and no cell contact exerts only its wall forces (its zero midpoint
 forces add nothing to the load and are left out).  Forces in kg um/min^2, points in um.
+
+`substrate_load` is a pure function of the cells and their states: it returns the
+step's :class:`Loads` (the point forces and, per cell, the Hertz force, the overlap
+depth and the wall load), which the simulation keeps for the next step's wall friction.
 """
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -34,23 +39,56 @@ if TYPE_CHECKING:
     from ..cells.cell import Cell
     from ..simulation.state import CellState, Frame
 
-__all__ = ["substrate_load", "in_point_order"]
+__all__ = ["Loads", "at_rest", "substrate_load", "in_point_order"]
+
+
+@dataclass(frozen=True, eq=False)
+class Loads:
+    """What the cells exert in a step (Eq 7.4-7.8), per cell in the cells' order.
+
+    Attributes
+    ----------
+    points, forces : (m, 2) arrays
+        The point forces on the substrate: where (um) and how much (kg um/min^2).
+    contact_force : tuple of float
+        Each cell's total Hertz force from other cells (kg um/min^2).
+    penetration : tuple of float
+        Each cell's largest overlap depth with another cell (um).
+    wall : tuple of `walls.WallLoad` or None
+        Each cell's wall load (Eq 7.8); None without walls.
+    wall_node_force : tuple of (N_i,) arrays
+        |f_j| of Eq 7.14 per node (kg/min^2): the wall force per length at the nodes,
+        which the next step's friction reads (zeros without walls).
+    """
+
+    points: np.ndarray
+    forces: np.ndarray
+    contact_force: tuple
+    penetration: tuple
+    wall: tuple
+    wall_node_force: tuple
+
+
+def at_rest(cells: list["Cell"]) -> Loads:
+    """The loads before the first step: none (zero node forces, no wall load)."""
+    n = len(cells)
+    return Loads(np.zeros((0, 2)), np.zeros((0, 2)), (0.0,) * n, (0.0,) * n, (None,) * n,
+                 tuple(np.zeros(c.n_nodes) for c in cells))
 
 
 def substrate_load(cells: list["Cell"], states: list["CellState"], frames: list["Frame"],
                    near: tuple[np.ndarray, np.ndarray] | None,
                    channel: channelmod.Channel | None = None,
-                   E_wall: float = np.inf, nu_wall: float = walls.NU_WALL
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """Point forces of all cells on the substrate: (points (m, 2) um, forces (m, 2) kg um/min^2).
+                   E_wall: float = np.inf, nu_wall: float = walls.NU_WALL) -> Loads:
+    """The loads of all cells (:class:`Loads`): their point forces on the substrate
+    (points (m, 2) um, forces (m, 2) kg um/min^2, cell by cell in the cells' order: see
+    `in_point_order`), each cell's total Hertz force from other cells (kg um/min^2), its
+    largest overlap depth (um), its wall load (Eq 7.8) and the wall force per length at
+    its nodes (kg/min^2, for the friction of Eq 7.14 in the next step).
 
-    near: the cells whose bounding box, grown by `CELL_CONTACT_TOL`, meets each cell's,
-    as the compressed rows (start, index) of `contact.box_neighbours`, or None without
-    cell-cell contact.  Records each cell's total Hertz force from other cells
-    (`CellState.contact_force`, kg um/min^2), its largest overlap depth (`penetration`,
-    um), its wall load (`wall`, Eq 7.8) and the wall force per length at its nodes
-    (`wall_node_force`, kg/min^2, for the friction of Eq 7.14 in the next step).  Cell by
-    cell, in the cells' order (see `in_point_order`).
+    Reads each state's traction and corner segments; changes nothing.  near: the cells
+    whose bounding box, grown by `CELL_CONTACT_TOL`, meets each cell's, as the compressed
+    rows (start, index) of `contact.box_neighbours`, or None without cell-cell contact.
 
     The segments and tractions of all cells and the contact segments of every near pair
     are one compiled pass (:func:`_segments_and_contacts`, the arithmetic of
@@ -59,12 +97,12 @@ def substrate_load(cells: list["Cell"], states: list["CellState"], frames: list[
     """
     n = len(cells)
     if n == 0:
-        return np.zeros((0, 2)), np.zeros((0, 2))
+        return at_rest(cells)
+    contact_force = [0.0] * n
+    penetration = [0.0] * n
     if (near is None or len(near[1]) == 0) and all(st.traction == 0.0 for st in states):
-        for st in states:                          # no traction, no near cell: walls only
-            st.contact_force = 0.0
-            st.penetration = 0.0
-        return _wall_loads(cells, states, frames, channel, E_wall, nu_wall)
+        return _wall_loads(cells, states, frames, channel, E_wall, nu_wall,  # walls only
+                           contact_force, penetration)
     offsets = np.zeros(n + 1, dtype=np.int64)
     np.cumsum([c.n_nodes for c in cells], out=offsets[1:])
     nodes = cells[0].nodes if n == 1 else np.concatenate([c.nodes for c in cells])
@@ -75,9 +113,6 @@ def substrate_load(cells: list["Cell"], states: list["CellState"], frames: list[
         np.ascontiguousarray(nodes, dtype=float), offsets, traction,
         np.asarray(start, np.int64), np.asarray(index, np.int64), CELL_CONTACT_TOL)
     for i in range(n):
-        st = states[i]
-        st.contact_force = 0.0
-        st.penetration = 0.0
         rows = slice(offsets[i], offsets[i + 1])
         for e in range(start[i], start[i + 1]):
             seg = touch[e, :offsets[i + 1] - offsets[i]]
@@ -92,32 +127,35 @@ def substrate_load(cells: list["Cell"], states: list["CellState"], frames: list[
             l_m = float(le[seg].sum())
             q = math.pi / 4 * d * e_star / l_m                          # Eq 7.7
             f[seg] = -q * no[seg] * le[seg, None]                       # Eq 7.5
-            st.contact_force += q * l_m
-            st.penetration = max(st.penetration, d)
-    return _wall_loads(cells, states, frames, channel, E_wall, nu_wall, exerts, offsets,
-                       mid, force)
+            contact_force[i] += q * l_m
+            penetration[i] = max(penetration[i], d)
+    return _wall_loads(cells, states, frames, channel, E_wall, nu_wall, contact_force,
+                       penetration, exerts, offsets, mid, force)
 
 
-def _wall_loads(cells, states, frames, channel, E_wall, nu_wall, exerts=None, offsets=None,
-                mid=None, force=None):
-    """The points and forces of the cells that exert (`mid`, `force` rows; exerts None:
-    none does), with each cell's wall load (Eq 7.8) first when there is a channel;
-    records the wall loads."""
+def _wall_loads(cells, states, frames, channel, E_wall, nu_wall, contact_force, penetration,
+                exerts=None, offsets=None, mid=None, force=None) -> Loads:
+    """The loads: the points and forces of the cells that exert (`mid`, `force` rows;
+    exerts None: none does), with each cell's wall load (Eq 7.8) first when there is a
+    channel."""
+    contact_force, penetration = tuple(contact_force), tuple(penetration)
     if channel is None:
+        rest = at_rest(cells)
         if exerts is None or not exerts.any():
-            return np.zeros((0, 2)), np.zeros((0, 2))
-        if exerts.all():
-            return mid, force
-        keep = np.repeat(exerts, np.diff(offsets))
-        return mid[keep], force[keep]
-    pts, frc = [], []
+            points, forces = rest.points, rest.forces
+        elif exerts.all():
+            points, forces = mid, force
+        else:
+            keep = np.repeat(exerts, np.diff(offsets))
+            points, forces = mid[keep], force[keep]
+        return Loads(points, forces, contact_force, penetration, rest.wall,
+                     rest.wall_node_force)
+    pts, frc, loads = [], [], []
     for i, cell in enumerate(cells):
-        st = states[i]
         wall = walls.wall_forces(channel, cell.nodes, frames[i].equilibrium,
                                       frames[i].centre, cell.E_c, cell.nu_c,
-                                      E_wall=E_wall, nu_wall=nu_wall, corner=st.corner)
-        st.wall = wall
-        st.wall_node_force = wall.node_force
+                                      E_wall=E_wall, nu_wall=nu_wall, corner=states[i].corner)
+        loads.append(wall)
         pts.append(wall.points)
         frc.append(wall.forces)
         if exerts is not None and exerts[i]:
@@ -125,9 +163,10 @@ def _wall_loads(cells, states, frames, channel, E_wall, nu_wall, exerts=None, of
             force[rows][wall.segments] = 0.0      # wall segments push (Eq 7.8), never pull
             pts.append(mid[rows])
             frc.append(force[rows])
-    if not pts:
-        return np.zeros((0, 2)), np.zeros((0, 2))
-    return np.concatenate(pts), np.concatenate(frc)
+    points, forces = ((np.concatenate(pts), np.concatenate(frc)) if pts
+                      else (np.zeros((0, 2)), np.zeros((0, 2))))
+    return Loads(points, forces, contact_force, penetration, tuple(loads),
+                 tuple(w.node_force for w in loads))
 
 
 @kernel

@@ -151,6 +151,7 @@ class Recorder:
         now = track[k].tolist()                 # per cell: t, centre x, centre y, front, rear
         back = k - int(round(SPEED_WINDOW / sim.dt))     # < 0: under a minute of track
         then = track[max(back, 0)].tolist()
+        loads = sim.loads
         rows = []
         for i, (cell, extra) in enumerate(zip(sim.cells, sim.states)):
             _, cx, cy, front, rear = now[i]
@@ -161,9 +162,10 @@ class Recorder:
             a, p = area_perimeter(cell.nodes)      # the arithmetic of cell.area, .perimeter, .csi
             area = float(a)
             row = [t, i, extra.phenotype, cx, cy, area, float(p), float(4.0 * np.pi * a / p ** 2),
-                   area / extra.area_initial, speed, extra.traction, np.float64(extra.contact_force)]
+                   area / extra.area_initial, speed, extra.traction,
+                   np.float64(loads.contact_force[i])]
             if channel:
-                wall = extra.wall
+                wall = loads.wall[i]
                 if wall is None:
                     row += [0.0, 0.0, 0.0, 0.0]
                 else:

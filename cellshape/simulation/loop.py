@@ -43,6 +43,7 @@ parameters and dt (`_field_solvers`): a Monte Carlo worker pays it once.
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time as wallclock
@@ -235,8 +236,8 @@ class Simulation:
             self.cells.append(cell)
             self.states.append(CellState(traction=s.cell_param(i, "traction"),
                                          phenotype=cell.phenotype, base=cell.xhat.copy(),
-                                         area_initial=cell.area,
-                                         wall_node_force=np.zeros(cell.n_nodes)))
+                                         area_initial=cell.area))
+        self.loads = forces.at_rest(self.cells)   # last step's (`forces.Loads`)
         self.wound = _wound_markers(s)
         self.wound_area_initial = float(geometry.area(self.wound)) if self.wound is not None else None
         self.backoffs = 0     # cell-steps that needed a smaller displacement (_move_cells)
@@ -260,17 +261,17 @@ class Simulation:
     @property
     def wall(self) -> list[walls.WallLoad | None]:
         """Each cell's wall load of the last step (Eq 7.8); None before it or without walls."""
-        return [st.wall for st in self.states]
+        return list(self.loads.wall)
 
     @property
     def contact_force(self) -> np.ndarray:
         """Each cell's total Hertz force from other cells in the last step (kg um/min^2)."""
-        return np.array([st.contact_force for st in self.states], dtype=float)
+        return np.array(self.loads.contact_force, dtype=float)
 
     @property
     def penetration(self) -> np.ndarray:
         """Each cell's largest overlap depth with another cell in the last step (um)."""
-        return np.array([st.penetration for st in self.states], dtype=float)
+        return np.array(self.loads.penetration, dtype=float)
 
     # ---------------------------------------------------------------- the step
     def step(self) -> None:
@@ -286,11 +287,12 @@ class Simulation:
         lap("cells_contact")
         frames = self._frames()
         self._check_nodes(frames)
-        points, point_forces = self._load(frames)                          # 4
+        self.loads = loads = self._load(frames)                            # 4
         gaussian = self.scenario.substrate.point_forces == "gaussian"
-        loc_points, loc_centres, loc_wound = self._locate_step(frames, None if gaussian else points)
+        loc_points, loc_centres, loc_wound = self._locate_step(frames, None if gaussian
+                                                               else loads.points)
         lap("forces")
-        v = self._solve_substrate(points, point_forces, loc_points)        # 5
+        v = self._solve_substrate(loads.points, loads.forces, loc_points)  # 5
         if v is not None:
             self._carry(v, frames, loc_centres, loc_wound)
         lap("substrate")
@@ -334,10 +336,10 @@ class Simulation:
                 dx = cell_step.walled_node_step(cell, self.mechanism, g, v, dt, mot.sigma_rw,
                                                 mot.noise, z[i])
             else:
-                st = self.states[i]
                 dx = cell_step.walled_node_step(cell, self.mechanism, g, v, dt, mot.sigma_rw,
-                                                mot.noise, z[i], self.channel, st.wall_node_force,
-                                                s.channel.mu_f, st.corner)
+                                                mot.noise, z[i], self.channel,
+                                                self.loads.wall_node_force[i], s.channel.mu_f,
+                                                self.states[i].corner)
             displacements.append(dx)
         return displacements
 
@@ -361,11 +363,10 @@ class Simulation:
                 moves.append(cell_step.step_alone(cell, self.mechanism, g, v, dt, mot.sigma_rw,
                                                   mot.noise, z[i], fractions, self.MAX_TURN))
             else:
-                st = self.states[i]
                 moves.append(cell_step.step_alone(cell, self.mechanism, g, v, dt, mot.sigma_rw,
                                                   mot.noise, z[i], fractions, self.MAX_TURN,
-                                                  self.channel, st.wall_node_force,
-                                                  s.channel.mu_f, st.corner))
+                                                  self.channel, self.loads.wall_node_force[i],
+                                                  s.channel.mu_f, self.states[i].corner))
         codes = [m.code for m in moves]
         if cell_step.DX_NOT_FINITE in codes:    # as _move_cells: no back-off hides it
             for cell, m in zip(self.cells, moves):
@@ -477,9 +478,8 @@ class Simulation:
         between them)."""
         return [Frame(*cellmod.frame(c)) for c in self.cells]
 
-    def _forces(self, frames: list["Frame"] | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """The cells' point forces on the substrate, cell by cell (`forces.substrate_load`,
-        Eq 7.4-7.8): (points (m, 2) um, forces (m, 2) kg um/min^2)."""
+    def _forces(self, frames: list["Frame"] | None = None) -> forces.Loads:
+        """The cells' loads, cell by cell (`forces.substrate_load`, Eq 7.4-7.8)."""
         frames = self._frames() if frames is None else frames
         near = contact.box_neighbours(self._boxes(), CELL_CONTACT_TOL) if self._touching else None
         c = self.scenario.channel
@@ -489,13 +489,14 @@ class Simulation:
                                      E_wall=np.inf if c.E_wall is None else c.E_wall,
                                      nu_wall=c.nu_wall)
 
-    def _load(self, frames: list["Frame"]) -> tuple[np.ndarray, np.ndarray]:
-        """`_forces`, with more than one cell in an order independent of the cells' order
-        in the scenario (`forces.in_point_order`)."""
-        points, point_forces = self._forces(frames)
+    def _load(self, frames: list["Frame"]) -> forces.Loads:
+        """`_forces`, the point forces of more than one cell in an order independent of
+        the cells' order in the scenario (`forces.in_point_order`)."""
+        loads = self._forces(frames)
         if len(self.cells) > 1:
-            points, point_forces = forces.in_point_order(points, point_forces)
-        return points, point_forces
+            points, point_forces = forces.in_point_order(loads.points, loads.forces)
+            loads = dataclasses.replace(loads, points=points, forces=point_forces)
+        return loads
 
     # ---------------------------------------------------------------- carried by the tissue
     def _carry(self, v: np.ndarray, frames: list["Frame"], loc_centres: coupling.Located,

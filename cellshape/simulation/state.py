@@ -3,22 +3,17 @@
 A cell's polygon, template and material (`cells.Cell`) are what the node step of
 Eq 7.12 reads; :class:`CellState` holds everything else the loop keeps for the cell from
 one step to the next: its traction, its phenotype and differentiation (Eq 7.15), the
-template's stretch by the tissue, and last step's contact results (the wall load of
-Eq 7.8 and the wall force per length for the friction of Eq 7.14, the corner segments
-of `channel.hold_edges`, the Hertz force from other cells).  :class:`Frame` is a cell's
-geometry computed once a step.  The trajectory over the steps (centre, front, rear) is
-the simulation's record, `Simulation.track`.  This module imports nothing of the package
-at run time.
+template's stretch by the tissue, the corner segments of `channel.hold_edges` and the
+barriers passed.  Last step's loads (Hertz forces, wall loads and the wall force per
+length for the friction of Eq 7.14) are the simulation's `forces.Loads`.  :class:`Frame`
+is a cell's geometry computed once a step.  This module imports nothing of the package.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
-
-if TYPE_CHECKING:
-    from ..contact.walls import WallLoad
 
 __all__ = ["CellState", "Frame"]
 
@@ -37,11 +32,7 @@ class CellState:
     traction_origin: float = 0.0           # traction before differentiation
     w: float = 0.0                         # blend weight of Eq 7.15
     area_initial: float = 0.0              # um^2
-    wall_node_force: np.ndarray | None = None   # |f_j| of Eq 7.14 per node (kg/min^2)
     corner: np.ndarray | None = None       # segments resting on a wall corner (hold_edges)
-    wall: "WallLoad | None" = None         # last step's wall load (Eq 7.8); None without walls
-    contact_force: float = 0.0             # total Hertz force from other cells (kg um/min^2)
-    penetration: float = 0.0               # largest overlap depth with another cell (um)
     passages: int = 0                      # barriers passed (cell_defaults.softening_per_passage)
 
 
