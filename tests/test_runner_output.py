@@ -31,7 +31,7 @@ def reference_rows(sim, observer):
     track = observer.track[: sim.step_index + 1]
     back = sim.step_index - int(round(SPEED_WINDOW / sim.dt))     # NaN under a minute of track
     rows = []
-    for i, (cell, extra) in enumerate(zip(sim.cells, sim.extra)):
+    for i, (cell, extra) in enumerate(zip(sim.cells, sim.states)):
         centre = cell.centre
         speed = float("nan")
         if 0 <= back < sim.step_index:
@@ -39,9 +39,9 @@ def reference_rows(sim, observer):
             speed = math.hypot(d[0], d[1]) / (t - track[back, i, 0])
         area = cell.area
         row = [t, i, extra.phenotype, centre[0], centre[1], area, cell.perimeter, cell.csi,
-               area / extra.area_initial, speed, extra.traction, sim.contact_force[i]]
+               area / extra.area_initial, speed, extra.traction, np.float64(sim.loads.contact_force[i])]
         if sim.channel is not None:
-            wall = sim.wall[i]
+            wall = sim.loads.wall[i]
             row += [0.0, 0.0, 0.0, 0.0] if wall is None else [
                 wall.pressure, wall.contact_length, wall.total_force,
                 runner.wall_stress_kpa(wall.total_force, wall.contact_length)]

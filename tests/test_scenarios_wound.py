@@ -167,7 +167,7 @@ def test_cells_above_threshold_end_as_hypocycloids_others_stay_ellipses(differen
     ellipse = shapes.ellipse(6.25, 4.0, n)
     started = [c["differentiation_started"] is not None for c in summary["cells"]]
     assert started == [True, True, False, False]
-    for i, extra in enumerate(rec.sim.extra):
+    for i, extra in enumerate(rec.sim.states):
         R = np.abs(extra.base).max()
         target = hypo if started[i] else ellipse
         distance = np.abs(extra.base - target).max()
@@ -203,7 +203,7 @@ def test_two_cells_never_enter_each_other_20_seeds():
         for _ in range(sim.n_steps):
             sim.step()
             assert _no_node_inside_the_other(sim), (seed, sim.step_index)
-            touched += sim.contact_force[0] > 0
+            touched += sim.loads.contact_force[0] > 0
     assert touched > 20 * 5        # the cells really were in contact
 
 

@@ -19,8 +19,8 @@ of the walls (`channel.hold_edges`) and no two cells overlapping.
    nodes), which were valid, and the others adapt to them; if even that fails the state is
    kept as it is (``Moved.kept_invalid``).
 
-:func:`move` does this for cells that may touch; `step.step_alone` is the same rule for a
-cell that touches none, in one compiled pass.  Units: um.
+:func:`move` does this for cells that may touch; :func:`move_alone` for cells that touch
+none, the node step included, in one compiled pass a cell (`step.step_alone`).  Units: um.
 """
 from __future__ import annotations
 
@@ -29,9 +29,10 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from . import step as cell_step
+from .cell import Cell
 from ..geometry.channel import Channel
 
-__all__ = ["BACKOFF", "MAX_TURN", "Contacts", "Moved", "move"]
+__all__ = ["BACKOFF", "MAX_TURN", "Contacts", "Moved", "move", "move_alone"]
 
 #: Fractions of a cell's displacement tried in turn until its new polygon is valid;
 #: 0 keeps the previous, valid, polygon (the cell sits the step out).
@@ -59,13 +60,13 @@ class Contacts(Protocol):
 
 class Moved(NamedTuple):
     """The cells' accepted polygons (N_i, 2) um, their corner segments (`hold_edges`),
-    the number of cells that needed a smaller displacement, and whether a cell's previous
-    polygon was not valid (the state was kept as it is)."""
+    the number of cells that needed a smaller displacement, and the number of steps or
+    cells whose previous polygons were not valid (kept as they are)."""
 
     nodes: list[np.ndarray]
     corners: list[np.ndarray | None]
     backed_off: int
-    kept_invalid: bool
+    kept_invalid: int
 
 
 def move(starts: list[np.ndarray], displacements: list[np.ndarray],
@@ -80,7 +81,7 @@ def move(starts: list[np.ndarray], displacements: list[np.ndarray],
     check of the step stops the run).
     """
     if not all(np.isfinite(dx).all() for dx in displacements):
-        return Moved([x + dx for x, dx in zip(starts, displacements)], list(corners), 0, False)
+        return Moved([x + dx for x, dx in zip(starts, displacements)], list(corners), 0, 0)
     n = len(starts)
     last = len(BACKOFF) - 1
     fractions = np.array(BACKOFF)
@@ -91,8 +92,37 @@ def move(starts: list[np.ndarray], displacements: list[np.ndarray],
                                                   or _keep_previous(levels, faults, starts, last)):
         proposed, new_corners, faults = _attempt(starts, displacements, corners, templates,
                                                  channel, contacts, levels, fractions, last)
-    kept_invalid = any(f is not None for f in faults)
+    kept_invalid = int(any(f is not None for f in faults))
     return Moved(proposed, new_corners, sum(1 for lv in levels if lv is not None), kept_invalid)
+
+
+def move_alone(cells: list[Cell], mechanism, grads: list, velocities: list, dt: float,
+               sigma_rw: float, noise: str, z: list[np.ndarray], corners: list,
+               channel: Channel | None = None, wall_node_force=None, mu_f: float = 0.0) -> Moved:
+    """The node step and the acceptance rule for cells that touch no other (one cell, or
+    the contact off): `step.step_alone`, one compiled pass a cell, with its arguments per
+    cell (grad c, substrate velocity, random-walk block, corner segments, wall force per
+    node; the walls' friction coefficient `mu_f`).  A non-finite displacement is applied
+    as it is; a non-finite proposal raises ValueError."""
+    fractions = np.array(BACKOFF)
+    moves = []
+    for i, cell in enumerate(cells):
+        if channel is None:
+            moves.append(cell_step.step_alone(cell, mechanism, grads[i], velocities[i], dt,
+                                              sigma_rw, noise, z[i], fractions, MAX_TURN))
+        else:
+            moves.append(cell_step.step_alone(cell, mechanism, grads[i], velocities[i], dt,
+                                              sigma_rw, noise, z[i], fractions, MAX_TURN,
+                                              channel, wall_node_force[i], mu_f, corners[i]))
+    codes = [m.code for m in moves]
+    if cell_step.DX_NOT_FINITE in codes:    # as `move`: no back-off hides it
+        return Moved([c.nodes + m.dx for c, m in zip(cells, moves)], list(corners), 0, 0)
+    if cell_step.NOT_FINITE in codes:
+        raise ValueError("is_simple: node positions must be finite (got NaN or inf)")
+    nodes = [c.nodes if m.kept else m.x for c, m in zip(cells, moves)]
+    new_corners = [corner if m.kept else m.corner for corner, m in zip(corners, moves)]
+    return Moved(nodes, new_corners, sum(m.code != cell_step.FULL for m in moves),
+                 sum(m.code == cell_step.KEPT_INVALID for m in moves))
 
 
 def _attempt(starts, displacements, corners, templates, channel, contacts, levels, fractions,

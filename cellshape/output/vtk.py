@@ -100,7 +100,7 @@ class VtkWriter:
         parts = [f'    <DataSet timestep="{t:.9g}" part="0" file="fields/{name}"/>']
         if sim.cells:
             pts, blocks, ids, codes, csis, offset = [], [], [], [], [], 0
-            for i, (c, extra) in enumerate(zip(sim.cells, sim.extra)):
+            for i, (c, extra) in enumerate(zip(sim.cells, sim.states)):
                 n = c.n_nodes
                 pts.append(np.c_[c.nodes, np.zeros(n)])
                 blocks.append(("polygon", np.arange(offset, offset + n)[None, :]))

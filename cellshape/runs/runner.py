@@ -288,7 +288,7 @@ def summarise(sim: Simulation, rec: Recorder, status: str, reason: str | None, w
         "timings_s": dict(sim.timings),
         "cells": [],
     }
-    for i, (cell, extra) in enumerate(zip(sim.cells, sim.extra)):
+    for i, (cell, extra) in enumerate(zip(sim.cells, sim.states)):
         mine = [r for r in rec.rows if r[1] == i]
         csis = [r[7] for r in mine]
         summary["cells"].append({

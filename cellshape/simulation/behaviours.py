@@ -25,7 +25,7 @@ if TYPE_CHECKING:
     from ..scenario.schema import Differentiation
     from .state import CellState
 
-__all__ = ["engulf", "differentiate"]
+__all__ = ["engulf", "differentiate", "soften"]
 
 log = logging.getLogger(__name__)
 
@@ -68,3 +68,14 @@ def differentiate(cells: list["Cell"], states: list["CellState"], differentiates
             st.base = shapes.blend(st.origin, st.target, w)
             st.traction = (1 - w) * st.traction_origin + w * d.traction
             cell.set_template(st.base @ st.stretch.T)
+
+
+def soften(cells: list["Cell"], states: list["CellState"], passed: list[int],
+           factor: float) -> None:
+    """Passage memory (a hypothesis, ``cell_defaults.softening_per_passage``): E_c <-
+    factor E_c once for each barrier cell i has passed (`passed[i]`, observed) since it
+    was last softened (``CellState.passages``)."""
+    for cell, st, n in zip(cells, states, passed):
+        while st.passages < n:
+            cell.E_c = cell.E_c * factor
+            st.passages += 1

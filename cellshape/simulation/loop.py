@@ -28,18 +28,16 @@ Each cell's state is its polygon (`cells.Cell`) and a `state.CellState` beside i
 The fields live on a fixed Eulerian mesh (see `signal` and `substrate`), so nothing is
 reassembled or refactorised in the loop.  One `numpy.random.Generator`, seeded from the
 scenario (or the caller), drives all randomness; a step draws the cells' random-walk
-increments in their canonical order (by initial centre, `_canonical_order`), so a cell's
-noise follows the cell and not its place in the scenario file.
+increments in their canonical order (by initial centre, `setup.canonical_order`), so a
+cell's noise follows the cell and not its place in the scenario file.
 
-Cost: each step computes every cell's centre, orientation and rotated template
-once (`state.Frame`) for the forces, the contact depth and the carry; locates all the points
-it samples on the mesh in one call (nodes, force points, centres, wound markers); skips
-pairs of cells whose bounding boxes do not meet (the contact functions would return at
-once for them); and skips work whose result is exactly zero (the carry where v = 0, the
-zero midpoint forces of a cell with P = 0 and no cell contact).  The per-node and per-element
-work is done by compiled kernels in the modules that own it (`cellshape.support.jit`), and the
-field solvers' set-up (assembly, factorisation) is shared by Simulations of the same mesh,
-parameters and dt (`_field_solvers`): a Monte Carlo worker pays it once.
+Cost: each step computes every cell's centre, orientation and rotated template once
+(`state.Frame`); locates all the points it samples on the mesh in one call (`sensing`);
+skips pairs of cells whose bounding boxes do not meet and work whose result is exactly
+zero (the carry where v = 0, the zero midpoint forces of a cell with P = 0 and no cell
+contact).  Compiled kernels in the modules that own them do the per-node and
+per-element work, and the field solvers' set-up (assembly, factorisation) is shared by
+Simulations of the same mesh, parameters and dt (`_field_solvers`).
 """
 from __future__ import annotations
 
@@ -50,20 +48,21 @@ import time as wallclock
 
 import numpy as np
 
-from . import behaviours
+from . import behaviours, health, sensing
 from ..cells import cell as cellmod
 from ..cells import membrane
 from ..cells import step as cell_step
 from ..contact import cellcell as contact, forces
 from ..fields import coupling
-from ..geometry import polygon as geometry, shapes
+from ..geometry import polygon as geometry
 from ..geometry import channel as channelmod
-from ..contact import walls
-from ..fields.mesh import GridMesh, graded_grid, uniform_grid
+from ..fields.mesh import GridMesh
 from ..support.errors import SimulationError  # noqa: F401 (re-exported)
 from ..scenario.schema import Scenario
 from .contacts import CellContacts
-from .state import CellState, Frame
+from .setup import (build_cells, build_channel, build_mechanism, build_mesh,  # noqa: F401
+                    canonical_order, wound_markers)
+from .state import Frame
 from ..support.tolerances import CELL_CONTACT_TOL
 
 log = logging.getLogger(__name__)
@@ -72,60 +71,7 @@ KPA = channelmod.KPA_PER_STRESS_UNIT
 
 
 # ---------------------------------------------------------------------------------------
-# Construction from a scenario
-
-def build_mesh(s: Scenario) -> GridMesh:
-    """The scenario's mesh: uniform, or graded towards a band (given, or along the channel)."""
-    m = s.mesh
-    if m.h_coarse is None:
-        return uniform_grid(s.domain.width, s.domain.height, m.h)
-    x_band, y_band = m.x_band, m.y_band
-    if s.channel is not None and (x_band is None or y_band is None):
-        c = s.channel
-        reach = max(c.max_width, 2 * _largest_cell_radius(s)) + 5.0
-        x_band = x_band or (max(0.0, c.x_start - reach - 5.0), min(s.domain.width, c.x_end + 10.0))
-        half = max(c.max_width / 2, _largest_cell_radius(s)) + 5.0
-        y_band = y_band or (max(0.0, c.y_axis - half), min(s.domain.height, c.y_axis + half))
-    return graded_grid(s.domain.width, s.domain.height, m.h, m.h_coarse,
-                       x_band=x_band, y_band=y_band, ratio=m.ratio)
-
-
-def _largest_cell_radius(s: Scenario) -> float:
-    radii = [float(np.abs(_template(s, i)).max()) for i in range(len(s.cells))]
-    return max(radii, default=0.0)
-
-
-def _template(s: Scenario, i: int) -> np.ndarray:
-    return shapes.from_spec(s.cells[i].shape, s.cell_param(i, "n_nodes"))
-
-
-def build_channel(s: Scenario) -> channelmod.Channel | None:
-    c = s.channel
-    if c is None:
-        return None
-    return channelmod.Channel(x_start=c.x_start, y_axis=c.y_axis, sections=c.sections())
-
-
-def _canonical_order(cells: list[cellmod.Cell]) -> list[int]:
-    """The cells' indices sorted by their initial centre (x, then y; um): the order in
-    which a step draws their random-walk increments, so that a cell's noise follows the
-    cell and not its place in the scenario file (two cells cannot start at one centre)."""
-    centres = [c.nodes.mean(axis=0) for c in cells]
-    return sorted(range(len(cells)), key=lambda i: (float(centres[i][0]), float(centres[i][1])))
-
-
-def _wound_markers(s: Scenario, per_side: int = 40) -> np.ndarray | None:
-    w = s.wound
-    if w is None:
-        return None
-    x0, x1, y0, y1 = w.x - w.width / 2, w.x + w.width / 2, w.y - w.height / 2, w.y + w.height / 2
-    u = np.linspace(0.0, 1.0, per_side, endpoint=False)
-    sides = [np.c_[x0 + u * (x1 - x0), np.full_like(u, y0)],
-             np.c_[np.full_like(u, x1), y0 + u * (y1 - y0)],
-             np.c_[x1 - u * (x1 - x0), np.full_like(u, y1)],
-             np.c_[np.full_like(u, x0), y1 - u * (y1 - y0)]]
-    return np.concatenate(sides)
-
+# Field solvers, shared by Simulations
 
 #: Field solvers at rest, by what defines their operators (the grid lines, the parameters,
 #: dt): assembling and factorising them is ~90 ms of a SNB10 sample's ~0.5 s, and a Monte
@@ -219,170 +165,129 @@ class Simulation:
         self.rates = np.array([src.k for src in s.signal.sources], float)
         self.engulfs = np.array([src.engulf for src in s.signal.sources], bool)
 
-        mot = s.motility
-        if mot.mechanism == "chemotaxis":
-            self.mechanism = cellmod.Chemotaxis(beta_0=mot.beta_0, gamma=s.signal.gamma)
-        else:
-            self.mechanism = cellmod.FixedVelocity(V=mot.V, direction=tuple(mot.direction))
-
-        self.cells: list[cellmod.Cell] = []
-        self.states: list[CellState] = []      # per cell, beside its polygon (state.py)
-        for i, spec in enumerate(s.cells):
-            xhat = _template(s, i)
-            cell = cellmod.Cell.from_template(spec.centre, xhat, spec.angle,
-                                              E_c=s.cell_param(i, "E_c"), nu_c=s.cell_param(i, "nu_c"),
-                                              phenotype=s.cell_param(i, "phenotype"), mu_m=mot.mu_m,
-                                              k_A=s.cell_param(i, "area_stiffness"))
-            self.cells.append(cell)
-            self.states.append(CellState(traction=s.cell_param(i, "traction"),
-                                         phenotype=cell.phenotype, base=cell.xhat.copy(),
-                                         area_initial=cell.area))
+        self.mechanism = build_mechanism(s)
+        self.cells, self.states = build_cells(s)   # per cell: its polygon, its state (state.py)
         self.loads = forces.at_rest(self.cells)   # last step's (`forces.Loads`)
-        self.wound = _wound_markers(s)
+        self.wound = wound_markers(s)
         self.wound_area_initial = float(geometry.area(self.wound)) if self.wound is not None else None
         self.backoffs = 0     # cell-steps that needed a smaller displacement (_move_cells)
         self._touching = s.contact.enabled and len(self.cells) > 1   # cell-cell contact on
-        self.passages = passages
-        if passages is None and self.channel is not None and \
-                s.cell_defaults.softening_per_passage != 1.0:
-            raise ValueError("cell_defaults.softening_per_passage needs the observed passages: "
-                             "Simulation(..., passages=TransitObserver().passages), collected "
-                             "after every step")
+        self.passages = passages    # observed barriers passed, for the passage memory
+        if passages is None and self.channel is not None and s.cell_defaults.softening_per_passage != 1:
+            raise ValueError("cell_defaults.softening_per_passage needs the observed passages "
+                             "(Simulation(..., passages=TransitObserver().passages))")
         self._offsets = np.cumsum([0] + [c.n_nodes for c in self.cells])
-        self._draw_order = _canonical_order(self.cells)
-        self._located: tuple[np.ndarray, coupling.Located] | None = None  # nodes, their location
-
-    # ---------------------------------------------------------------- per-cell views
-    @property
-    def extra(self) -> list[CellState]:
-        """The per-cell states (`states`; the name the run records read)."""
-        return self.states
-
-    @property
-    def wall(self) -> list[walls.WallLoad | None]:
-        """Each cell's wall load of the last step (Eq 7.8); None before it or without walls."""
-        return list(self.loads.wall)
-
-    @property
-    def contact_force(self) -> np.ndarray:
-        """Each cell's total Hertz force from other cells in the last step (kg um/min^2)."""
-        return np.array(self.loads.contact_force, dtype=float)
-
-    @property
-    def penetration(self) -> np.ndarray:
-        """Each cell's largest overlap depth with another cell in the last step (um)."""
-        return np.array(self.loads.penetration, dtype=float)
+        self._draw_order = canonical_order(self.cells)
+        self._sampler = sensing.Sampler(self.mesh)    # the step's point locations
 
     # ---------------------------------------------------------------- the step
     def step(self) -> None:
-        """One step of length dt: the stages of the module docstring, in their order (the
-        wall-clock time of each is added to `timings`, s)."""
+        """One step of length dt: the stages of the module docstring, in their order, each
+        a call into the layer that owns it (the wall-clock time of each is added to
+        `timings`, s)."""
         lap = _Laps(self.timings)
-        grad_c, v_nodes = self._sense()                                    # 1
+        grad_c, v_nodes = self._sense()                                  # 1 sense
         lap("sense")
-        if self._touching:
-            self._move_cells(self._node_steps(grad_c, v_nodes))        # 2, 3
-        else:
-            self._move_alone(grad_c, v_nodes)                                # 2, 3
+        self._move(grad_c, v_nodes)                                      # 2-3 move, contact
         lap("cells_contact")
         frames = self._frames()
-        self._check_nodes(frames)
-        self.loads = loads = self._load(frames)                            # 4
-        gaussian = self.scenario.substrate.point_forces == "gaussian"
-        loc_points, loc_centres, loc_wound = self._locate_step(frames, None if gaussian
-                                                               else loads.points)
+        health.check_centres(frames, self.step_index + 1, self.t + self.dt)
+        self.loads = self._load(frames)                                  # 4 load
+        loc_points, loc_centres, loc_wound = self._locate(frames)
         lap("forces")
-        v = self._solve_substrate(loads.points, loads.forces, loc_points)  # 5
-        if v is not None:
-            self._carry(v, frames, loc_centres, loc_wound)
+        v = self._solve_substrate(self.loads.points, self.loads.forces, loc_points)  # 5 substrate
+        self._carry(v, frames, loc_centres, loc_wound)
         lap("substrate")
-        self._solve_signal(v)                                              # 6
+        self._solve_signal(v)                                            # 6 signal
         lap("signal")
         self.step_index += 1
         self.t = round(self.step_index * self.dt, 12)
-        self._behave(loc_centres)                                          # 7
-        self._check_health()        # 8: the runner observes and records
+        self._behave(loc_centres)                                        # 7 behave
+        health.check_cells(self.cells, self.scenario.domain.width, self.scenario.domain.height,
+                           self.step_index, self.t)     # 8: the runner observes and records
         lap("behaviours")
 
     # ---------------------------------------------------------------- 1-2: sense, node steps
     def _sense(self) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """grad c and the substrate velocity v at every node (concatenated in cell order),
-        or None where not needed (no chemotaxis, no signal, substrate at rest: v = 0 would
-        add exact zeros)."""
-        located = self._node_location()
-        grad_c = v_nodes = None
-        if located is not None and self.signal is not None and isinstance(self.mechanism, cellmod.Chemotaxis):
-            grad_c = self.signal.gradient(located)
-        if located is not None and self.substrate is not None and self.substrate.moving:
-            v_nodes = self.substrate.velocity_at(located)
-        return grad_c, v_nodes
+        """grad c and v at every node, concatenated in cell order (`sensing.sense`)."""
+        return sensing.sense(self._sampler.nodes(self.cells), self.signal, self.substrate,
+                             isinstance(self.mechanism, cellmod.Chemotaxis))
+
+    def _draws(self) -> list[np.ndarray]:
+        """Each cell's random-walk block of this step, drawn in the cells' canonical order."""
+        noise = self.scenario.motility.noise
+        z = [None] * len(self.cells)
+        for i in self._draw_order:
+            z[i] = self.rng.standard_normal((1, 2) if noise == "per_cell"
+                                            else (self.cells[i].n_nodes, 2))
+        return z
+
+    def _per_cell(self, values: np.ndarray | None) -> list:
+        """Per-node values concatenated in cell order, split by cell (None: None each)."""
+        if values is None:
+            return [None] * len(self.cells)
+        if len(self.cells) == 1:
+            return [values]
+        return [values[self._offsets[i]:self._offsets[i + 1]] for i in range(len(self.cells))]
 
     def _node_steps(self, grad_c: np.ndarray | None, v_nodes: np.ndarray | None) -> list[np.ndarray]:
         """Each cell's node step of Eq 7.12 with the walls on its nodes (Eq 7.13-7.14, last
         step's wall forces for the friction), one compiled pass a cell
         (`cell_step.walled_node_step`: `cells.node_step`, then `channel.constrain_step`)."""
-        s, dt, mot, offsets = self.scenario, self.dt, self.scenario.motility, self._offsets
-        z = [None] * len(self.cells)
-        for i in self._draw_order:      # the random-walk blocks, in the cells' canonical order
-            z[i] = self.rng.standard_normal((1, 2) if mot.noise == "per_cell"
-                                            else (self.cells[i].n_nodes, 2))
-        single = len(self.cells) == 1
-        displacements = []
-        for i, cell in enumerate(self.cells):
-            rows = slice(offsets[i], offsets[i + 1])
-            g = None if grad_c is None else (grad_c if single else grad_c[rows])
-            v = None if v_nodes is None else (v_nodes if single else v_nodes[rows])
-            if self.channel is None:
-                dx = cell_step.walled_node_step(cell, self.mechanism, g, v, dt, mot.sigma_rw,
-                                                mot.noise, z[i])
-            else:
-                dx = cell_step.walled_node_step(cell, self.mechanism, g, v, dt, mot.sigma_rw,
-                                                mot.noise, z[i], self.channel,
-                                                self.loads.wall_node_force[i], s.channel.mu_f,
-                                                self.states[i].corner)
-            displacements.append(dx)
-        return displacements
+        dt, mot, ch = self.dt, self.scenario.motility, self.channel
+        z, grads, vs = self._draws(), self._per_cell(grad_c), self._per_cell(v_nodes)
+        if ch is None:
+            return [cell_step.walled_node_step(cell, self.mechanism, grads[i], vs[i], dt,
+                                               mot.sigma_rw, mot.noise, z[i])
+                    for i, cell in enumerate(self.cells)]
+        return [cell_step.walled_node_step(cell, self.mechanism, grads[i], vs[i], dt, mot.sigma_rw,
+                                           mot.noise, z[i], ch, self.loads.wall_node_force[i],
+                                           self.scenario.channel.mu_f, self.states[i].corner)
+                for i, cell in enumerate(self.cells)]
 
-    # ---------------------------------------------------------------- 5-6: the fields
+    def _move(self, grad_c: np.ndarray | None, v_nodes: np.ndarray | None) -> None:
+        """Stages 2-3 (`cells.membrane`): the cells that may touch all at once, else cell
+        by cell in one compiled pass."""
+        if self._touching:
+            self._move_cells(self._node_steps(grad_c, v_nodes))
+        else:
+            self._move_alone(grad_c, v_nodes)
+
     def _move_alone(self, grad_c: np.ndarray | None, v_nodes: np.ndarray | None) -> None:
         """`_node_steps` then `_move_cells` for cells that do not touch (one cell, or the
-        contact off), one compiled pass a cell (`cell_step.step_alone`), with their result."""
-        s, dt, mot, offsets = self.scenario, self.dt, self.scenario.motility, self._offsets
-        z = [None] * len(self.cells)
-        for i in self._draw_order:      # the random-walk blocks, in the cells' canonical order
-            z[i] = self.rng.standard_normal((1, 2) if mot.noise == "per_cell"
-                                            else (self.cells[i].n_nodes, 2))
-        single = len(self.cells) == 1
-        fractions = np.array(self.BACKOFF)
-        moves = []
-        for i, cell in enumerate(self.cells):
-            rows = slice(offsets[i], offsets[i + 1])
-            g = None if grad_c is None else (grad_c if single else grad_c[rows])
-            v = None if v_nodes is None else (v_nodes if single else v_nodes[rows])
-            if self.channel is None:
-                moves.append(cell_step.step_alone(cell, self.mechanism, g, v, dt, mot.sigma_rw,
-                                                  mot.noise, z[i], fractions, self.MAX_TURN))
-            else:
-                moves.append(cell_step.step_alone(cell, self.mechanism, g, v, dt, mot.sigma_rw,
-                                                  mot.noise, z[i], fractions, self.MAX_TURN,
-                                                  self.channel, self.loads.wall_node_force[i],
-                                                  s.channel.mu_f, self.states[i].corner))
-        codes = [m.code for m in moves]
-        if cell_step.DX_NOT_FINITE in codes:    # as _move_cells: no back-off hides it
-            for cell, m in zip(self.cells, moves):
-                cell.nodes = cell.nodes + m.dx
-            return
-        if cell_step.NOT_FINITE in codes:
-            raise ValueError("is_simple: node positions must be finite (got NaN or inf)")
-        for cell, st, m in zip(self.cells, self.states, moves):
-            if m.code == cell_step.KEPT_INVALID:
-                log.warning("step %d: a cell's previous polygon is not valid", self.step_index + 1)
-            if m.code != cell_step.FULL:
-                self.backoffs += 1
-            if not m.kept:
-                cell.nodes = m.x
-                st.corner = m.corner
+        contact off), one compiled pass a cell (`cells.membrane.move_alone`)."""
+        mot, ch = self.scenario.motility, self.channel
+        self._accept(membrane.move_alone(
+            self.cells, self.mechanism, self._per_cell(grad_c), self._per_cell(v_nodes), self.dt,
+            mot.sigma_rw, mot.noise, self._draws(), [st.corner for st in self.states], ch,
+            self.loads.wall_node_force, 0.0 if ch is None else self.scenario.channel.mu_f))
 
+    #: The membrane's back-off fractions and turning-angle limit (`cells.membrane`).
+    BACKOFF = membrane.BACKOFF
+    MAX_TURN = membrane.MAX_TURN
+
+    def _move_cells(self, displacements: list[np.ndarray]) -> None:
+        """Move the cells that may touch by their (wall-constrained) displacements under
+        the membrane's acceptance rule (`cells.membrane.move`, with the contact
+        resolution of `contacts.CellContacts`): every accepted state is valid by
+        construction.  The self-intersection check at output times (`check_polygons`)
+        stays as a safety net."""
+        cells = self.cells
+        contacts = CellContacts(self._offsets, [contact.compliance(c.E_c, c.nu_c) for c in cells])
+        self._accept(membrane.move([c.nodes for c in cells], displacements,
+                                   [st.corner for st in self.states], [c.xhat for c in cells],
+                                   self.channel, contacts))
+
+    def _accept(self, moved: membrane.Moved) -> None:
+        """The cells' new polygons and corner segments (`cells.membrane.Moved`)."""
+        if moved.kept_invalid:
+            log.warning("step %d: a cell's previous polygon is not valid", self.step_index + 1)
+        self.backoffs += moved.backed_off
+        for cell, st, x, corner in zip(self.cells, self.states, moved.nodes, moved.corners):
+            cell.nodes = x
+            st.corner = corner
+
+    # ---------------------------------------------------------------- 5-6: the fields
     def _solve_substrate(self, points: np.ndarray, point_forces: np.ndarray,
                          loc_points: coupling.Located | None) -> np.ndarray | None:
         """The substrate's step (Eq 7.2-7.3) under the cells' point forces; its new nodal
@@ -409,67 +314,16 @@ class Simulation:
             raise SimulationError("the concentration is not finite (NaN/inf)",
                                   self.step_index + 1, round((self.step_index + 1) * self.dt, 12))
 
-    def _locate_step(self, frames: list["Frame"], points: np.ndarray | None):
-        """One point location for all that is sampled on the mesh until the nodes move again:
-        the force points (if given and the substrate is on), the cell centres (carry,
-        differentiation), the wound markers and the nodes themselves (sensing at the start
-        of the next step, see `_node_location`).  Returns (points, centres, wound) as
-        Located (None where absent)."""
-        nodes = np.concatenate([c.nodes for c in self.cells]) if self.cells else np.zeros((0, 2))
-        centres = np.array([f.centre for f in frames]).reshape(-1, 2)
-        with_points = points is not None and self.substrate is not None
-        parts = [nodes, centres] + ([points] if with_points else [])
-        if self.wound is not None:
-            parts.append(self.wound)
-        located = coupling.locate(self.mesh, np.concatenate(parts))
-        where, start = [], 0
-        for q in parts:
-            where.append(located[start:start + len(q)])
-            start += len(q)
-        self._located = (nodes, where[0])
-        return (where[2] if with_points else None, where[1],
-                where[-1] if self.wound is not None else None)
-
-    def _node_location(self) -> coupling.Located | None:
-        """Located nodes of every cell (concatenated in cell order), or None without cells.
-
-        The last step located the nodes it left (in its one `coupling.locate` call); that
-        location is reused while the nodes are unchanged.
-        """
-        cells = self.cells
-        if not cells:
-            return None
-        nodes = cells[0].nodes if len(cells) == 1 else np.concatenate([c.nodes for c in cells])
-        cached = self._located
-        if cached is not None and cached[0].shape == nodes.shape and np.array_equal(cached[0], nodes):
-            return cached[1]
-        return coupling.locate(self.mesh, nodes)
+    def _locate(self, frames: list["Frame"]):
+        """The step's point locations (`sensing.Sampler.locate_step`): (force points, when
+        the substrate is on and takes point loads; centres; wound markers)."""
+        at_points = self.substrate is not None and self.scenario.substrate.point_forces != "gaussian"
+        return self._sampler.locate_step(self.cells, frames,
+                                         self.loads.points if at_points else None, self.wound)
 
     def _boxes(self) -> np.ndarray:
         """Bounding boxes of the cells, (n, 2, 2): [i, 0] = (x_min, y_min), [i, 1] = maxima (um)."""
         return contact.boxes(np.concatenate([c.nodes for c in self.cells]), self._offsets)
-
-    #: The membrane's back-off fractions and turning-angle limit (`cells.membrane`).
-    BACKOFF = membrane.BACKOFF
-    MAX_TURN = membrane.MAX_TURN
-
-    def _move_cells(self, displacements: list[np.ndarray]) -> None:
-        """Move the cells that may touch by their (wall-constrained) displacements under
-        the membrane's acceptance rule (`cells.membrane.move`, with the contact
-        resolution of `contacts.CellContacts`): every accepted state is valid by
-        construction.  The self-intersection check at output times (`check_polygons`)
-        stays as a safety net."""
-        cells = self.cells
-        contacts = CellContacts(self._offsets, [contact.compliance(c.E_c, c.nu_c) for c in cells])
-        moved = membrane.move([c.nodes for c in cells], displacements,
-                              [st.corner for st in self.states], [c.xhat for c in cells],
-                              self.channel, contacts)
-        if moved.kept_invalid:
-            log.warning("step %d: a cell's previous polygon is not valid", self.step_index + 1)
-        self.backoffs += moved.backed_off
-        for cell, st, x, corner in zip(cells, self.states, moved.nodes, moved.corners):
-            cell.nodes = x
-            st.corner = corner
 
     # ---------------------------------------------------------------- forces
     def _frames(self) -> list["Frame"]:
@@ -499,7 +353,7 @@ class Simulation:
         return loads
 
     # ---------------------------------------------------------------- carried by the tissue
-    def _carry(self, v: np.ndarray, frames: list["Frame"], loc_centres: coupling.Located,
+    def _carry(self, v: np.ndarray | None, frames: list["Frame"], loc_centres: coupling.Located,
                loc_wound: coupling.Located | None) -> None:
         """Carry the templates (stretch by sym grad v at the centre) and the wound markers.
 
@@ -507,7 +361,7 @@ class Simulation:
         markers do not move, so those cases are skipped.
         """
         dt = self.dt
-        if not self.substrate.moving:
+        if v is None or not self.substrate.moving:
             return
         if self.cells:
             grads = self.substrate.velocity_gradient_at(loc_centres)
@@ -521,11 +375,13 @@ class Simulation:
 
     # ---------------------------------------------------------------- behaviours
     def _behave(self, loc_centres: coupling.Located | None = None) -> None:
-        """Engulfment, passage memory and differentiation (Eq 7.15) on the state the step
+        """Passage memory (barriers observed passed up to the previous step: this step's is
+        observed after it), engulfment and differentiation (Eq 7.15) on the state the step
         left (`behaviours`)."""
         s = self.scenario
         if self.channel is not None and s.cell_defaults.softening_per_passage != 1.0:
-            self._soften(s.cell_defaults.softening_per_passage)
+            passed = [self.passages(i, self.step_index - 1) for i in range(len(self.cells))]
+            behaviours.soften(self.cells, self.states, passed, s.cell_defaults.softening_per_passage)
         if len(self.sources) and self.engulfs.any():
             behaviours.engulf(self.sources, self.rates, self.engulfs, self.cells,
                               s.signal.engulf_distance, self.t)
@@ -538,42 +394,6 @@ class Simulation:
         behaviours.differentiate(self.cells, self.states, [c.differentiates for c in s.cells], d,
                                  self.signal.sample(loc_centres), self.t)
 
-    def _soften(self, factor: float) -> None:
-        """Passage memory (a hypothesis, `cell_defaults.softening_per_passage`): E_c <-
-        factor E_c once for each barrier whose end the cell's rear has been observed past
-        (`passages`, on the trajectory up to the previous step: this step's is observed
-        after the step)."""
-        for i, cell in enumerate(self.cells):
-            st = self.states[i]
-            passed = self.passages(i, self.step_index - 1)
-            while st.passages < passed:
-                cell.E_c = cell.E_c * factor
-                st.passages += 1
-
-    # ---------------------------------------------------------------- health
-    def _check_nodes(self, frames: list["Frame"]) -> None:
-        """Refuse non-finite node positions before they reach the fields: a NaN or
-        infinite node makes the cell's centre (the node mean) NaN or infinite."""
-        for i, frame in enumerate(frames):
-            x, y = frame.centre
-            if not (math.isfinite(x) and math.isfinite(y)):
-                raise SimulationError("a node position is not finite (NaN/inf)", self.step_index + 1,
-                                      self.t + self.dt, i)
-
-    def _check_health(self) -> None:
-        """Every node finite and in the domain, every polygon of positive area."""
-        W, H = self.scenario.domain.width, self.scenario.domain.height
-        for i, cell in enumerate(self.cells):
-            x0, y0, x1, y1, area, _, _ = geometry.extent(cell.nodes)
-            if not (math.isfinite(x0 + y0) and math.isfinite(x1 + y1)):
-                raise SimulationError("a node position is not finite (NaN/inf)", self.step_index, self.t, i)
-            if x0 < 0 or x1 > W or y0 < 0 or y1 > H:
-                raise SimulationError("a node left the domain", self.step_index, self.t, i)
-            if area <= 0:
-                raise SimulationError("the cell polygon inverted (area <= 0)", self.step_index, self.t, i)
-
     def check_polygons(self) -> None:
-        """Self-intersection check of every cell (shapely; run at output times)."""
-        for i, cell in enumerate(self.cells):
-            if not geometry.is_simple(cell.nodes):
-                raise SimulationError("the cell polygon self-intersects", self.step_index, self.t, i)
+        """Self-intersection check of every cell (run at output times; `health`)."""
+        health.check_polygons(self.cells, self.step_index, self.t)
