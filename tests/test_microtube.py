@@ -25,7 +25,7 @@ import pytest
 from cellshape.geometry import polygon as geometry
 from cellshape.runs import runner
 from cellshape.scenario import schema as scenario
-from cellshape.observation.phases import sections, window_speed
+from cellshape.observation.trends import sections, window_speed
 from cellshape.simulation.loop import build_channel
 
 SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "microtube_snb10.yaml"

@@ -4,7 +4,7 @@ One step of length dt (thesis section 7.2, docs/model.md sections 1-5), data flo
 
 1. sense: sample grad c and the substrate velocity v at every cell node;
 2. move: the node step of Eq 7.12 for every cell (`cells.node_step`; with 3 in one
-   compiled pass a cell, `cell_step`, when no two cells can touch);
+   compiled pass a cell, `membrane.move_alone`, when no two cells can touch);
 3. contact (`cells.membrane.move`): microtube walls on the nodes (`channel.constrain_step`,
    Eq 7.13-7.14, with last step's repelling node forces for the friction) and on the edges
    (`channel.hold_edges`: no edge cuts a wall corner), other cells together on shared flat
@@ -19,7 +19,7 @@ One step of length dt (thesis section 7.2, docs/model.md sections 1-5), data flo
 6. solve the signal (Eq 7.1) with the new v;
 7. behave (`behaviours`): engulfment switches touched sources off; differentiation
    (Eq 7.15);
-8. record every `time.output_every` steps (the runner).
+8. observe and record (the runner: `TransitObserver.collect`, every `time.output_every` steps).
 
 Each cell's state is its polygon (`cells.Cell`) and a `state.CellState` beside it
 (`Simulation.states`); the trajectory and the transit phases are observed from outside
@@ -45,25 +45,25 @@ import dataclasses
 import logging
 import math
 import time as wallclock
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from . import behaviours, health, sensing
-from ..cells import cell as cellmod
-from ..cells import membrane
-from ..cells import step as cell_step
+from ..cells import cell as cellmod, membrane, step as cell_step
 from ..contact import cellcell as contact, forces
 from ..fields import coupling
-from ..geometry import polygon as geometry
-from ..geometry import channel as channelmod
+from ..geometry import channel as channelmod, polygon as geometry
 from ..fields.mesh import GridMesh
 from ..support.errors import SimulationError  # noqa: F401 (re-exported)
-from ..scenario.schema import Scenario
 from .contacts import CellContacts
 from .setup import (build_cells, build_channel, build_mechanism, build_mesh,  # noqa: F401
                     canonical_order, wound_markers)
 from .state import Frame
 from ..support.tolerances import CELL_CONTACT_TOL
+
+if TYPE_CHECKING:
+    from ..scenario.schema import Scenario
 
 log = logging.getLogger(__name__)
 
@@ -122,7 +122,7 @@ class _Laps:
 # ---------------------------------------------------------------------------------------
 
 class Simulation:
-    """A scenario's cells and fields, advanced by `step`; `run` drives it to `t_end`.
+    """A scenario's cells and fields, advanced by `step` (`runs.runner.run` drives it to `t_end`).
 
     Parameters
     ----------

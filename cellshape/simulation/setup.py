@@ -5,14 +5,18 @@ Units: um, min.
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..cells import cell as cellmod
 from ..fields.mesh import GridMesh, graded_grid, uniform_grid
 from ..geometry import channel as channelmod
 from ..geometry import shapes
-from ..scenario.schema import Scenario
 from .state import CellState
+
+if TYPE_CHECKING:
+    from ..scenario.schema import Scenario
 
 __all__ = ["build_cells", "build_channel", "build_mechanism", "build_mesh", "canonical_order",
            "wound_markers"]

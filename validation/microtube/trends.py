@@ -31,7 +31,7 @@ import numpy as np
 
 from cellshape.runs import runner
 from cellshape.scenario import schema as scenario
-from cellshape.observation.phases import sections, window_speed
+from cellshape.observation.trends import sections, window_speed
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT = ROOT / "scenarios" / "microtube_snb10.yaml"
