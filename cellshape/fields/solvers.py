@@ -73,7 +73,7 @@ class FieldSolvers:
 
     signal : ``(mesh, D, kappa, dt) -> SignalSolver``; substrate : ``(substrate) ->
     SubstrateSolver``.  Frozen and hashable: simulations with equal choices share the
-    cached field solvers of :func:`cellshape.simulation.loop._field_solvers`.
+    cached field solvers of :func:`cellshape.simulation.setup.field_solvers`.
     """
 
     signal: Callable | None = None

@@ -95,7 +95,7 @@ def solve_clocks(sim: Simulation) -> list[tuple[int, float]]:
 
 def bench_scenario(s: Scenario, steps: int, seed: int = 1) -> dict:
     """Time `steps` steps of scenario `s` (at most its own length)."""
-    from ..simulation import loop as simulation
+    from ..simulation import setup as simulation
 
     Simulation(s, seed=seed)  # the first one also pays for imports (skfem), once a process
     simulation._SOLVERS.clear()

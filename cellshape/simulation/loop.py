@@ -37,7 +37,7 @@ skips pairs of cells whose bounding boxes do not meet and work whose result is e
 zero (the carry where v = 0, the zero midpoint forces of a cell with P = 0 and no cell
 contact).  Compiled kernels in the modules that own them do the per-node and
 per-element work, and the field solvers' set-up (assembly, factorisation) is shared by
-Simulations of the same mesh, parameters and dt (`_field_solvers`).
+Simulations of the same mesh, parameters and dt (`setup.field_solvers`).
 """
 from __future__ import annotations
 
@@ -54,12 +54,11 @@ from ..cells import cell as cellmod, membrane, step as cell_step
 from ..contact import cellcell as contact, forces
 from ..fields import coupling
 from ..geometry import channel as channelmod, polygon as geometry
-from ..fields.mesh import GridMesh
 from ..fields.solvers import FieldSolvers
 from ..support.errors import SimulationError  # noqa: F401 (re-exported)
 from .contacts import CellContacts
 from .setup import (build_cells, build_channel, build_mechanism, build_mesh,  # noqa: F401
-                    canonical_order, wound_markers)
+                    canonical_order, field_solvers, wound_markers)
 from .state import Frame
 from ..support.tolerances import CELL_CONTACT_TOL
 
@@ -69,44 +68,6 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 KPA = channelmod.KPA_PER_STRESS_UNIT
-
-
-# ---------------------------------------------------------------------------------------
-# Field solvers, shared by Simulations
-
-#: Field solvers at rest, by what defines their operators (the grid lines, the parameters,
-#: dt): assembling and factorising them is ~90 ms of a SNB10 sample's ~0.5 s, and a Monte
-#: Carlo worker runs hundreds of samples on the same mesh.  Each Simulation gets a `fresh`
-#: copy (state at rest, operators shared and never changed in place).
-_SOLVERS: dict[tuple, tuple] = {}
-_SOLVERS_KEPT = 4
-
-
-def _field_solvers(s: Scenario, mesh: GridMesh, solvers: FieldSolvers, signal: bool = True):
-    """(signal, substrate) at rest for scenario s on mesh, built by `solvers` (None where
-    disabled, and the signal None unless `signal`: not built when nothing reads it)."""
-    from ..fields.signal import Signal
-    from ..fields.substrate import Substrate, SubstrateParams
-
-    sg, sb = s.signal, s.substrate
-    with_signal = sg.enabled and signal
-    key = (mesh.xs.tobytes(), mesh.ys.tobytes(), s.time.dt, solvers,
-           (sg.D, sg.kappa_s) if with_signal else None,
-           (sb.E_s, sb.nu_s, sb.mu_1, sb.mu_2, sb.rho, sb.alpha, sb.scheme, sb.rtol)
-           if sb.enabled else None)
-    cached = _SOLVERS.pop(key, None)
-    if cached is None:
-        cached = (
-            Signal(mesh, sg.D, sg.kappa_s, s.time.dt, solver=solvers.signal)
-            if with_signal else None,
-            Substrate(mesh, SubstrateParams(E=sb.E_s, nu=sb.nu_s, mu_1=sb.mu_1, mu_2=sb.mu_2,
-                                            rho=sb.rho, alpha=sb.alpha), s.time.dt,
-                      solver=solvers.substrate, scheme=sb.scheme, rtol=sb.rtol)
-            if sb.enabled else None)
-    _SOLVERS[key] = cached                       # most recently used last
-    while len(_SOLVERS) > _SOLVERS_KEPT:
-        del _SOLVERS[next(iter(_SOLVERS))]
-    return tuple(None if x is None else x.fresh() for x in cached)
 
 
 class _Laps:
@@ -165,7 +126,7 @@ class Simulation:
         self.timings: dict[str, float] = {}
 
         signal_read = fields_read or s.motility.mechanism == "chemotaxis" or s.differentiation.enabled
-        self.signal, self.substrate = _field_solvers(s, self.mesh, solvers or FieldSolvers(),
+        self.signal, self.substrate = field_solvers(s, self.mesh, solvers or FieldSolvers(),
                                                      signal=signal_read)
         self.sources = np.array([[src.x, src.y] for src in s.signal.sources], float).reshape(-1, 2)
         self.rates = np.array([src.k for src in s.signal.sources], float)

@@ -1,5 +1,6 @@
-"""A Simulation's parts built from its scenario: the mesh, the channel, the cells with
-their states, the motility mechanism, the wound markers and the cells' draw order.
+"""A Simulation's parts built from its scenario: the mesh, the field solvers (shared by
+Simulations of the same fields), the channel, the cells with their states, the motility
+mechanism, the wound markers and the cells' draw order.
 
 Units: um, min.
 """
@@ -11,6 +12,7 @@ import numpy as np
 
 from ..cells import cell as cellmod
 from ..fields.mesh import GridMesh, graded_grid, uniform_grid
+from ..fields.solvers import FieldSolvers
 from ..geometry import channel as channelmod
 from ..geometry import shapes
 from .state import CellState
@@ -19,7 +21,7 @@ if TYPE_CHECKING:
     from ..scenario.schema import Scenario
 
 __all__ = ["build_cells", "build_channel", "build_mechanism", "build_mesh", "canonical_order",
-           "wound_markers"]
+           "field_solvers", "wound_markers"]
 
 
 def build_mesh(s: Scenario) -> GridMesh:
@@ -45,6 +47,41 @@ def _largest_cell_radius(s: Scenario) -> float:
 
 def _template(s: Scenario, i: int) -> np.ndarray:
     return shapes.from_spec(s.cells[i].shape, s.cell_param(i, "n_nodes"))
+
+
+#: Field solvers at rest, by what defines their operators (the grid lines, the parameters,
+#: dt): assembling and factorising them is ~90 ms of a SNB10 sample's ~0.5 s, and a Monte
+#: Carlo worker runs hundreds of samples on the same mesh.  Each Simulation gets a `fresh`
+#: copy (state at rest, operators shared and never changed in place).
+_SOLVERS: dict[tuple, tuple] = {}
+_SOLVERS_KEPT = 4
+
+
+def field_solvers(s: Scenario, mesh: GridMesh, solvers: FieldSolvers, signal: bool = True):
+    """(signal, substrate) at rest for scenario s on mesh, built by `solvers` (None where
+    disabled, and the signal None unless `signal`: not built when nothing reads it)."""
+    from ..fields.signal import Signal
+    from ..fields.substrate import Substrate, SubstrateParams
+
+    sg, sb = s.signal, s.substrate
+    with_signal = sg.enabled and signal
+    key = (mesh.xs.tobytes(), mesh.ys.tobytes(), s.time.dt, solvers,
+           (sg.D, sg.kappa_s) if with_signal else None,
+           (sb.E_s, sb.nu_s, sb.mu_1, sb.mu_2, sb.rho, sb.alpha, sb.scheme, sb.rtol)
+           if sb.enabled else None)
+    cached = _SOLVERS.pop(key, None)
+    if cached is None:
+        cached = (
+            Signal(mesh, sg.D, sg.kappa_s, s.time.dt, solver=solvers.signal)
+            if with_signal else None,
+            Substrate(mesh, SubstrateParams(E=sb.E_s, nu=sb.nu_s, mu_1=sb.mu_1, mu_2=sb.mu_2,
+                                            rho=sb.rho, alpha=sb.alpha), s.time.dt,
+                      solver=solvers.substrate, scheme=sb.scheme, rtol=sb.rtol)
+            if sb.enabled else None)
+    _SOLVERS[key] = cached                       # most recently used last
+    while len(_SOLVERS) > _SOLVERS_KEPT:
+        del _SOLVERS[next(iter(_SOLVERS))]
+    return tuple(None if x is None else x.fresh() for x in cached)
 
 
 def build_channel(s: Scenario) -> channelmod.Channel | None:
