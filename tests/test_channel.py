@@ -7,7 +7,8 @@ from hypothesis import given, settings, strategies as st
 from hypothesis.extra import numpy as hnp
 
 from cellshape.geometry.channel import KPA_PER_STRESS_UNIT, Channel, clamp, constrain_step, in_contact, wall_normal
-from cellshape.contact.walls import effective_modulus, wall_forces
+from cellshape.contact.law import effective_modulus
+from cellshape.contact.walls import wall_forces
 
 Y0 = 2.0                       # a non-zero axis catches y_axis bugs
 CH = Channel(x_start=0.0, y_axis=Y0)   # LC [0, 40], SNB [40, 50], LC [50, 90]

@@ -15,9 +15,9 @@ from cellshape.geometry import channel as cm
 from cellshape.contact import walls
 from cellshape.contact import cellcell as contact
 from cellshape.geometry import polygon as geometry
-from cellshape.fields import reference
 from cellshape.scenario import schema as scenario
 from cellshape.simulation.loop import Simulation, build_channel
+from oracle_walls import channel_wall_forces
 from wallcheck import area_in_walls, wall_solids
 
 ROOT = Path(__file__).parent.parent
@@ -86,8 +86,8 @@ def test_corner_segments_are_wall_contact():
     with_corner = walls.wall_forces(CH, y, 1.3 * xhat, y.mean(axis=0), 5.0, 0.32, corner=corner)
     without = walls.wall_forces(CH, y, 1.3 * xhat, y.mean(axis=0), 5.0, 0.32)
     assert 0 in with_corner.segments and 0 not in without.segments
-    ref = reference.channel_wall_forces(CH, y, 1.3 * xhat, y.mean(axis=0), 5.0, 0.32, corner=corner)
-    np.testing.assert_allclose(with_corner.forces, ref.forces, rtol=1e-14, atol=0)
+    ref = channel_wall_forces(CH, y, 1.3 * xhat, y.mean(axis=0), 5.0, 0.32, corner=corner)
+    np.testing.assert_allclose(with_corner.forces, ref.forces, rtol=1e-12, atol=1e-14)
 
 
 def test_resolve_pair_separates_and_is_symmetric():

@@ -24,6 +24,7 @@ Decisions (docs/model.md sections 2-3):
   penetration depth of the two equilibrium shapes placed at the current centres and
   orientations, measured along the line of centres, and 1/E* = (1-nu_i^2)/E_i +
   (1-nu_k^2)/E_k (Eq 7.6).  The total repelling force of cell i is then (pi/4) d E*.
+  The law itself (E*, the compliances, Q) is :mod:`cellshape.contact.law`.
 """
 from __future__ import annotations
 
@@ -32,6 +33,7 @@ import shapely
 
 from ..support.jit import kernel
 from ..support.tolerances import CELL_CONTACT_TOL, OVERLAP_AREA_TOL
+from .law import compliance, effective_modulus as hertz_modulus  # noqa: F401 (the callers' names)
 
 
 def _next(x: np.ndarray) -> np.ndarray:
@@ -149,16 +151,6 @@ def box_pairs(box: np.ndarray, pad: float) -> list[tuple[int, int]]:
     start, index = box_neighbours(box, pad)
     return [(i, int(k)) for i in range(len(start) - 1)
             for k in index[start[i]:start[i + 1]] if i < k]
-
-
-def hertz_modulus(E_1: float, nu_1: float, E_2: float = np.inf, nu_2: float = 0.0) -> float:
-    """E* of Eq 7.6 (kg/(um min^2)) of two bodies; E_2 = inf is a rigid obstacle.
-
-    The same formula as the wall's (`channel.effective_modulus`), which it calls.
-    """
-    from .walls import effective_modulus
-
-    return effective_modulus(E_1, nu_1, E_2, nu_2)
 
 
 def nearest_on_polygon(points: np.ndarray, polygon: np.ndarray, with_segment: bool = False):
@@ -362,11 +354,6 @@ def _depth(cix, ciy, ei, ckx, cky, ek):
 #: CELL_CONTACT_TOL, so both sides count as touching (Eq 7.5-7.7, 7.13).
 INTERFACE_GAP = 1.0e-5
 
-
-
-def compliance(E_c: float, nu_c: float) -> float:
-    """(1 - nu^2) / E_c (um min^2/kg), a cell's share of 1/E* (Eq 7.6)."""
-    return (1.0 - nu_c * nu_c) / E_c
 
 
 def interface(nodes_i: np.ndarray, nodes_k: np.ndarray, c_i: float = 1.0, c_k: float = 1.0):

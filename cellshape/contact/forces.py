@@ -17,14 +17,13 @@ forces add nothing to the load and are left out).  Forces in kg um/min^2, points
 """
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..geometry import channel as channelmod
 
-from . import walls
+from . import law, walls
 from . import cellcell as contact
 from ..support.jit import kernel
 from .cellcell import _contact_mask
@@ -88,9 +87,9 @@ def substrate_load(cells: list["Cell"], states: list["CellState"], frames: list[
             f, le, no = force[rows], length[rows], normal[rows]
             d = contact.penetration_depth(frames[i].centre, frames[i].equilibrium,
                                           frames[k].centre, frames[k].equilibrium)
-            e_star = contact.hertz_modulus(cells[i].E_c, cells[i].nu_c, cells[k].E_c, cells[k].nu_c)
+            e_star = law.effective_modulus(cells[i].E_c, cells[i].nu_c, cells[k].E_c, cells[k].nu_c)
             l_m = float(le[seg].sum())
-            q = math.pi / 4 * d * e_star / l_m                          # Eq 7.7
+            q = law.hertz_q(d, e_star, l_m)                             # Eq 7.7
             f[seg] = -q * no[seg] * le[seg, None]                       # Eq 7.5
             st.contact_force += q * l_m
             st.penetration = max(st.penetration, d)

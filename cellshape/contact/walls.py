@@ -11,25 +11,13 @@ import numpy as np
 from ..scenario import schema as _schema
 from ..support.tolerances import WALL_CONTACT_TOL
 from ..geometry.channel.constraints import _corner_mask
-from ..geometry.channel.kernels import _wall_kernel
 from ..geometry.channel.profile import KPA_PER_STRESS_UNIT, Channel, _points
+from . import law
+from .wall_kernels import _wall_kernel
 
 #: The wall's Poisson ratio when none is given: the scenario schema's ``channel.nu_wall``
 #: (0.49, PDMS); it matters only for a finite E_wall.
 NU_WALL: float = _schema.default(_schema.Channel, "nu_wall")
-
-
-def effective_modulus(E_c: float, nu_c: float, E_wall: float = np.inf,
-                      nu_wall: float = NU_WALL) -> float:
-    """Hertz contact modulus E* (Eq 7.6): 1/E* = (1-nu_c^2)/E_c + (1-nu_w^2)/E_w.
-
-    A rigid wall (E_wall = inf, the default) gives E* = E_c / (1 - nu_c^2).  Moduli in
-    kg/(um min^2); nu_wall (default :data:`NU_WALL`, 0.49, PDMS) matters only for finite E_wall.
-    """
-    compliance = (1.0 - nu_c**2) / E_c
-    if np.isfinite(E_wall):
-        compliance += (1.0 - nu_wall**2) / E_wall
-    return float(1.0 / compliance)
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,8 +85,8 @@ def wall_forces(channel: Channel, nodes, xhat_rot, centre, E_c: float, nu_c: flo
         Q_m = (pi/4) d_j E* / |l_m|,
         d_j = |B(phi) xhat_j| - |x_j - x_c|   (node compression, clipped at 0),
 
-    n_j the inward unit normal, dGamma_j the segment length and E* from
-    :func:`effective_modulus`.  Choices made here (the thesis leaves them open):
+    n_j the inward unit normal, dGamma_j the segment length and E* of Eq 7.6 (E* and Q:
+    :mod:`cellshape.contact.law`).  Choices made here (the thesis leaves them open):
 
     * a segment is in contact when *either* of its end nodes is (so a single touching
       node already transmits force), or when it rests on a wall corner (``corner``, from
@@ -130,9 +118,9 @@ def wall_forces(channel: Channel, nodes, xhat_rot, centre, E_c: float, nu_c: flo
     corner : (N,) bool array, optional
         Segments resting on a wall corner (:func:`hold_edges`); default none.
 
-    One compiled pass over the nodes and segments (:func:`_wall_kernel`), with the
-    arithmetic of the numpy statement :func:`cellshape.fields.reference.channel_wall_forces` (its sums in numpy's
-    pairwise order).
+    One compiled pass over the nodes and segments
+    (:func:`cellshape.contact.wall_kernels._wall_kernel`); the tests compare it with a
+    numpy statement of the same rule (tests/oracle_walls.py).
     """
     x, xh, xc, e_star = wall_inputs(nodes, xhat_rot, centre, E_c, nu_c, E_wall, nu_wall)
     corner = _corner_mask(corner, x.shape[0])
@@ -146,13 +134,14 @@ def wall_forces(channel: Channel, nodes, xhat_rot, centre, E_c: float, nu_c: flo
 
 def wall_inputs(nodes, xhat_rot, centre, E_c, nu_c, E_wall, nu_wall):
     """The checked inputs of a wall-force evaluation, shared by :func:`wall_forces` and its
-    numpy oracle: nodes (N, 2) and B(phi) xhat (N, 2) (um), centre (2,) (um), E* of Eq 7.6."""
+    numpy oracle: nodes (N, 2) and B(phi) xhat (N, 2) (um), centre (2,) (um), E* of Eq 7.6
+    (:func:`cellshape.contact.law.effective_modulus`)."""
     x = _points(nodes)
     xh = _points(xhat_rot)
     if xh.shape != x.shape:
         raise ValueError(f"xhat_rot shape {xh.shape} differs from nodes shape {x.shape}")
     xc = np.asarray(centre, dtype=float).reshape(2)
-    return x, xh, xc, effective_modulus(E_c, nu_c, E_wall, nu_wall)
+    return x, xh, xc, float(law.effective_modulus(E_c, nu_c, E_wall, nu_wall))
 
 
 def _wall_load(segs, points, forces, contact, d, density, lumped, l_lower: float,
@@ -171,5 +160,5 @@ def _wall_load(segs, points, forces, contact, d, density, lumped, l_lower: float
         total_force=total,
         d_max=d_max,
         e_star=e_star,
-        pressure=0.25 * np.pi * d_max * e_star * KPA_PER_STRESS_UNIT,
+        pressure=law.hertz_stress(d_max, e_star) * KPA_PER_STRESS_UNIT,
     )

@@ -82,9 +82,10 @@ about as long with mu_f = 0).
 
 The package by concern: :mod:`~cellshape.geometry.channel.profile` (the width profile
 :class:`Channel` and the point queries on it), :mod:`~cellshape.geometry.channel.constraints` (the
-walls on a step's nodes and edges), :mod:`~cellshape.contact.walls` (the Hertz wall
-forces), :mod:`~cellshape.geometry.channel.kernels` (their compiled loops); the numpy statements
-of the same rules, the tests' oracle, are in :mod:`cellshape.fields.reference`.
+walls on a step's nodes and edges), :mod:`~cellshape.geometry.channel.kernels` (their compiled
+loops).  The Hertz wall forces are in the contact layer (:mod:`cellshape.contact.walls`,
+:mod:`cellshape.contact.wall_kernels`); the numpy statements of the same rules, the tests'
+oracle, are tests/oracle_walls.py.
 
 Units: um, min, kg.  Stress 1 kg/(um min^2) = 277.78 Pa (:data:`KPA_PER_STRESS_UNIT`).
 """

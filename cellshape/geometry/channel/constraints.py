@@ -55,7 +55,7 @@ def constrain_step(channel: Channel, x, dx, forces_mag, mu_f,
         edges may still cut a corner: :func:`hold_edges` takes care of those).
 
     One compiled pass over the nodes (:func:`_constrain_kernel`), with the arithmetic of
-    the numpy statement :func:`cellshape.fields.reference.channel_constrain_step`.
+    the numpy statement ``channel_constrain_step`` of tests/oracle_walls.py.
     """
     x = np.ascontiguousarray(_points(x))
     dx = np.array(dx, dtype=float, order="C")
