@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cellshape.cells import step as cell_step, cell as cellmod
+from cellshape.cells import step as cell_step, cell as cellmod, spring
 from cellshape.geometry import channel as channelmod, polygon as geometry
 from cellshape.scenario import schema as scenario
 from cellshape.simulation.loop import Simulation
@@ -30,12 +30,12 @@ def _reference_move(sim: Simulation, grad_c, v_nodes) -> None:
     n = len(cells)
     z = [None] * n
     for i in sim._draw_order:
-        z[i] = sim.rng.standard_normal((1, 2) if mot.noise == "per_cell" else (cells[i].n_nodes, 2))
+        z[i] = spring.noise_block(sim.rng, mot.noise, cells[i].n_nodes)
     displacements = []
     for i, cell in enumerate(cells):
         rows = slice(offsets[i], offsets[i + 1])
         active = cellmod.active_rate(cell, sim.mechanism, None if grad_c is None else grad_c[rows])
-        dx = cellmod.node_step(cell, dt, active, None if v_nodes is None else v_nodes[rows],
+        dx = spring.node_step(cell, dt, active, None if v_nodes is None else v_nodes[rows],
                                mot.sigma_rw, None, mot.noise, z=z[i])
         if ch is not None:
             st = sim.states[i]
@@ -174,7 +174,7 @@ def test_walled_node_step_is_node_step_then_constrain_step(noise):
         f = np.abs(rng.normal(0.0, 50.0, n))
         corner = rng.random(n) < 0.1
         for vel in (None, v):
-            want = cellmod.node_step(cell, 0.07, cellmod.active_rate(cell, mechanism, g), vel,
+            want = spring.node_step(cell, 0.07, cellmod.active_rate(cell, mechanism, g), vel,
                                      1.0, None, noise, z=z)
             got = cell_step.walled_node_step(cell, mechanism, g, vel, 0.07, 1.0, noise, z)
             assert np.array_equal(got, want)
@@ -183,7 +183,7 @@ def test_walled_node_step_is_node_step_then_constrain_step(noise):
                                              f, 0.03, corner)
             assert np.array_equal(got, want)
         fixed = cellmod.FixedVelocity(V=2.0, direction=(1.0, 0.2))
-        want = cellmod.node_step(cell, 0.07, cellmod.active_rate(cell, fixed), None, 1.0,
+        want = spring.node_step(cell, 0.07, cellmod.active_rate(cell, fixed), None, 1.0,
                                  None, noise, z=z)
         got = cell_step.walled_node_step(cell, fixed, None, None, 0.07, 1.0, noise, z)
         assert np.array_equal(got, want)

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from cellshape.cells import cell as cells
+from cellshape.cells import cell as cells, spring
 from cellshape.geometry import polygon as geometry, shapes
 
 ELLIPSE = shapes.ellipse(6.25, 4.0, 40)
@@ -77,7 +77,7 @@ def test_bad_templates(xhat, match):
 def test_copy_is_independent():
     c = _cell()
     d = c.copy()
-    cells.apply(d, np.ones_like(d.nodes))
+    spring.apply(d, np.ones_like(d.nodes))
     np.testing.assert_allclose(d.centre - c.centre, [1.0, 1.0])
     assert d.area_0 == c.area_0
 
@@ -122,8 +122,8 @@ def test_uniform_gradient_chemotaxis_equals_fixed_velocity():
     ra, rb = np.random.default_rng(5), np.random.default_rng(5)
     for _ in range(50):
         grad = lambda pts: np.broadcast_to(g, pts.shape)  # noqa: E731  a callable field
-        cells.apply(a, cells.node_step(a, dt, cells.active_rate(a, chem, grad), None, 1.0, ra))
-        cells.apply(b, cells.node_step(b, dt, cells.active_rate(b, fixed), None, 1.0, rb))
+        spring.apply(a, spring.node_step(a, dt, cells.active_rate(a, chem, grad), None, 1.0, ra))
+        spring.apply(b, spring.node_step(b, dt, cells.active_rate(b, fixed), None, 1.0, rb))
     np.testing.assert_allclose(a.nodes, b.nodes, rtol=0, atol=1e-12)
 
 
@@ -146,7 +146,7 @@ def test_chemotaxis_forms_a_nose_towards_a_source():
 
     mech = cells.Chemotaxis(beta_0=10.0, gamma=1e-3)
     for _ in range(20):
-        cells.apply(c, cells.node_step(c, 0.05, cells.active_rate(c, mech, grad), None, 0.0, None))
+        spring.apply(c, spring.node_step(c, 0.05, cells.active_rate(c, mech, grad), None, 0.0, None))
     front, rear = c.nodes[:, 0].max() - c.centre[0], c.centre[0] - c.nodes[:, 0].min()
     assert c.centre[0] > 1.0 and front > rear + 0.05
     assert c.csi < c.csi_0
@@ -164,7 +164,7 @@ def test_fixed_velocity_moves_equilibrium_cell_rigidly(xhat, angle):
     x0, offsets0 = c.centre, c.nodes - c.centre
     mech = cells.FixedVelocity(V=V, direction=tuple(3 * e))
     for _ in range(steps):
-        cells.apply(c, cells.node_step(c, dt, cells.active_rate(c, mech), None, 0.0, None))
+        spring.apply(c, spring.node_step(c, dt, cells.active_rate(c, mech), None, 0.0, None))
     expected = V * mu_m * dt * steps * e  # 280 um along e
     np.testing.assert_allclose(c.centre - x0, expected, rtol=1e-12)
     np.testing.assert_allclose(c.nodes - c.centre, offsets0, rtol=0, atol=1e-12)
@@ -174,7 +174,7 @@ def test_fixed_velocity_moves_equilibrium_cell_rigidly(xhat, angle):
 
 def test_rotated_cell_at_rest_stays_put():
     c = _cell(ASTROID, angle=3.9)
-    dx = cells.node_step(c, 0.1, None, None, 0.0, None)
+    dx = spring.node_step(c, 0.1, None, None, 0.0, None)
     np.testing.assert_allclose(dx, 0.0, atol=1e-13)
 
 
@@ -191,7 +191,7 @@ def test_relaxation_factor_is_one_minus_Ec_dt_per_step(xhat, k_dt):
     d0 = c.nodes - target
     steps = 6 if k_dt > 2 else 30
     for n in range(1, steps + 1):
-        cells.apply(c, cells.node_step(c, dt, None, None, 0.0, None))
+        spring.apply(c, spring.node_step(c, dt, None, None, 0.0, None))
         expected = (1 - k_dt) ** n * d0
         np.testing.assert_allclose(c.nodes - target, expected, rtol=0, atol=1e-12 * max(1, abs(1 - k_dt) ** n))
     np.testing.assert_allclose(c.centre, xc, atol=1e-12)
@@ -209,7 +209,7 @@ def test_explicit_relaxation_converges_to_exp_at_first_order():
         target = c.centre + geometry.rotate(c.xhat, c.orientation)
         d0 = np.linalg.norm(c.nodes - target)
         for _ in range(round(t_end / dt)):
-            cells.apply(c, cells.node_step(c, dt, None, None, 0.0, None))
+            spring.apply(c, spring.node_step(c, dt, None, None, 0.0, None))
         ratio = np.linalg.norm(c.nodes - target) / d0
         errors.append(abs(ratio - math.exp(-E_c * t_end)))
     rates = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
@@ -223,7 +223,7 @@ def test_uniform_substrate_velocity_translates_cell():
     off0 = c.nodes - c.centre
     v = np.array([0.5, -0.25])
     for _ in range(100):
-        cells.apply(c, cells.node_step(c, 0.1, None, np.tile(v, (40, 1)), 0.0, None))
+        spring.apply(c, spring.node_step(c, 0.1, None, np.tile(v, (40, 1)), 0.0, None))
     np.testing.assert_allclose(c.centre, np.array([3.0, -2.0]) + 10 * v, atol=1e-12)
     np.testing.assert_allclose(c.nodes - c.centre, off0, atol=1e-12)
 
@@ -244,7 +244,7 @@ def test_rotating_substrate_turns_cell_without_snap_back():
     theta, scale = 0.5, 1.0
     for _ in range(steps):
         field = lambda p: omega * (p - x0) @ J.T  # noqa: E731
-        cells.apply(c, cells.node_step(c, dt, None, field, 0.0, None))
+        spring.apply(c, spring.node_step(c, dt, None, field, 0.0, None))
         alpha, beta = scale + E_c * dt * (1 - scale), scale * omega * dt
         theta, scale = theta + math.atan2(beta, alpha), math.hypot(alpha, beta)
         np.testing.assert_allclose(c.nodes - c.centre, scale * geometry.rotate(c.xhat, theta), atol=1e-12)
@@ -259,7 +259,7 @@ def test_rotating_substrate_turns_cell_without_snap_back():
 def test_springs_never_move_the_centre():
     for seed in range(20):
         c = _deformed(ASTROID, angle=seed * 0.7 - 5, seed=seed, scale=1.5)
-        s = cells.spring_rate(c)
+        s = spring.spring_rate(c)
         assert np.max(np.abs(s)) > 1.0  # strongly deformed
         np.testing.assert_allclose(s.mean(axis=0), 0.0, atol=1e-13)
 
@@ -274,7 +274,7 @@ def _centre_walk(noise, mechanism, sigma, dt, steps, n_seeds, seed=1234):
         for _ in range(steps):
             a = cells.active_rate(c, mechanism)
             drift += a.mean(axis=0) * dt
-            cells.apply(c, cells.node_step(c, dt, a, None, sigma, rng, noise=noise))
+            spring.apply(c, spring.node_step(c, dt, a, None, sigma, rng, noise=noise))
         out[i] = c.centre - x0 - drift
     return out
 
@@ -312,47 +312,47 @@ def test_centre_increment_identity_and_per_cell_drift():
         for _ in range(steps):
             a = cells.active_rate(c, mech)
             drift += a.mean(axis=0) * dt
-            walk += sigma * cells.wiener_increment(replay, dt, c.n_nodes, noise).mean(axis=0)
-            cells.apply(c, cells.node_step(c, dt, a, None, sigma, rng, noise=noise))
+            walk += sigma * spring.wiener_increment(replay, dt, c.n_nodes, noise).mean(axis=0)
+            spring.apply(c, spring.node_step(c, dt, a, None, sigma, rng, noise=noise))
         np.testing.assert_allclose(c.centre - x0, drift + walk, atol=1e-12)
     # per-cell noise translates rigidly: an equilibrium cell keeps factor 1, drift V mu_m t
     c, rng = _cell(ASTROID), np.random.default_rng(3)
     for _ in range(steps):
         drift_rate = cells.active_rate(c, mech)
         np.testing.assert_allclose(drift_rate, np.tile([0.0, 10.0], (40, 1)), atol=1e-11)
-        cells.apply(c, cells.node_step(c, dt, drift_rate, None, sigma, rng))
+        spring.apply(c, spring.node_step(c, dt, drift_rate, None, sigma, rng))
     np.testing.assert_allclose(c.nodes - c.centre, geometry.rotate(c.xhat, 2.5), atol=1e-11)
 
 
 def test_noise_modes_and_reproducibility():
     c = _cell()
-    d1 = cells.node_step(c, 0.1, None, None, 1.0, np.random.default_rng(8))
-    d2 = cells.node_step(c, 0.1, None, None, 1.0, np.random.default_rng(8))
+    d1 = spring.node_step(c, 0.1, None, None, 1.0, np.random.default_rng(8))
+    d2 = spring.node_step(c, 0.1, None, None, 1.0, np.random.default_rng(8))
     np.testing.assert_array_equal(d1, d2)
     np.testing.assert_allclose(d1, np.tile(d1[0], (40, 1)), atol=1e-14)  # per_cell: one shared increment
-    dn = cells.node_step(c, 0.1, None, None, 1.0, np.random.default_rng(8), noise="per_node")
+    dn = spring.node_step(c, 0.1, None, None, 1.0, np.random.default_rng(8), noise="per_node")
     assert len(np.unique(dn[:, 0])) == 40
     np.testing.assert_allclose(dn[0], d1[0])  # same stream: the first draw is the same
     # one block is drawn per call whatever sigma_rw is: the stream position depends only
     # on the number of steps
     r0, r1 = np.random.default_rng(1), np.random.default_rng(1)
-    cells.node_step(c, 0.1, None, None, 0.0, r0)
-    cells.node_step(c, 0.1, None, None, 2.0, r1)
+    spring.node_step(c, 0.1, None, None, 0.0, r0)
+    spring.node_step(c, 0.1, None, None, 2.0, r1)
     assert r0.random() == r1.random()
 
 
 def test_node_step_argument_errors():
     c = _cell()
     with pytest.raises(ValueError, match="rng"):
-        cells.node_step(c, 0.1, None, None, 1.0, None)
+        spring.node_step(c, 0.1, None, None, 1.0, None)
     with pytest.raises(ValueError, match="noise"):
-        cells.node_step(c, 0.1, None, None, 1.0, np.random.default_rng(), noise="per_edge")
+        spring.node_step(c, 0.1, None, None, 1.0, np.random.default_rng(), noise="per_edge")
     with pytest.raises(ValueError, match="dt"):
-        cells.node_step(c, 0.0, None, None, 0.0, None)
+        spring.node_step(c, 0.0, None, None, 0.0, None)
     with pytest.raises(ValueError, match="substrate_velocity"):
-        cells.node_step(c, 0.1, None, np.zeros((39, 2)), 0.0, None)
+        spring.node_step(c, 0.1, None, np.zeros((39, 2)), 0.0, None)
     with pytest.raises(ValueError, match="dx"):
-        cells.apply(c, np.zeros((39, 2)))
+        spring.apply(c, np.zeros((39, 2)))
 
 
 # ------------------------------------------------------------------ template in the tissue
@@ -369,7 +369,7 @@ def test_carry_template_isotropic_contraction_scales_area():
     assert c.csi_0 == pytest.approx(csi0, rel=1e-12)
     # the cell then relaxes onto its smaller equilibrium: recovered shape, not area
     for _ in range(100):
-        cells.apply(c, cells.node_step(c, 0.1, None, None, 0.0, None))
+        spring.apply(c, spring.node_step(c, 0.1, None, None, 0.0, None))
     assert c.area == pytest.approx(c.area_0, rel=1e-9) and c.area < 0.8 * a0
     assert c.csi == pytest.approx(csi0, rel=1e-9)
 

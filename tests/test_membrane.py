@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
-from cellshape.cells import cell as cellmod
+from cellshape.cells import cell as cellmod, spring
 from cellshape.geometry import channel as cm
 from cellshape.contact import walls
 from cellshape.contact import cellcell as contact
@@ -169,14 +169,14 @@ def test_area_stiffness_keeps_area_and_centre():
     x = circle((10, 10), 5.0)
     cell = cellmod.Cell.from_template((10, 10), x - 10, k_A=50.0, E_c=5.0)
     cell.nodes = 10 + 0.8 * (x - 10)          # squeezed to 64% of its area
-    dx = cellmod.node_step(cell, 0.1, None, None, 0.0, None)
+    dx = spring.node_step(cell, 0.1, None, None, 0.0, None)
     plain = cellmod.Cell.from_template((10, 10), x - 10, E_c=5.0)
     plain.nodes = cell.nodes
-    dx0 = cellmod.node_step(plain, 0.1, None, None, 0.0, None)
+    dx0 = spring.node_step(plain, 0.1, None, None, 0.0, None)
     a1 = geometry.area(cell.nodes + dx)
     assert abs(a1 - cell.area_0) < 0.2 * abs(geometry.area(cell.nodes + dx0) - cell.area_0)
     np.testing.assert_allclose((dx - dx0).sum(axis=0), 0.0, atol=1e-12)   # no net motion
     for k_A in (1e3, 1e6):                    # linearly implicit: stable for any k_A
         cell.k_A = k_A
-        y = cell.nodes + cellmod.node_step(cell, 0.1, None, None, 0.0, None)
+        y = cell.nodes + spring.node_step(cell, 0.1, None, None, 0.0, None)
         assert 0.95 * cell.area_0 < geometry.area(y) < 1.05 * cell.area_0

@@ -78,13 +78,33 @@ def active_chemotaxis(grad_c, beta, gamma):
     -------
     ndarray, shape (..., 2)
         a_j (um/min); |a_j| < beta, tending to beta where |grad c| >> gamma.
+
+    Row by row the compiled per-node formula :func:`_chemotaxis`, which the node step's
+    :class:`Chemotaxis` (and the membrane step of :mod:`cellshape.cells.step`) calls too.
     """
     if not gamma > 0.0:
         raise ValueError(f"gamma must be a small positive constant; got {gamma!r}")
     g = np.asarray(grad_c, dtype=float)
     if g.shape[-1:] != (2,):
         raise ValueError(f"grad_c must have shape (..., 2); got {g.shape}")
-    return beta * g / (np.linalg.norm(g, axis=-1, keepdims=True) + gamma)
+    rows = np.ascontiguousarray(g.reshape(-1, 2))
+    out = np.empty_like(rows)
+    _chemotaxis_rows(rows, float(beta), float(gamma), out)
+    return out.reshape(g.shape)
+
+
+@kernel(inline=True)
+def _chemotaxis(gx, gy, beta, gamma):
+    """a = beta g / (|g| + gamma) at one node (Eq 7.12): (a_x, a_y) of g = (gx, gy)."""
+    scale = beta / (math.sqrt(gx ** 2 + gy ** 2) + gamma)
+    return gx * scale, gy * scale
+
+
+@kernel
+def _chemotaxis_rows(g, beta, gamma, out):
+    """out_j = :func:`_chemotaxis` of row g_j (g, out (M, 2))."""
+    for j in range(g.shape[0]):
+        out[j, 0], out[j, 1] = _chemotaxis(g[j, 0], g[j, 1], beta, gamma)
 
 
 def active_velocity(V, mu_m, factor, direction) -> np.ndarray:
@@ -168,16 +188,14 @@ class Chemotaxis:
 
 @kernel
 def _chemotaxis_rate(x, g, beta_mu, csi_0, area_0, gamma, out):
-    """out_j = beta g_j / (|g_j| + gamma), beta = beta_0 mu_m (CSI/CSI_0 + A/A_0)/2 with the
-    area and CSI of the polygon x (as :func:`mobility` and :func:`active_chemotaxis`)."""
+    """out_j = beta g_j / (|g_j| + gamma) (:func:`_chemotaxis`), beta = beta_0 mu_m
+    (CSI/CSI_0 + A/A_0)/2 with the area and CSI of the polygon x (as :func:`mobility`)."""
     n = x.shape[0]
     a, p = _area_perimeter(x)
     csi = 4.0 * math.pi * a / p ** 2
     beta = beta_mu * (0.5 * (csi / csi_0 + a / area_0))
     for j in range(n):
-        scale = beta / (math.sqrt(g[j, 0] ** 2 + g[j, 1] ** 2) + gamma)
-        out[j, 0] = g[j, 0] * scale
-        out[j, 1] = g[j, 1] * scale
+        out[j, 0], out[j, 1] = _chemotaxis(g[j, 0], g[j, 1], beta, gamma)
 
 
 @dataclass(frozen=True)

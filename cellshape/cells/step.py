@@ -3,7 +3,7 @@ then each proposal's placement and acceptance checks (the time loop's `_move_cel
 
 - :func:`walled_node_step`: the active rate (chemotaxis in the same pass, any other
   mechanism through its ``rate``), the Euler-Maruyama step of Eq 7.12
-  (:func:`cells.node_step`) and the walls on the nodes, Eq 7.13-7.14
+  (:func:`cells.spring.node_step`) and the walls on the nodes, Eq 7.13-7.14
   (:func:`channel.constrain_step`), in one call.
 - :func:`propose`: x + f dx (f the back-off fraction of each node), clamped to the channel
   when backed off (:func:`channel.clamp`) and with the edges held off the wall corners
@@ -29,10 +29,12 @@ from typing import NamedTuple
 import numpy as np
 
 from ..support.jit import kernel
-from .cell import Cell, _area_step, _euler_step
+from .cell import Cell
+from .spring import _area_step, _euler_step
 from ..geometry.channel import Channel
 from ..geometry.channel.kernels import _clamp_node, _constrain_kernel, _edges_clear_kernel, _hold_edges_kernel
-from ..geometry.polygon import _extent, _ring_simple, _sharpened
+from ..geometry.intersections import _ring_simple
+from ..geometry.polygon import _extent, _sharpened
 from .motility import Chemotaxis, _chemotaxis_rate, _sample, active_rate
 from ..support.tolerances import WALL_CLEAR_TOL, WALL_CONTACT_TOL
 

@@ -1,3 +1,4 @@
-"""Layer 4, contact and walls: cell-cell contact and Hertz repulsion (`cellcell`), the
-walls' Hertz loads (`walls`) and the point forces on the substrate (`forces`).
+"""Layer 4, contact and walls: the Hertz contact law (`law`: E*, compliance, Q), cell-cell
+contact and Hertz repulsion (`cellcell`), the walls' Hertz loads (`walls`, compiled pass
+`wall_kernels`) and the point forces on the substrate (`forces`).
 """
