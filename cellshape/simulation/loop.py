@@ -49,7 +49,7 @@ import time as wallclock
 import numpy as np
 
 from . import behaviours
-from ..cells import cell as cellmod
+from ..cells import cell as cellmod, spring
 from ..cells import step as cell_step
 from ..contact import cellcell as contact, forces
 from ..fields import coupling
@@ -314,8 +314,7 @@ class Simulation:
         s, dt, mot, offsets = self.scenario, self.dt, self.scenario.motility, self._offsets
         z = [None] * len(self.cells)
         for i in self._draw_order:      # the random-walk blocks, in the cells' canonical order
-            z[i] = self.rng.standard_normal((1, 2) if mot.noise == "per_cell"
-                                            else (self.cells[i].n_nodes, 2))
+            z[i] = spring.noise_block(self.rng, mot.noise, self.cells[i].n_nodes)
         single = len(self.cells) == 1
         displacements = []
         for i, cell in enumerate(self.cells):
@@ -340,8 +339,7 @@ class Simulation:
         s, dt, mot, offsets = self.scenario, self.dt, self.scenario.motility, self._offsets
         z = [None] * len(self.cells)
         for i in self._draw_order:      # the random-walk blocks, in the cells' canonical order
-            z[i] = self.rng.standard_normal((1, 2) if mot.noise == "per_cell"
-                                            else (self.cells[i].n_nodes, 2))
+            z[i] = spring.noise_block(self.rng, mot.noise, self.cells[i].n_nodes)
         single = len(self.cells) == 1
         fractions = np.array(self.BACKOFF)
         moves = []
