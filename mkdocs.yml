@@ -82,6 +82,7 @@ nav:
       - Figures: decisions/figures.md
       - The fused cell step: decisions/cell-step.md
       - Forces and contact of many cells: decisions/forces_contact_many_cells.md
+      - Wall friction: decisions/wall-friction.md
       - Calibration: decisions/calibration.md
   - Performance: performance.md
   - Run directory: run-directory.md

@@ -217,8 +217,7 @@ class FixedVelocity:
         """Active rate (um/min), shape (N, 2), identical rows; ``grad_c`` is ignored.
 
         :func:`active_velocity`'s arithmetic with the direction normalised once (its
-        ``e / norm``, `_unit`) and the rows filled in place of np.tile: ~5-7.5 us a call
-        against ~11 us (timeit, 40 nodes; ~3 us of it the shape factor).
+        ``e / norm``, `_unit`) and the rows filled in place of np.tile.
         """
         e, norm = self._unit
         out = np.empty((cell.n_nodes, 2))

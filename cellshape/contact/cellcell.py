@@ -11,11 +11,8 @@ Decisions (docs/model.md sections 2-3):
   lose exactly their motion into the other cell, which is Eq 7.13 with n_ob = -u; where
   one pushes harder the interface moves.  Both cells are treated alike from the same
   input (Jacobi), so the result does not depend on the cells' order in the file.  The
-  caller (`Simulation._move_cells`) checks the result and backs off what still overlaps.
-  This replaces the earlier rule (Eq 7.13 normal removal against the other cell's
-  current polygon, then the cells moved one after the other, each stopping where its
-  nodes' paths met the other's boundary), which was order-dependent and left an
-  interface of interlocking notches (turning angles -153..180 deg).
+  caller (`Simulation._move_cells`) checks the result and backs off what still overlaps
+  (the rule this replaced and its measurements: docs/decisions/model.md, "Contact").
 - A boundary segment of cell i is *in contact* with cell k when one of its end nodes lies
   within `CELL_CONTACT_TOL` of cell k's polygon (the interface leaves the two cells'
   nodes 2 `INTERFACE_GAP` apart, far below it).

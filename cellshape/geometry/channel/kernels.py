@@ -248,9 +248,8 @@ def _hold_edges_kernel(x, corner, y_axis, tol, edges, half_pad, half_end, max_sw
     The sweeps stop at the first one that moves no node by a bit: a cut left by
     rounding (delta ~1e-15 um) moves its node by less than an ulp, and every later
     sweep would repeat that sweep exactly (same x, same corner marks) up to
-    ``max_sweeps``.  In a SNB10 transit 195 of 600 calls did so, ~65 us of ~69 us a
-    call on a 2-core machine; stopping there gives the same x and corner.  The
-    final check (no cut deeper than WALL_CLEAR_TOL) is read off the corner scan's pass.
+    ``max_sweeps``; stopping there gives the same x and corner (the saving measured:
+    docs/decisions/wall-friction.md, "Costs").  The final check (no cut deeper than WALL_CLEAR_TOL) is read off the corner scan's pass.
     """
     n = x.shape[0]
     for sweep in range(max_sweeps):
