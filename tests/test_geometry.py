@@ -284,10 +284,15 @@ def convex_polygons(draw):
 
 @st.composite
 def star_polygons(draw):
-    """A random star-shaped (generally non-convex) CCW polygon about a random centre."""
+    """A random star-shaped (generally non-convex) CCW polygon about a random centre.
+
+    Consecutive nodes are less than pi apart in angle about the centre (jitter <= 0.2 of
+    the 2 pi / k spacing for a triangle, 0.4 otherwise), so every triangle (centre, x_j,
+    x_{j+1}) is counter-clockwise and the polygon is star-shaped about the centre."""
     k = draw(st.integers(3, 40))
     radii = np.array(draw(st.lists(st.floats(0.5, 20), min_size=k, max_size=k)))
-    jitter = np.array(draw(st.lists(st.floats(-0.4, 0.4), min_size=k, max_size=k)))
+    bound = 0.2 if k == 3 else 0.4
+    jitter = np.array(draw(st.lists(st.floats(-bound, bound), min_size=k, max_size=k)))
     t = 2 * np.pi * (np.arange(k) + jitter) / k
     c = np.array([draw(coords), draw(coords)])
     return c + radii[:, None] * np.column_stack([np.cos(t), np.sin(t)])
