@@ -9,7 +9,8 @@ scale) on random and realistic cells in the SNB10 device, a periodic device and 
 profile: in the reservoir, straddling the mouth and the exit, pressed on both walls of the
 barrier, with nodes exactly on section boundaries and exactly at the contact threshold
 ``|y - y_axis| = w/2 - tol``, clockwise, with zero-length segments, N > 128 (numpy's
-pairwise summation splits there), scalar and per-node ``mu_f`` and ``forces_mag``.
+pairwise summation in the oracle splits there, the kernels sum in node order), scalar
+and per-node ``mu_f`` and ``forces_mag``.
 """
 import dataclasses
 
@@ -227,7 +228,7 @@ def test_a_driven_cell_through_each_device_step_by_step():
 
 def test_kernels_match_the_references_on_cells_of_40_and_200_nodes():
     """The kernels against the oracles at 1e-12 on cells of 40 and 200 nodes (above 128,
-    where numpy's pairwise summation splits a sum)."""
+    where numpy's pairwise summation in the oracle splits a sum)."""
     rng = np.random.default_rng(6)
     for name, ch in CHANNELS.items():
         for i in range(40):
@@ -238,9 +239,6 @@ def test_kernels_match_the_references_on_cells_of_40_and_200_nodes():
             assert_close(cm.constrain_step(ch, nodes, dx, ref.node_force, 0.03),
                          channel_constrain_step(ch, nodes, dx, ref.node_force, 0.03),
                          f"{name} #{i} constrain_step")
-    for n in [0, 1, 7, 8, 9, 127, 128, 129, 257, 1000, 4099]:
-        a = rng.standard_normal(n) * 10.0 ** rng.uniform(-6, 6, n)
-        assert kernels._sum(a, n) == np.sum(a)
 
 
 # --------------------------------------------------------------------- arguments

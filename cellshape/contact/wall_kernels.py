@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.channel.kernels import _half_width_at, _maximum, _sum
+from ..geometry.channel.kernels import _half_width_at, _maximum
 from ..support.jit import kernel
 from .law import hertz_q
 
@@ -17,7 +17,8 @@ from .law import hertz_q
 @kernel
 def _wall_kernel(x, xhat_rot, xc0, xc1, e_star, y_axis, tol, edges, half_pad, half_end,
                  corner):
-    """:func:`cellshape.contact.walls.wall_forces` in three passes over the N nodes/segments.
+    """:func:`cellshape.contact.walls.wall_forces` in three passes over the N nodes/segments
+    (sums in node order).
 
     Returns (segments, points, forces, node_contact, compression, node_force,
     node_force_lumped, l_lower, l_upper, total_force, d_max), as in :class:`WallLoad`.
@@ -28,9 +29,9 @@ def _wall_kernel(x, xhat_rot, xc0, xc1, e_star, y_axis, tol, edges, half_pad, ha
     seg_len = np.empty(n)
     seg_contact = np.empty(n, dtype=np.bool_)
     upper = np.empty(n, dtype=np.bool_)
-    buf = np.empty(n)
     d_max = 0.0
     touching = False
+    area2 = 0.0
     for j in range(n):             # nodes: compression, contact, d_max; area terms
         k = j + 1 if j + 1 < n else 0
         a = np.sqrt(xhat_rot[j, 0] * xhat_rot[j, 0] + xhat_rot[j, 1] * xhat_rot[j, 1])
@@ -42,9 +43,11 @@ def _wall_kernel(x, xhat_rot, xc0, xc1, e_star, y_axis, tol, edges, half_pad, ha
         if c:
             d_max = _maximum(d_max, d[j]) if touching else d[j]
             touching = True
-        buf[j] = x[j, 0] * x[k, 1] - x[k, 0] * x[j, 1]
-    orient = 1.0 if 0.5 * _sum(buf, n) >= 0.0 else -1.0
+        area2 += x[j, 0] * x[k, 1] - x[k, 0] * x[j, 1]
+    orient = 1.0 if 0.5 * area2 >= 0.0 else -1.0
     m = 0
+    l_lower = 0.0                  # |l_m| of each wall
+    l_upper = 0.0
     for j in range(n):             # segments j -> j+1: length, contact, side
         k = j + 1 if j + 1 < n else 0
         tx = x[k, 0] - x[j, 0]
@@ -54,24 +57,17 @@ def _wall_kernel(x, xhat_rot, xc0, xc1, e_star, y_axis, tol, edges, half_pad, ha
         upper[j] = 0.5 * (x[j, 1] + x[k, 1]) >= y_axis
         if seg_contact[j]:
             m += 1
-    nb = 0                         # |l_m| of each wall: np.sum over the compacted lengths
-    for j in range(n):
-        if seg_contact[j] and not upper[j]:
-            buf[nb] = seg_len[j]
-            nb += 1
-    l_lower = _sum(buf, nb)
-    nb = 0
-    for j in range(n):
-        if seg_contact[j] and upper[j]:
-            buf[nb] = seg_len[j]
-            nb += 1
-    l_upper = _sum(buf, nb)
+            if upper[j]:
+                l_upper += seg_len[j]
+            else:
+                l_lower += seg_len[j]
     q = np.empty(n)
     mag = np.empty(n)
     segs = np.empty(m, dtype=np.int64)
     points = np.empty((m, 2))
     forces = np.empty((m, 2))
     i = 0
+    total = 0.0
     for j in range(n):             # Q_m (Eq 7.7), |force| and the contact segments' forces
         k = j + 1 if j + 1 < n else 0
         l_side = l_upper if upper[j] else l_lower
@@ -80,6 +76,7 @@ def _wall_kernel(x, xhat_rot, xc0, xc1, e_star, y_axis, tol, edges, half_pad, ha
         else:
             q[j] = 0.0
         mag[j] = q[j] * seg_len[j]
+        total += mag[j]
         if seg_contact[j]:
             segs[i] = j
             points[i, 0] = 0.5 * (x[j, 0] + x[k, 0])
@@ -94,7 +91,6 @@ def _wall_kernel(x, xhat_rot, xc0, xc1, e_star, y_axis, tol, edges, half_pad, ha
             forces[i, 0] = -mag[j] * nx                                          # Eq 7.8
             forces[i, 1] = -mag[j] * ny
             i += 1
-    total = _sum(mag, n)
     density = np.empty(n)
     lumped = np.empty(n)
     for j in range(n):             # node j shares segments j-1 and j

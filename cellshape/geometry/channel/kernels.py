@@ -2,12 +2,10 @@
 
 The point queries on the width profile, the walls on a step's nodes and the edges held
 off the corners; the walls' Hertz loads are :mod:`cellshape.contact.wall_kernels`.
-Plain loops with the arithmetic of the numpy statements in tests/oracle_walls.py, operation for operation
-(numba does not contract a*b + c into an FMA without fastmath), so the results agree
-bit for bit (tests/test_channel_kernels.py).  ``_maximum``/``_minimum`` are
-np.maximum/np.minimum (NaN propagates; of two equal values the second is returned) and
-``_sum`` is np.sum's pairwise summation, so even the sign of a near-zero polygon area
-(the orientation) and the sums |l_m| and the total force are numpy's.
+Plain loops (numba does not contract a*b + c into an FMA without fastmath); the tests
+compare them with the numpy statements of tests/oracle_walls.py at 1e-12
+(tests/test_channel_kernels.py).  ``_maximum``/``_minimum`` are np.maximum/np.minimum
+(NaN propagates; of two equal values the second is returned).
 """
 from __future__ import annotations
 
@@ -25,82 +23,6 @@ def _maximum(a, b):
 @kernel(inline=True)
 def _minimum(a, b):
     return a if (a < b or a != a) else b
-
-
-@kernel(inline=True)
-def _pairwise_block(a, lo, n):
-    # numpy's pairwise_sum on a[lo:lo + n], n <= 128: < 8 terms in order, else 8
-    # interleaved partial sums combined as ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    # and then the remainder in order
-    if n < 8:
-        res = 0.0
-        for i in range(lo, lo + n):
-            res += a[i]
-        return res
-    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-    i = 8
-    stop = n - n % 8
-    while i < stop:
-        k = lo + i
-        r0 += a[k]
-        r1 += a[k + 1]
-        r2 += a[k + 2]
-        r3 += a[k + 3]
-        r4 += a[k + 4]
-        r5 += a[k + 5]
-        r6 += a[k + 6]
-        r7 += a[k + 7]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < n:
-        res += a[lo + i]
-        i += 1
-    return res
-
-
-@kernel
-def _sum(a, n):
-    """np.sum(a[:n]) bit for bit: numpy's pairwise summation (runs longer than 128 split
-    at a multiple of 8 near the half, recursively), added to the identity 0.0.
-
-    The recursion is unrolled onto an explicit stack: numba's on-disk cache crashes on
-    recursive functions (numba issue #6061).
-    """
-    if n <= 128:
-        return 0.0 + _pairwise_block(a, 0, n)
-    los = np.empty(256, dtype=np.int64)     # pending runs (lo, length, children pushed?)
-    lens = np.empty(256, dtype=np.int64)
-    split = np.empty(256, dtype=np.bool_)
-    vals = np.empty(256)                    # sums of finished runs, left below right
-    top = 0
-    nv = 0
-    los[0] = 0
-    lens[0] = n
-    split[0] = False
-    while top >= 0:
-        lo = los[top]
-        m = lens[top]
-        if m <= 128:
-            vals[nv] = _pairwise_block(a, lo, m)
-            nv += 1
-            top -= 1
-        elif split[top]:                    # both halves done: left + right
-            vals[nv - 2] = vals[nv - 2] + vals[nv - 1]
-            nv -= 1
-            top -= 1
-        else:
-            h = m // 2
-            h -= h % 8
-            split[top] = True
-            los[top + 1] = lo + h           # right half, done second
-            lens[top + 1] = m - h
-            split[top + 1] = False
-            los[top + 2] = lo               # left half, done first
-            lens[top + 2] = h
-            split[top + 2] = False
-            top += 2
-    return 0.0 + vals[0]
 
 
 @kernel(inline=True)
