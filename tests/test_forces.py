@@ -9,7 +9,7 @@ import numpy as np
 from cellshape.geometry import channel as channelmod
 
 from cellshape.contact import walls
-from cellshape.contact import cellcell as contact, forces
+from cellshape.contact import cellcell as contact, forces, law
 from cellshape.geometry import polygon as geometry
 from cellshape.scenario import schema as scenario
 from cellshape.simulation.loop import Simulation
@@ -63,7 +63,7 @@ def oracle_load(cells, states, frames, near, channel=None, E_wall=np.inf,
             for k, seg in touching:
                 d = contact.penetration_depth(frames[i].centre, frames[i].equilibrium,
                                               frames[k].centre, frames[k].equilibrium)
-                e_star = contact.hertz_modulus(cell.E_c, cell.nu_c, cells[k].E_c, cells[k].nu_c)
+                e_star = law.effective_modulus(cell.E_c, cell.nu_c, cells[k].E_c, cells[k].nu_c)
                 l_m = float(length[seg].sum())
                 q = math.pi / 4 * d * e_star / l_m
                 force[seg] = -q * normal[seg] * length[seg, None]

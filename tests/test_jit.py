@@ -43,4 +43,5 @@ def test_warm_up_loads_the_kernels_of_every_step():
                  "substrate.solver._orthogonalise", "substrate.solver._add_combination",
                  "signal._grid_step_load", "coupling._locate",
                  "coupling._interpolate", "coupling._point_load", "coupling._recovered_at"):
+        name = "fields." + name
         assert after[name], f"{name} was not used by the steps"

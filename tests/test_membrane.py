@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 import yaml
 
-from cellshape.cells import cell as cellmod
+from cellshape.cells import cell as cellmod, spring
 from cellshape.geometry import channel as cm
 from cellshape.contact import walls
 from cellshape.contact import cellcell as contact
 from cellshape.geometry import polygon as geometry
-from cellshape.fields import reference
 from cellshape.scenario import schema as scenario
 from cellshape.observation.transit import TransitObserver
 from cellshape.simulation.loop import Simulation, build_channel
+from oracle_walls import channel_wall_forces
 from wallcheck import area_in_walls, wall_solids
 
 ROOT = Path(__file__).parent.parent
@@ -87,8 +87,8 @@ def test_corner_segments_are_wall_contact():
     with_corner = walls.wall_forces(CH, y, 1.3 * xhat, y.mean(axis=0), 5.0, 0.32, corner=corner)
     without = walls.wall_forces(CH, y, 1.3 * xhat, y.mean(axis=0), 5.0, 0.32)
     assert 0 in with_corner.segments and 0 not in without.segments
-    ref = reference.channel_wall_forces(CH, y, 1.3 * xhat, y.mean(axis=0), 5.0, 0.32, corner=corner)
-    np.testing.assert_allclose(with_corner.forces, ref.forces, rtol=1e-14, atol=0)
+    ref = channel_wall_forces(CH, y, 1.3 * xhat, y.mean(axis=0), 5.0, 0.32, corner=corner)
+    np.testing.assert_allclose(with_corner.forces, ref.forces, rtol=1e-12, atol=1e-14)
 
 
 def test_resolve_pair_separates_and_is_symmetric():
@@ -174,14 +174,14 @@ def test_area_stiffness_keeps_area_and_centre():
     x = circle((10, 10), 5.0)
     cell = cellmod.Cell.from_template((10, 10), x - 10, k_A=50.0, E_c=5.0)
     cell.nodes = 10 + 0.8 * (x - 10)          # squeezed to 64% of its area
-    dx = cellmod.node_step(cell, 0.1, None, None, 0.0, None)
+    dx = spring.node_step(cell, 0.1, None, None, 0.0, None)
     plain = cellmod.Cell.from_template((10, 10), x - 10, E_c=5.0)
     plain.nodes = cell.nodes
-    dx0 = cellmod.node_step(plain, 0.1, None, None, 0.0, None)
+    dx0 = spring.node_step(plain, 0.1, None, None, 0.0, None)
     a1 = geometry.area(cell.nodes + dx)
     assert abs(a1 - cell.area_0) < 0.2 * abs(geometry.area(cell.nodes + dx0) - cell.area_0)
     np.testing.assert_allclose((dx - dx0).sum(axis=0), 0.0, atol=1e-12)   # no net motion
     for k_A in (1e3, 1e6):                    # linearly implicit: stable for any k_A
         cell.k_A = k_A
-        y = cell.nodes + cellmod.node_step(cell, 0.1, None, None, 0.0, None)
+        y = cell.nodes + spring.node_step(cell, 0.1, None, None, 0.0, None)
         assert 0.95 * cell.area_0 < geometry.area(y) < 1.05 * cell.area_0

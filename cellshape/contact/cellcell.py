@@ -11,11 +11,8 @@ Decisions (docs/model.md sections 2-3):
   lose exactly their motion into the other cell, which is Eq 7.13 with n_ob = -u; where
   one pushes harder the interface moves.  Both cells are treated alike from the same
   input (Jacobi), so the result does not depend on the cells' order in the file.  The
-  caller (`Simulation._move_cells`) checks the result and backs off what still overlaps.
-  This replaces the earlier rule (Eq 7.13 normal removal against the other cell's
-  current polygon, then the cells moved one after the other, each stopping where its
-  nodes' paths met the other's boundary), which was order-dependent and left an
-  interface of interlocking notches (turning angles -153..180 deg).
+  caller (`Simulation._move_cells`) checks the result and backs off what still overlaps
+  (the rule this replaced and its measurements: docs/decisions/model.md, "Contact").
 - A boundary segment of cell i is *in contact* with cell k when one of its end nodes lies
   within `CELL_CONTACT_TOL` of cell k's polygon (the interface leaves the two cells'
   nodes 2 `INTERFACE_GAP` apart, far below it).
@@ -24,6 +21,7 @@ Decisions (docs/model.md sections 2-3):
   penetration depth of the two equilibrium shapes placed at the current centres and
   orientations, measured along the line of centres, and 1/E* = (1-nu_i^2)/E_i +
   (1-nu_k^2)/E_k (Eq 7.6).  The total repelling force of cell i is then (pi/4) d E*.
+  The law itself (E*, the compliances, Q) is :mod:`cellshape.contact.law`.
 """
 from __future__ import annotations
 
@@ -149,16 +147,6 @@ def box_pairs(box: np.ndarray, pad: float) -> list[tuple[int, int]]:
     start, index = box_neighbours(box, pad)
     return [(i, int(k)) for i in range(len(start) - 1)
             for k in index[start[i]:start[i + 1]] if i < k]
-
-
-def hertz_modulus(E_1: float, nu_1: float, E_2: float = np.inf, nu_2: float = 0.0) -> float:
-    """E* of Eq 7.6 (kg/(um min^2)) of two bodies; E_2 = inf is a rigid obstacle.
-
-    The same formula as the wall's (`channel.effective_modulus`), which it calls.
-    """
-    from .walls import effective_modulus
-
-    return effective_modulus(E_1, nu_1, E_2, nu_2)
 
 
 def nearest_on_polygon(points: np.ndarray, polygon: np.ndarray, with_segment: bool = False):
@@ -362,11 +350,6 @@ def _depth(cix, ciy, ei, ckx, cky, ek):
 #: CELL_CONTACT_TOL, so both sides count as touching (Eq 7.5-7.7, 7.13).
 INTERFACE_GAP = 1.0e-5
 
-
-
-def compliance(E_c: float, nu_c: float) -> float:
-    """(1 - nu^2) / E_c (um min^2/kg), a cell's share of 1/E* (Eq 7.6)."""
-    return (1.0 - nu_c * nu_c) / E_c
 
 
 def interface(nodes_i: np.ndarray, nodes_k: np.ndarray, c_i: float = 1.0, c_k: float = 1.0):

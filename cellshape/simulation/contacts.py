@@ -16,7 +16,7 @@ __all__ = ["CellContacts"]
 
 class CellContacts:
     """Contacts between polygons with node offsets `offsets` (cumulative node counts) and
-    compliances `compliances` (`contact.compliance` of each cell's E_c, nu_c)."""
+    compliances `compliances` (`contact.law.compliance` of each cell's E_c, nu_c)."""
 
     def __init__(self, offsets: np.ndarray, compliances: list[float]):
         self.offsets = offsets

@@ -50,8 +50,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import behaviours, health, sensing
-from ..cells import cell as cellmod, membrane, step as cell_step
-from ..contact import cellcell as contact, forces
+from ..cells import cell as cellmod, membrane, spring, step as cell_step
+from ..contact import cellcell as contact, forces, law
 from ..fields import coupling
 from ..geometry import channel as channelmod, polygon as geometry
 from ..fields.solvers import FieldSolvers
@@ -185,8 +185,7 @@ class Simulation:
         noise = self.scenario.motility.noise
         z = [None] * len(self.cells)
         for i in self._draw_order:
-            z[i] = self.rng.standard_normal((1, 2) if noise == "per_cell"
-                                            else (self.cells[i].n_nodes, 2))
+            z[i] = spring.noise_block(self.rng, noise, self.cells[i].n_nodes)
         return z
 
     def _per_cell(self, values: np.ndarray | None) -> list:
@@ -240,7 +239,7 @@ class Simulation:
         construction.  The self-intersection check at output times (`check_polygons`)
         stays as a safety net."""
         cells = self.cells
-        contacts = CellContacts(self._offsets, [contact.compliance(c.E_c, c.nu_c) for c in cells])
+        contacts = CellContacts(self._offsets, [law.compliance(c.E_c, c.nu_c) for c in cells])
         self._accept(membrane.move([c.nodes for c in cells], displacements,
                                    [st.corner for st in self.states], [c.xhat for c in cells],
                                    self.channel, contacts))

@@ -1,11 +1,11 @@
-"""The compiled kernels of the channel walls (numba, :mod:`cellshape.support.jit`).
+"""The compiled kernels of the channel walls as geometry (numba, :mod:`cellshape.support.jit`).
 
-Plain loops with the arithmetic of the numpy references (:mod:`cellshape.fields.reference`), operation for operation
-(numba does not contract a*b + c into an FMA without fastmath), so the results agree
-bit for bit (tests/test_channel_kernels.py).  ``_maximum``/``_minimum`` are
-np.maximum/np.minimum (NaN propagates; of two equal values the second is returned) and
-``_sum`` is np.sum's pairwise summation, so even the sign of a near-zero polygon area
-(the orientation) and the sums |l_m| and the total force are numpy's.
+The point queries on the width profile, the walls on a step's nodes and the edges held
+off the corners; the walls' Hertz loads are :mod:`cellshape.contact.wall_kernels`.
+Plain loops (numba does not contract a*b + c into an FMA without fastmath); the tests
+compare them with the numpy statements of tests/oracle_walls.py at 1e-12
+(tests/test_channel_kernels.py).  ``_maximum``/``_minimum`` are np.maximum/np.minimum
+(NaN propagates; of two equal values the second is returned).
 """
 from __future__ import annotations
 
@@ -23,82 +23,6 @@ def _maximum(a, b):
 @kernel(inline=True)
 def _minimum(a, b):
     return a if (a < b or a != a) else b
-
-
-@kernel(inline=True)
-def _pairwise_block(a, lo, n):
-    # numpy's pairwise_sum on a[lo:lo + n], n <= 128: < 8 terms in order, else 8
-    # interleaved partial sums combined as ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    # and then the remainder in order
-    if n < 8:
-        res = 0.0
-        for i in range(lo, lo + n):
-            res += a[i]
-        return res
-    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-    i = 8
-    stop = n - n % 8
-    while i < stop:
-        k = lo + i
-        r0 += a[k]
-        r1 += a[k + 1]
-        r2 += a[k + 2]
-        r3 += a[k + 3]
-        r4 += a[k + 4]
-        r5 += a[k + 5]
-        r6 += a[k + 6]
-        r7 += a[k + 7]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < n:
-        res += a[lo + i]
-        i += 1
-    return res
-
-
-@kernel
-def _sum(a, n):
-    """np.sum(a[:n]) bit for bit: numpy's pairwise summation (runs longer than 128 split
-    at a multiple of 8 near the half, recursively), added to the identity 0.0.
-
-    The recursion is unrolled onto an explicit stack: numba's on-disk cache crashes on
-    recursive functions (numba issue #6061).
-    """
-    if n <= 128:
-        return 0.0 + _pairwise_block(a, 0, n)
-    los = np.empty(256, dtype=np.int64)     # pending runs (lo, length, children pushed?)
-    lens = np.empty(256, dtype=np.int64)
-    split = np.empty(256, dtype=np.bool_)
-    vals = np.empty(256)                    # sums of finished runs, left below right
-    top = 0
-    nv = 0
-    los[0] = 0
-    lens[0] = n
-    split[0] = False
-    while top >= 0:
-        lo = los[top]
-        m = lens[top]
-        if m <= 128:
-            vals[nv] = _pairwise_block(a, lo, m)
-            nv += 1
-            top -= 1
-        elif split[top]:                    # both halves done: left + right
-            vals[nv - 2] = vals[nv - 2] + vals[nv - 1]
-            nv -= 1
-            top -= 1
-        else:
-            h = m // 2
-            h -= h % 8
-            split[top] = True
-            los[top + 1] = lo + h           # right half, done second
-            lens[top + 1] = m - h
-            split[top + 1] = False
-            los[top + 2] = lo               # left half, done first
-            lens[top + 2] = h
-            split[top + 2] = False
-            top += 2
-    return 0.0 + vals[0]
 
 
 @kernel(inline=True)
@@ -155,7 +79,7 @@ def _half_width_at(x, edges, half_pad, half_end):
 
 @kernel
 def _constrain_kernel(x, dx, forces_mag, mu_f, y_axis, tol, edges, half_pad, half_end, corner):
-    """:func:`cellshape.fields.reference.channel_constrain_step` in one pass; ``dx`` (n, 2) is overwritten with
+    """:func:`~cellshape.geometry.channel.constrain_step` in one pass; ``dx`` (n, 2) is overwritten with
     the result.  forces_mag, mu_f : length 1 (one value for all nodes) or n.  n_ob = +-e_y and
     tau = e_x on every wall, sloped (tapered) ones included (the squeeze rule, cellshape.geometry.channel)."""
     n = x.shape[0]
@@ -180,97 +104,6 @@ def _constrain_kernel(x, dx, forces_mag, mu_f, y_axis, tol, edges, half_pad, hal
             dy = _minimum(_maximum(y_new, y_axis - hw), y_axis + hw) - y0
         dx[j, 0] = ddx
         dx[j, 1] = dy
-
-
-@kernel
-def _wall_kernel(x, xhat_rot, xc0, xc1, e_star, y_axis, tol, edges, half_pad, half_end,
-                 corner):
-    """:func:`cellshape.fields.reference.channel_wall_forces` in three passes over the N nodes/segments.
-
-    Returns (segments, points, forces, node_contact, compression, node_force,
-    node_force_lumped, l_lower, l_upper, total_force, d_max), as in :class:`WallLoad`.
-    """
-    n = x.shape[0]
-    d = np.empty(n)
-    contact = np.empty(n, dtype=np.bool_)
-    seg_len = np.empty(n)
-    seg_contact = np.empty(n, dtype=np.bool_)
-    upper = np.empty(n, dtype=np.bool_)
-    buf = np.empty(n)
-    d_max = 0.0
-    touching = False
-    for j in range(n):             # nodes: compression, contact, d_max; area terms
-        k = j + 1 if j + 1 < n else 0
-        a = np.sqrt(xhat_rot[j, 0] * xhat_rot[j, 0] + xhat_rot[j, 1] * xhat_rot[j, 1])
-        rx = x[j, 0] - xc0
-        ry = x[j, 1] - xc1
-        d[j] = _maximum(0.0, a - np.sqrt(rx * rx + ry * ry))
-        c = abs(x[j, 1] - y_axis) >= _half_width_at(x[j, 0], edges, half_pad, half_end) - tol
-        contact[j] = c
-        if c:
-            d_max = _maximum(d_max, d[j]) if touching else d[j]
-            touching = True
-        buf[j] = x[j, 0] * x[k, 1] - x[k, 0] * x[j, 1]
-    orient = 1.0 if 0.5 * _sum(buf, n) >= 0.0 else -1.0
-    m = 0
-    for j in range(n):             # segments j -> j+1: length, contact, side
-        k = j + 1 if j + 1 < n else 0
-        tx = x[k, 0] - x[j, 0]
-        ty = x[k, 1] - x[j, 1]
-        seg_len[j] = np.sqrt(tx * tx + ty * ty)
-        seg_contact[j] = contact[j] or contact[k] or corner[j]
-        upper[j] = 0.5 * (x[j, 1] + x[k, 1]) >= y_axis
-        if seg_contact[j]:
-            m += 1
-    nb = 0                         # |l_m| of each wall: np.sum over the compacted lengths
-    for j in range(n):
-        if seg_contact[j] and not upper[j]:
-            buf[nb] = seg_len[j]
-            nb += 1
-    l_lower = _sum(buf, nb)
-    nb = 0
-    for j in range(n):
-        if seg_contact[j] and upper[j]:
-            buf[nb] = seg_len[j]
-            nb += 1
-    l_upper = _sum(buf, nb)
-    q = np.empty(n)
-    mag = np.empty(n)
-    segs = np.empty(m, dtype=np.int64)
-    points = np.empty((m, 2))
-    forces = np.empty((m, 2))
-    i = 0
-    for j in range(n):             # Q_m (Eq 7.7), |force| and the contact segments' forces
-        k = j + 1 if j + 1 < n else 0
-        l_side = l_upper if upper[j] else l_lower
-        if seg_contact[j] and l_side > 0.0:
-            q[j] = 0.25 * np.pi * (0.5 * (d[j] + d[k])) * e_star / l_side
-        else:
-            q[j] = 0.0
-        mag[j] = q[j] * seg_len[j]
-        if seg_contact[j]:
-            segs[i] = j
-            points[i, 0] = 0.5 * (x[j, 0] + x[k, 0])
-            points[i, 1] = 0.5 * (x[j, 1] + x[k, 1])
-            length = seg_len[j]
-            if length > 0.0:       # inward unit normal n_j
-                nx = (-(x[k, 1] - x[j, 1]) * orient) / length
-                ny = ((x[k, 0] - x[j, 0]) * orient) / length
-            else:
-                nx = 0.0
-                ny = 0.0
-            forces[i, 0] = -mag[j] * nx                                          # Eq 7.8
-            forces[i, 1] = -mag[j] * ny
-            i += 1
-    total = _sum(mag, n)
-    density = np.empty(n)
-    lumped = np.empty(n)
-    for j in range(n):             # node j shares segments j-1 and j
-        h = j - 1 if j > 0 else n - 1
-        lumped[j] = 0.5 * (mag[j] + mag[h])
-        density[j] = 0.5 * (q[j] + q[h])
-    return (segs, points, forces, contact, d, density, lumped, l_lower, l_upper, total,
-            d_max)
 
 
 @kernel(inline=True)
@@ -337,9 +170,8 @@ def _hold_edges_kernel(x, corner, y_axis, tol, edges, half_pad, half_end, max_sw
     The sweeps stop at the first one that moves no node by a bit: a cut left by
     rounding (delta ~1e-15 um) moves its node by less than an ulp, and every later
     sweep would repeat that sweep exactly (same x, same corner marks) up to
-    ``max_sweeps``.  In a SNB10 transit 195 of 600 calls did so, ~65 us of ~69 us a
-    call on a 2-core machine; stopping there gives the same x and corner.  The
-    final check (no cut deeper than WALL_CLEAR_TOL) is read off the corner scan's pass.
+    ``max_sweeps``; stopping there gives the same x and corner (the saving measured:
+    docs/decisions/wall-friction.md, "Costs").  The final check (no cut deeper than WALL_CLEAR_TOL) is read off the corner scan's pass.
     """
     n = x.shape[0]
     for sweep in range(max_sweeps):

@@ -1,27 +1,31 @@
-"""The numpy statements of the channel-wall rules: the oracle of the compiled kernels' tests.
+"""The channel walls' rules as numpy statements: the oracle of the compiled kernels.
 
-* Channel walls (thesis Eq 7.6-7.8, 7.13-7.14): the node constraint and the Hertz wall
-  load as numpy statements (:func:`channel_constrain_step`, :func:`channel_wall_forces`),
-  the oracle of the compiled kernels of :mod:`cellshape.geometry.channel` (tests/test_channel_kernels.py).
+* :func:`channel_constrain_step`: the walls on a step's nodes (thesis Eq 7.13-7.14), the
+  oracle of :func:`cellshape.geometry.channel.constrain_step`;
+* :func:`channel_wall_forces`: the Hertz wall load (Eq 7.6-7.8), the oracle of
+  :func:`cellshape.contact.walls.wall_forces` (its compiled pass
+  :mod:`cellshape.contact.wall_kernels`).
 
-The field equations' oracle is ``tests/oracle_fields.py``.  Units: um, min; E kg/(um min^2).
+Each states the rule in whole-array numpy with its own copy of the Hertz formula
+Q = (pi/4) d E* / |l_m|; the tests (tests/test_channel_kernels.py, tests/test_membrane.py)
+compare the kernels with them at a relative tolerance.  Only tests import this module.
+Units: um, min, kg.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.channel.constraints import _corner_mask
-from ..geometry.channel.profile import Channel, _in_contact, _norm, _points
-from ..contact.walls import NU_WALL, _wall_load, wall_inputs
-from ..support.tolerances import WALL_CONTACT_TOL
+from cellshape.contact.walls import NU_WALL, WallLoad, _wall_load, wall_inputs
+from cellshape.geometry.channel.constraints import _corner_mask
+from cellshape.geometry.channel.profile import Channel, _in_contact, _norm, _points
+from cellshape.support.tolerances import WALL_CONTACT_TOL
 
 __all__ = ["channel_constrain_step", "channel_wall_forces"]
 
 
-# ------------------------------------------------------------------------------ channel walls
 def channel_constrain_step(channel: Channel, x, dx, forces_mag, mu_f,
                            tol: float = WALL_CONTACT_TOL, corner=None) -> np.ndarray:
-    """:func:`cellshape.geometry.channel.constrain_step` in numpy (Eq 7.13-7.14): the oracle of the kernel's tests."""
+    """:func:`cellshape.geometry.channel.constrain_step` in numpy (Eq 7.13-7.14)."""
     x = _points(x)
     dx = np.array(dx, dtype=float)
     if dx.shape != x.shape:
@@ -49,7 +53,7 @@ def channel_constrain_step(channel: Channel, x, dx, forces_mag, mu_f,
 def channel_wall_forces(channel: Channel, nodes, xhat_rot, centre, E_c: float, nu_c: float,
                         E_wall: float = np.inf, nu_wall: float = NU_WALL,
                         tol: float = WALL_CONTACT_TOL, corner=None) -> WallLoad:
-    """:func:`cellshape.contact.walls.wall_forces` in numpy (Eq 7.6-7.8): the oracle of the kernel's tests."""
+    """:func:`cellshape.contact.walls.wall_forces` in numpy (Eq 7.6-7.8)."""
     x, xh, xc, e_star = wall_inputs(nodes, xhat_rot, centre, E_c, nu_c, E_wall, nu_wall)
 
     d = np.maximum(0.0, _norm(xh) - _norm(x - xc))
