@@ -148,7 +148,7 @@ def test_an_override_nested_too_deep_is_refused():
 
 def test_memory_model_against_a_measured_run():
     """The memory model's constants: peak RSS of a real 3-step run, this machine."""
-    script = ("import resource, sys; from cellshape import scenario as sc; "
+    script = ("import resource, sys; from cellshape.scenario import schema as sc; "
               "from cellshape.simulation.loop import Simulation; "
               f"s = sc.load({str(ROOT / 'scenarios/migration.yaml')!r}, ['mesh.h=0.7', 'time.t_end=0.3']); "
               "sim = Simulation(s); [sim.step() for _ in range(3)]; "

@@ -33,13 +33,15 @@ _WARM_UP_SCENARIO = {
     "channel": {"x_start": 15, "y_axis": 30},
 }
 
-#: Two cells that may touch, without walls: the membrane step of cells that can touch
+#: Two cells that touch, without walls: the membrane step of cells that can touch
 #: (`cell_step`'s passes called one by one around the contact resolution), which the
-#: one-cell scenario takes in one pass.
+#: one-cell scenario takes in one pass, and the contact kernels.  The source between
+#: them draws both into the 0.5 um gap: they touch from the sixth of the seven steps (seed 0).
 _TWO_CELLS = {**{k: v for k, v in _WARM_UP_SCENARIO.items() if k != "channel"},
-              "time": {"dt": 0.07, "t_end": 0.14},
+              "time": {"dt": 0.07, "t_end": 0.49},
+              "signal": {"D": 874.5, "sources": [{"x": 39, "y": 30, "engulf": False}]},
               "cells": [{"centre": [30, 30], "shape": {"kind": "circle", "R": 7.5}},
-                        {"centre": [48, 30], "shape": {"kind": "circle", "R": 7.5}}]}
+                        {"centre": [45.5, 30], "shape": {"kind": "circle", "R": 7.5}}]}
 
 
 def warm_up(notify=None) -> None:
