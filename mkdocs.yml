@@ -69,6 +69,7 @@ nav:
       - ParaView export: howto/paraview.md
       - The Python API: howto/python-api.md
   - The model: model.md
+  - Code map: code-map.md
   - Usage: usage.md
   - Reference:
       - Scenario keys: reference/scenario-keys.md
@@ -84,6 +85,8 @@ nav:
       - Forces and contact of many cells: decisions/forces_contact_many_cells.md
       - Wall friction: decisions/wall-friction.md
       - Calibration: decisions/calibration.md
+      - The package's layers: decisions/architecture.md
+      - Field solvers: decisions/field-solvers.md
   - Performance: performance.md
   - Run directory: run-directory.md
   - Guarantees: guarantees.md
