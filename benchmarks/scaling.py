@@ -42,7 +42,7 @@ sys.path.insert(0, str(ROOT))
 from cellshape.scenario import schema as scenario  # noqa: E402
 from cellshape.runs.bench import PARTS, bench_scenario  # noqa: E402
 from cellshape.output.files import RunWriter  # noqa: E402
-from cellshape.runs.runner import Recorder, columns_for  # noqa: E402
+from cellshape.runs.recorder import Recorder, columns_for  # noqa: E402
 from cellshape.simulation.loop import Simulation  # noqa: E402
 
 EXTRA_CELLS = [  # four more migration cells, on the diagonals 35 um from the source (60, 60)

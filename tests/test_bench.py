@@ -60,7 +60,7 @@ def test_projection_is_workers_over_sample_time():
 
 
 def test_bench_times_what_a_run_does_after_each_step(monkeypatch):
-    """The output part of the split is `runner.after_step` (polygon check and record at
+    """The output part of the split is `recorder.after_step` (polygon check and record at
     output times), the function `runner.run` calls, once after every step."""
     calls = []
     original = bench.after_step
@@ -74,8 +74,8 @@ def test_bench_times_what_a_run_does_after_each_step(monkeypatch):
     r = bench.bench_scenario(s, 12)
     assert calls == list(range(1, 13)) and r["steps"] == 12
     assert r["split_ms"]["output"] > 0
-    from cellshape.runs import runner
-    assert bench.after_step is counted and original is runner.after_step
+    from cellshape.runs import recorder
+    assert bench.after_step is counted and original is recorder.after_step
 
 
 def test_mesh_scaling_reports_cost_against_vertices():

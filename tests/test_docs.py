@@ -177,11 +177,11 @@ def test_montecarlo_reference_lists_the_output_names_and_distributions(site):
 
 
 def test_output_reference_shows_every_timeseries_column(site):
-    from cellshape.runs import runner
+    from cellshape.runs import recorder
 
     text = (site / "reference/outputs/index.html").read_text(encoding="utf-8")
     for name in ("microtube_snb10", "migration"):          # a channel; a wound
-        for column in runner.columns_for(sc.load(name)):
+        for column in recorder.columns_for(sc.load(name)):
             assert f"<code>{column}</code>" in text, (name, column)
 
 

@@ -263,10 +263,10 @@ def test_plot_and_a_rerun_follow_the_formats_of_the_command(snb10_svg_pdf, tmp_p
 def test_figures_drawn_beside_the_animation_follow_the_formats(tmp_path, monkeypatch):
     """With the animation, on an idle core, a forked process draws the figures: in the
     formats asked too."""
-    from cellshape.runs import runner
+    from cellshape.runs import drawing
     from cellshape.cli import main
 
-    monkeypatch.setattr(runner, "_can_fork", lambda: True)
+    monkeypatch.setattr(drawing, "_can_fork", lambda: True)
     out = tmp_path / "two"
     assert main(["run", str(SCENARIOS / "two_cell_contact.yaml"), "--out", str(out), "-q",
                  "--set", "time.t_end=0.3", "--format", "pdf,svg", "--shapes-at", "0.1"]) == 0

@@ -281,13 +281,13 @@ def test_a_figure_that_cannot_be_drawn_fails_the_run_with_its_reason(tmp_path, m
     """Beside the animation, on an idle core, the figures are drawn by a forked process:
     its error is the run's, as when they are drawn in the run's own process."""
     from cellshape.output import figures
-    from cellshape.runs import runner
+    from cellshape.runs import drawing, runner
 
     def broken(run, path, options=None):
         raise ValueError("no such axis")
 
     monkeypatch.setattr(figures, "csi_area", broken)
-    monkeypatch.setattr(runner, "_can_fork", lambda: forked)
+    monkeypatch.setattr(drawing, "_can_fork", lambda: forked)
     s = scenario.load(ROOT / "scenarios/two_cell_contact.yaml", ["time.t_end=0.3"])
     summary, _ = runner.run(s, tmp_path / "r", progress=False)
     assert summary["status"] == "failed"

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from cellshape.output import rundata
-from cellshape.runs import runner
+from cellshape.runs import recorder, runner
 from cellshape.scenario import schema as sc
 from cellshape.support.errors import OutputError, ScenarioError, SimulationError, escape
 from cellshape.output.files import NAME_MAX_BYTES, safe_name
@@ -155,7 +155,7 @@ def test_k_1e308_from_the_cli_is_exit_2_naming_the_key_and_nothing_else(tmp_path
 def test_a_field_beyond_float32_at_an_output_names_the_quantity():
     fine = SimpleNamespace(signal=SimpleNamespace(c=np.ones(5)), substrate=None, cells=[],
                            step_index=3, t=0.3)
-    runner.check_output_fields(fine)                               # no error
+    recorder.check_output_fields(fine)                               # no error
     cases = [("the concentration c", {"signal": SimpleNamespace(c=np.array([0.0, 1e39]))}),
              ("the substrate displacement u", {"substrate": SimpleNamespace(
                  v=np.zeros((4, 2)), u=np.array([[0.0, np.nan]]))}),
@@ -163,12 +163,12 @@ def test_a_field_beyond_float32_at_an_output_names_the_quantity():
     for name, changes in cases:
         sim = SimpleNamespace(**{**vars(fine), **changes})
         with pytest.raises(SimulationError) as err:
-            runner.check_output_fields(sim)
+            recorder.check_output_fields(sim)
         assert str(err.value).startswith(name) and "(step 3, t = 0.3 min)" in str(err.value)
 
 
 def test_the_output_check_fails_the_run_with_the_quantity_named(tmp_path, monkeypatch):
-    monkeypatch.setattr(runner, "FIELD_MAX", 1e-4)     # the real c passes it after one step
+    monkeypatch.setattr(recorder, "FIELD_MAX", 1e-4)     # the real c passes it after one step
     s = sc.loads(FIELD_ONLY, "field.yaml")
     summary, _ = runner.run(s, tmp_path / "o", gif=False, progress=False)
     assert summary["status"] == "failed"

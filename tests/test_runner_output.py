@@ -1,4 +1,4 @@
-"""What a run does after a step (`runner.after_step`, `runner.Recorder`): the rows are the
+"""What a run does after a step (`recorder.after_step`, `recorder.Recorder`): the rows are the
 cell's own measures and the phase column is detect_phases on the trajectory so far."""
 import math
 from pathlib import Path
@@ -8,7 +8,7 @@ import pytest
 
 from cellshape.runs import runner
 from cellshape.scenario import schema as scenario
-from cellshape.runs.runner import SPEED_WINDOW, Recorder, after_step
+from cellshape.runs.recorder import SPEED_WINDOW, Recorder, after_step, wall_stress_kpa
 from cellshape.simulation.loop import Simulation, SimulationError
 
 ROOT = Path(__file__).parent.parent
@@ -43,7 +43,7 @@ def reference_rows(sim):
             wall = sim.wall[i]
             row += [0.0, 0.0, 0.0, 0.0] if wall is None else [
                 wall.pressure, wall.contact_length, wall.total_force,
-                runner.wall_stress_kpa(wall.total_force, wall.contact_length)]
+                wall_stress_kpa(wall.total_force, wall.contact_length)]
             row += [cell.nodes[:, 0].max(), cell.nodes[:, 0].min(), phase, barrier]
         if wound_ratio is not None:
             row += [wound_ratio]

@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 from cellshape.scenario import schema as scenario
-from cellshape.runs.runner import run, wall_force_nn, wall_stress_kpa
+from cellshape.runs.recorder import wall_force_nn, wall_stress_kpa
+from cellshape.runs.runner import run
 
 SNB10 = Path(__file__).parent.parent / "scenarios" / "microtube_snb10.yaml"
 

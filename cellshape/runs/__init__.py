@@ -1,3 +1,3 @@
-"""Layer 10, runs: a scenario driven to its end into a run directory (`runner`), the
-kernels' warm-up (`warmup`) and the step benchmark (`bench`).
+"""Layer 10, runs: a scenario driven to its end into a run directory (`runner`; its records
+`recorder`, its figures `drawing`), the kernels' warm-up (`warmup`) and the step benchmark (`bench`).
 """

@@ -3,7 +3,7 @@
 For each benchmarked scenario (default: every shipped single-run scenario,
 :func:`single_run_scenarios`, the SNB10 microtube first; not the Monte Carlo files)
 the step is run a fixed number of times with a fixed seed, each followed by what
-`cellshape run` does after a step (`runner.after_step`, the same function: at an output
+`cellshape run` does after a step (`recorder.after_step`, the same function: at an output
 time the polygon self-intersection check and the record, CSV rows written to a temporary
 directory; the bench stops where a run would, at the channel exit), and reported:
 
@@ -13,7 +13,7 @@ directory; the bench stops where a run would, at the channel exit), and reported
   the median over all steps;
 - its split: sensing (point location and sampling of grad c and v at the nodes), cells
   and contact (node step, walls, other cells), forces (traction, Hertz, load vector),
-  substrate solve, signal solve, behaviours and checks, output (`runner.after_step`);
+  substrate solve, signal solve, behaviours and checks, output (`recorder.after_step`);
 - mesh sizes; the *floor*: one triangular solve with the stored factorisation of each
   PDE on the same mesh (the irreducible linear algebra of a step), timed back to back in
   blocks of `FLOOR_BLOCK` between the steps (median over all; interleaved so that a
@@ -49,7 +49,7 @@ import time
 
 import numpy as np
 
-from .runner import Recorder, after_step, columns_for
+from .recorder import Recorder, after_step, columns_for
 from ..output.files import RunWriter
 from ..scenario import shipped
 from ..support.errors import ScenarioError

@@ -55,7 +55,7 @@ def within(low: float, high: float, low_open: bool = False, high_open: bool = Fa
     float key of the schema has one whose bounds keep a run's fields finite (a physical
     range, orders of magnitude beyond the thesis's values); what they do not bound (a
     combination driving the fields out of range) the run's finite check at each output
-    stops (`runner.check_output_fields`).  A value above the range is told the range; one
+    stops (`recorder.check_output_fields`).  A value above the range is told the range; one
     below it is told `below` when given (the lower bound alone: ``a number > 0``).  The
     pairs of numbers are bounded too: the mesh bands and the cells' centres by the domain
     (`_check_scenario`), the velocity's direction by `pair_within`."""
