@@ -60,9 +60,10 @@ def test_plot_and_animate_from_a_no_gif_runs_files(no_gif_run):
     assert main(["animate", str(out), "--every", "3", "--file", "every3.gif", "-q"]) == 0
     frames = imageio.mimread(out / "every3.gif", memtest=False)
     assert len(frames) == 5            # output times 0, 3, 6, 9 and the last, 10
-    from cellshape.output import animation, rundata
+    from cellshape.output import rundata
+    from cellshape.output.frames import FrameRenderer
 
-    drawn = np.asarray(animation.FrameRenderer(rundata.load(out)).render(6))[..., :3]
+    drawn = np.asarray(FrameRenderer(rundata.load(out)).render(6))[..., :3]
     stored = np.asarray(frames[2])[..., :3]          # a partial frame over frames 0 and 1
     assert drawn.shape == stored.shape
     assert np.abs(drawn.astype(int) - stored).mean() < 2.0
@@ -70,10 +71,10 @@ def test_plot_and_animate_from_a_no_gif_runs_files(no_gif_run):
 
 
 def test_animation_frame_shows_axes_in_um_and_phenotype_colours(no_gif_run):
-    from cellshape.output import animation, rundata
+    from cellshape.output import frames, rundata
 
     run = rundata.load(no_gif_run)
-    r = animation.FrameRenderer(run)
+    r = frames.FrameRenderer(run)
     texts = [t.get_text() for t in r.fig.findobj(match=lambda a: hasattr(a, "get_text"))]
     assert "x (um)" in texts and "y (um)" in texts
     assert any("signal unit" in t for t in texts)
@@ -96,13 +97,13 @@ def test_gif_frames_show_the_drawn_frames_with_the_colour_scale_exact(no_gif_run
     """Each stored frame (a part over the frame before, unchanged pixels transparent) is
     the frame drawn: the field's pixels exactly its colour-scale level (no bands), the
     artists' edges within the palette's reach."""
-    from cellshape.output import animation, rundata
+    from cellshape.output import animation, frames, rundata
 
     run = rundata.load(no_gif_run)
     path, n, _ = animation.write_animation(run, tmp_path / "a.gif", progress=False)
     stored = _gif_frames(path)
     assert n == len(stored) == run.n_out
-    r = animation.FrameRenderer(run)
+    r = frames.FrameRenderer(run)
     (_, rows, cols, *_), = r.samplers
     for k in (0, 1, 5, run.n_out - 1):
         drawn = np.asarray(r.render(k))[..., :3].astype(int)
@@ -114,9 +115,9 @@ def test_gif_frames_show_the_drawn_frames_with_the_colour_scale_exact(no_gif_run
 
 
 def test_time_label_changes_with_the_frame(no_gif_run):
-    from cellshape.output import animation, rundata
+    from cellshape.output import frames, rundata
 
-    r = animation.FrameRenderer(rundata.load(no_gif_run))
+    r = frames.FrameRenderer(rundata.load(no_gif_run))
     lab = r.label
     box = (slice(lab.anchor[1] - 20, lab.anchor[1] + 5), slice(lab.anchor[0] - 60, lab.anchor[0] + 60))
     a = np.asarray(r.render(1))[box][..., :3].astype(int).copy()

@@ -408,7 +408,7 @@ def shapes(run, path: Path, options: FigureOptions | None = None,
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    from .animation import _view, draw_walls, interpolation_matrix
+    from .frames import _view, draw_walls, interpolation_matrix
 
     options = options or FigureOptions()
     x0, x1, y0, y1 = _view(run)
