@@ -64,7 +64,7 @@ def load(name_or_path: str | Path, overrides: typing.Sequence[str] = ()) -> Scen
 
 
 def _default_out(scenario: Scenario) -> Path:
-    from .output.files import safe_name
+    from .output.safefiles import safe_name
 
     return Path("results") / safe_name(scenario.name)
 
@@ -145,13 +145,13 @@ class Run:
 
     @property
     def summary(self) -> dict:
-        from .output.files import run_status
+        from .output.rundir import run_status
 
         return run_status(self.path)[1]
 
     @property
     def status(self) -> str:
-        from .output.files import run_status
+        from .output.rundir import run_status
 
         return run_status(self.path)[0]
 

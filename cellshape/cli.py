@@ -109,7 +109,7 @@ def _cmd_check(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .output.files import safe_name
+    from .output.safefiles import safe_name
     from .runs.runner import StopRequest, run
     from .scenario.schema import check_limits, load, named_with_overrides
 
@@ -168,7 +168,7 @@ def _refused_early(out: str, overwrite: bool) -> None:
     refused before the kernels and the simulation are set up; the rest `RunWriter` says."""
     import os
 
-    from .output.files import check_reuse
+    from .output.rundir import check_reuse
 
     try:
         if os.path.isdir(out) and not os.path.islink(out):
@@ -180,7 +180,7 @@ def _refused_early(out: str, overwrite: bool) -> None:
 def _cmd_status(args) -> int:
     from .support.errors import escape
     from .studies.montecarlo.store import is_store, store_status
-    from .output.files import run_status
+    from .output.rundir import run_status
 
     if is_store(args.dir):
         code, line = store_status(args.dir)
@@ -206,7 +206,7 @@ def _cmd_status(args) -> int:
 def _not_running(directory: str) -> None:
     """A run directory that a live run is still writing is left alone (exit 3)."""
     from .support.errors import OutputConflictError, OutputError
-    from .output.files import run_status
+    from .output.rundir import run_status
 
     try:
         status, summary = run_status(directory)
@@ -249,7 +249,7 @@ def _cmd_plot(args) -> int:
 
 def _drawn(call, *args, **kwargs):
     """call(*args, **kwargs), an OSError from writing the files as a one-line OutputError."""
-    from .output.files import output_error
+    from .output.safefiles import output_error
 
     try:
         return call(*args, **kwargs)
@@ -322,7 +322,7 @@ def _cmd_montecarlo(args) -> int:
         import distributed  # noqa: F401 - importing it sets its loggers up; quieten them after
 
         logging.getLogger("distributed").setLevel(logging.ERROR)
-    from .output.files import safe_name
+    from .output.safefiles import safe_name
 
     out = args.out or f"results/{safe_name(mc.name)}"     # one path component, as for runs
 
@@ -397,7 +397,7 @@ def _study(args, name: str, call):
         import distributed  # noqa: F401 - importing it sets its loggers up; quieten them after
 
         logging.getLogger("distributed").setLevel(logging.ERROR)
-    from .output.files import safe_name
+    from .output.safefiles import safe_name
 
     out = args.out or f"results/{safe_name(name)}"
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from cellshape.scenario import schema as scenario
-from cellshape.output.files import read_timeseries
+from cellshape.output.csvrows import read_timeseries
 from cellshape.runs.runner import run
 from cellshape.fields.substrate import Substrate
 

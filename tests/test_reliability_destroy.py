@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from cellshape.cli import main
-from cellshape.output.files import read_timeseries
+from cellshape.output.csvrows import read_timeseries
 from tiny_channel import tiny_channel
 
 ROOT = Path(__file__).parent.parent

@@ -25,7 +25,7 @@ from cellshape.output import rundata
 from cellshape.runs import recorder, runner
 from cellshape.scenario import schema as sc
 from cellshape.support.errors import OutputError, ScenarioError, SimulationError, escape
-from cellshape.output.files import NAME_MAX_BYTES, safe_name
+from cellshape.output.safefiles import NAME_MAX_BYTES, safe_name
 
 ROOT = Path(__file__).parent.parent
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}

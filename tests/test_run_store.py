@@ -18,11 +18,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cellshape.output import manifest, files as output
+from cellshape.output import manifest, rundir, files as output
 from cellshape.scenario import schema as scenario
 from cellshape.cli import main
 from cellshape.support.errors import OutputError
-from cellshape.output.files import read_timeseries
+from cellshape.output.csvrows import read_timeseries
 from cellshape.runs.runner import run
 
 ROOT = Path(__file__).parent.parent
@@ -103,7 +103,7 @@ def test_an_exception_in_a_step_is_failed_without_a_traceback(tmp_path):
     assert _one_line(proc.stderr) == "cellshape: run failed: RuntimeError: injected at step 3"
     summary = _consistent(out, "failed")
     assert summary["reason"] == "RuntimeError: injected at step 3"
-    assert output.run_status(out)[0] == "failed"
+    assert rundir.run_status(out)[0] == "failed"
     proc = subprocess.run([sys.executable, "-c", BROKEN_STEP, "-v", *args, "--overwrite"],
                           capture_output=True,
                           text=True, timeout=300, cwd=ROOT, env=ENV)
@@ -226,7 +226,7 @@ def test_a_symlinked_summary_or_a_foreign_directory_is_refused_untouched(tmp_pat
     assert [p.name for p in foreign.iterdir()] == ["thesis.tex"]
     assert (foreign / "thesis.tex").read_text() == "do not touch\n"
     with pytest.raises(OutputError, match="not a cellshape run directory"):
-        output.run_status(foreign)
+        rundir.run_status(foreign)
 
     planted = tmp_path / "planted"
     planted.mkdir()
@@ -301,7 +301,7 @@ def test_disk_full_while_streaming_is_one_line_exit_3_and_a_failed_summary(tmp_p
     assert summary["reason"] == f"OutputError: {out / 'timeseries.csv'}: No space left on device"
     assert sorted(p.name for p in out.iterdir()) == [".cellshape-manifest", ".cellshape.lock",
                                                      "scenario.yaml", "summary.json"]
-    assert output.run_status(out)[0] == "failed"
+    assert rundir.run_status(out)[0] == "failed"
 
 
 def test_disk_full_writing_the_arrays_leaves_no_temporary_file(tmp_path, monkeypatch, capsys):
@@ -395,7 +395,7 @@ def test_an_output_error_after_the_running_mark_records_failed(tmp_path, monkeyp
     assert main(["run", TWO_CELLS, "--out", str(out), "--set", "time.t_end=0.3", "-q",
                  "--overwrite"]) == 3
     assert _one_line(capsys.readouterr().err).endswith(": Permission denied")
-    status, summary = output.run_status(out)
+    status, summary = rundir.run_status(out)
     assert status == "failed" and summary["reason"].startswith("OutputError: ")
 
 

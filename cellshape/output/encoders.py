@@ -127,6 +127,6 @@ class _PillowAll:
 
 def _create(path: Path):
     """A new binary file at `path`: a file or symlink there is replaced, never followed."""
-    from .files import create_new
+    from .manifest import create_new
 
     return os.fdopen(create_new(path), "wb")

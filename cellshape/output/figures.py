@@ -99,7 +99,7 @@ def _save(fig, path: Path, options: FigureOptions | None = None,
     resolution when `options` gives none."""
     from matplotlib import rc_context
 
-    from .files import write_atomic
+    from .manifest import write_atomic
 
     options = options or FigureOptions()
     written = []

@@ -17,23 +17,17 @@ Files written into the output directory:
 
 The directory is a transactional store (`RunWriter`): locked, marked ``running`` before the
 first step, every file written in ``.cellshape-tmp/`` and renamed into place when complete,
-summary.json last with the true status; `run_status` reads it (``killed`` for a run that
-died without writing its summary).
+summary.json last with the true status; `rundir.run_status` reads it (``killed`` for a run
+that died without writing its summary).
 """
 from __future__ import annotations
 
 import contextlib
-import csv
 import datetime
-import errno
 import functools
-import io
-import json
 import logging
-import math
 import os
 import platform
-import re
 import shutil
 import stat
 import time
@@ -44,8 +38,11 @@ import numpy as np
 
 from .._version import __version__
 from . import manifest
-from .manifest import create_new, write_atomic  # noqa: F401 (used here and re-exported)
-from ..support.errors import OutputConflictError, OutputError
+from .csvrows import _csv_line
+from .manifest import create_new, write_atomic
+from .rundir import RUN_KIND, STAGING, SUMMARY, check_reuse, is_run_summary, lock_directory
+from .safefiles import output_error, read_json_nofollow, write_json_atomic
+from ..support.errors import OutputError
 
 log = logging.getLogger(__name__)
 
@@ -67,219 +64,6 @@ def _package_versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             versions[name] = "not installed"
     return versions
-
-
-#: Marks a single run's summary.json (a Monte Carlo directory's summary has another kind).
-RUN_KIND = "cellshape run"
-#: The exclusive lock a command writing the directory holds (as the Monte Carlo's).
-LOCK_FILE = manifest.LOCK_FILE
-#: Where a command writes every file before renaming it into place (same file system).
-STAGING = manifest.STAGING
-SUMMARY = manifest.SUMMARY
-
-_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
-_CLOEXEC = getattr(os, "O_CLOEXEC", 0)
-
-
-def output_error(err: OSError, path: str | Path | None = None) -> OutputError:
-    """An OSError (EACCES, ENOSPC, ENOTDIR, ELOOP...) as a one-line OutputError."""
-    where = path if path is not None else (err.filename or "output")
-    problem = err.strerror or type(err).__name__
-    if err.errno == errno.ELOOP:
-        problem = "is a symbolic link (refused: a run writes only its own files)"
-    return OutputError(str(where), problem)
-
-
-#: A file name's limit on Linux, macOS and Windows file systems (NAME_MAX), in UTF-8 bytes
-NAME_MAX_BYTES = 255
-
-
-def safe_name(name: str) -> str:
-    """`name` as one path component: separators and control characters become ``_``,
-    leading dots are dropped (so ``../../x`` is ``.._.._x`` -> ``_.._x``, never a parent),
-    then it is cut to 120 characters and to `NAME_MAX_BYTES` bytes of UTF-8 (at a
-    character's boundary: 300 emoji give 63, 252 bytes); a lone surrogate becomes ``?``."""
-    text = re.sub(r"[/\\\x00-\x1f\x7f]", "_", str(name)).lstrip(".")[:120]
-    raw = text.encode("utf-8", "replace")[:NAME_MAX_BYTES]
-    return raw.decode("utf-8", "ignore") or "run"
-
-
-def write_json_atomic(path: Path, data: dict) -> None:
-    """Write JSON so a reader never sees a half-written file (write, fsync, rename)."""
-    text = json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n"
-    write_atomic(path, lambda fh: fh.write(text.encode("utf-8")))
-
-
-def jsonable(obj):
-    """obj with numpy scalars and arrays as Python numbers and lists, tuples as lists, keys
-    as strings and non-finite floats as None (JSON has no NaN)."""
-    if isinstance(obj, dict):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, np.ndarray):
-        return jsonable(obj.tolist())
-    return obj
-
-
-def read_json_nofollow(path: Path):
-    """The JSON at `path` (not following a symlink), or None if missing or unreadable."""
-    try:
-        fd = os.open(path, os.O_RDONLY | _NOFOLLOW | _CLOEXEC)
-    except OSError:
-        return None
-    try:
-        with os.fdopen(fd, "rb") as fh:
-            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
-                return None
-            return json.loads(fh.read(10_000_000).decode("utf-8"))
-    except (OSError, ValueError):
-        return None
-
-
-def is_run_summary(data) -> bool:
-    return isinstance(data, dict) and (data.get("kind") == RUN_KIND or (
-        "status" in data and "steps_planned" in data))
-
-
-def _pid_alive(pid) -> bool:
-    if not isinstance(pid, int) or isinstance(pid, bool) or pid <= 0:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def _locked(directory: Path) -> bool:
-    """True if a process holds the run lock of `directory` (a live run)."""
-    return lock_held(Path(directory) / LOCK_FILE)
-
-
-def lock_held(lock: Path) -> bool:
-    """True if a process holds an flock on the file `lock` (False when there is none)."""
-    import fcntl
-
-    try:
-        fd = os.open(lock, os.O_RDONLY | _NOFOLLOW | _CLOEXEC)
-    except OSError:
-        return False
-    try:
-        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
-    except BlockingIOError:
-        return True
-    except OSError:
-        return False
-    finally:
-        os.close(fd)
-    return False
-
-
-def run_status(directory: str | Path) -> tuple[str, dict]:
-    """(status, summary) of a run directory, as `cellshape status` reports it.
-
-    status is the summary's (``completed``, ``failed``, ``interrupted``), ``running`` while
-    a process holds the directory's lock, and ``killed`` when the summary says
-    ``running`` but no process holds the lock (killed outright: SIGKILL, power loss; the
-    files are those of a run cut off anywhere).  Raises OutputError for a directory that
-    is not a cellshape run.
-    """
-    directory = Path(directory)
-    if not directory.is_dir():
-        raise OutputError(str(directory), "not a directory")
-    summary = read_json_nofollow(directory / SUMMARY)
-    if not is_run_summary(summary):
-        raise OutputError(str(directory), "not a cellshape run directory (no readable "
-                                          f"{SUMMARY} of a run)")
-    status = summary.get("status")
-    if status == "running":
-        alive = _locked(directory) or (summary.get("host") == platform.node()
-                                       and not (directory / LOCK_FILE).exists()
-                                       and _pid_alive(summary.get("pid")))
-        status = "running" if alive else "killed"
-    return str(status), summary
-
-
-def lock_directory(directory: Path, command: str) -> int:
-    """Take the exclusive lock of `directory` (``flock`` on ``.cellshape.lock``, which then
-    holds the holder's pid and command) for `command` (``run``, ``plot``, ``animate``);
-    returns its file descriptor (closing it releases the lock).  Raises
-    OutputConflictError, naming the holder, when another process holds it."""
-    import fcntl
-
-    fd = os.open(Path(directory) / LOCK_FILE, os.O_RDWR | os.O_CREAT | _NOFOLLOW | _CLOEXEC,
-                 0o644)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        try:
-            holder = os.pread(fd, 200, 0).decode("utf-8", "replace").split()
-        except OSError:
-            holder = []
-        os.close(fd)
-        raise OutputConflictError(str(directory), _busy(Path(directory), holder, command)) from None
-    except BaseException:
-        os.close(fd)
-        raise
-    with contextlib.suppress(OSError):
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()} {command}\n".encode(), 0)
-    return fd
-
-
-def _busy(directory: Path, holder: list[str], command: str) -> str:
-    """What a command refused by a held lock is told (`lock_directory`)."""
-    other = holder[1] if len(holder) >= 2 and holder[1] in ("run", "plot", "animate") else "run"
-    if other == "run":
-        owner = read_json_nofollow(directory / SUMMARY) or {}
-        pid = owner.get("pid") if isinstance(owner, dict) else None
-    else:
-        pid = holder[0]
-    if command == "run":
-        where = f" (pid {pid})" if pid else ""
-        if other == "run":
-            return f"another cellshape run is writing to this directory{where}; choose another --out"
-        return (f"a cellshape {other}{where} is writing to this directory; wait until it ends "
-                "or choose another --out")
-    where = f" (pid {pid})" if pid else ""
-    return f"a cellshape {other}{where} is still writing this directory; wait until it ends"
-
-
-def check_reuse(directory: str | Path, overwrite: bool,
-                locked: bool = False) -> tuple[str | None, dict]:
-    """Whether `cellshape run` may write into the existing directory `directory`:
-    (status of the run it holds or None when empty, its summary).  Raises
-    OutputConflictError for a non-empty directory that is not a run, and for a run
-    without `overwrite`; a live run (its lock held, `locked` False) passes, for the lock
-    to name it.  Reads only: `cellshape run` calls it before its set-up, then
-    `RunWriter` again before and under the lock."""
-    directory = Path(directory)
-    entries = [e for e in os.listdir(directory) if e not in manifest.CONTROL - {SUMMARY}]
-    if not entries:
-        return None, {}
-    summary = read_json_nofollow(directory / SUMMARY)
-    if not is_run_summary(summary):
-        raise OutputConflictError(str(directory), f"is not empty and not a cellshape run (no "
-                                  f"{SUMMARY} of a run; {len(entries)} entries); "
-                                  "refusing to write into it: choose another --out")
-    previous = summary.get("status")
-    if previous == "running" and not locked and _locked(directory):
-        return previous, summary                  # a live run: the lock says who
-    if previous == "running":                     # nobody holds the lock: its run is dead
-        previous = "killed"
-    if not overwrite:
-        raise OutputConflictError(str(directory), f"holds a cellshape run ({previous}); "
-                                  "pass --overwrite to replace it (the files cellshape "
-                                  "wrote there go, other files stay), or choose another "
-                                  "--out")
-    return previous, summary
 
 
 class RunWriter:
@@ -596,56 +380,3 @@ def _remove(path: Path) -> None:
         shutil.rmtree(path)
     else:
         os.unlink(path)
-
-
-def _csv_value(v):
-    if isinstance(v, (float, np.floating)):
-        return repr(float(v))  # shortest exact round-trip: bit-identical files across runs
-    return v
-
-
-def _csv_line(row) -> str:
-    """One CSV line, as ``csv.writer`` (default dialect) writes ``[_csv_value(v) for v in row]``.
-
-    Numbers (the bulk of a row) are formatted directly; a row with text that needs
-    quoting goes through the csv module.
-    """
-    fields = []
-    for v in row:
-        if isinstance(v, (float, np.floating)):
-            fields.append(repr(float(v)))
-        elif v is None:
-            fields.append("")
-        elif isinstance(v, str):
-            if _NEEDS_QUOTES.search(v) or v == "":
-                return _csv_line_slow(row)
-            fields.append(v)
-        elif isinstance(v, (int, np.integer)):
-            fields.append(str(int(v)) if not isinstance(v, bool) else str(v))
-        else:
-            return _csv_line_slow(row)
-    return ",".join(fields) + "\r\n"
-
-
-_NEEDS_QUOTES = re.compile(r'[,"\r\n]')     # what the default dialect quotes
-
-
-def _csv_line_slow(row) -> str:
-    buf = io.StringIO(newline="")
-    csv.writer(buf).writerow([_csv_value(v) for v in row])
-    return buf.getvalue()
-
-
-def read_timeseries(path: str | Path) -> dict[str, np.ndarray]:
-    """timeseries.csv as columns: numeric columns as float arrays, others as str arrays."""
-    with open(path, newline="", encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
-    header, body = rows[0], rows[1:]
-    columns = {}
-    for j, name in enumerate(header):
-        values = [r[j] for r in body]
-        try:
-            columns[name] = np.array([float(v) if v != "" else np.nan for v in values])
-        except ValueError:
-            columns[name] = np.array(values)
-    return columns

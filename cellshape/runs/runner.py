@@ -10,7 +10,7 @@ interrupted (Ctrl-C, SIGTERM) still leaves every file consistent: the CSV holds 
 recorded so far, cells.npz the same output times, and summary.json, written last, says
 ``status: failed`` (with the reason) or ``status: interrupted``; a run killed outright
 leaves ``status: running``, which ``cellshape status`` reports as ``killed``
-(`output.RunWriter`, `output.run_status`).
+(`files.RunWriter`, `rundir.run_status`).
 """
 from __future__ import annotations
 
@@ -23,7 +23,8 @@ from pathlib import Path
 
 from ..support.errors import OutputError
 from ..output.interrupts import call_interruptibly, signal_pending, signals_deferred
-from ..output.files import RunWriter, output_error
+from ..output.files import RunWriter
+from ..output.safefiles import output_error
 from ..output.progress import Progress
 from ..output.snapshots import SnapshotWriter
 from ..output.vtk import VtkWriter
@@ -143,9 +144,9 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
     directory that cannot be used or written (locked by another run, not a run,
     permission, disk full) raises `OutputError`, after recording ``failed`` in its
     summary.json when that can still be written; a directory that holds a run is
-    replaced only with `overwrite` (`output.RunWriter`).
+    replaced only with `overwrite` (`files.RunWriter`).
 
-    The directory is a transactional store (`output.RunWriter`): summary.json says
+    The directory is a transactional store (`files.RunWriter`): summary.json says
     ``running`` from before the first step, every file is written under a temporary name
     and renamed into place when complete, and summary.json is written last with the true
     status.  `stop` (e.g. a `StopRequest` installed as the signal handler, or a

@@ -12,7 +12,8 @@ from typing import Sequence
 
 from ...scenario import schema as sc
 from ...support.errors import MonteCarloError, OutputError, ScenarioError
-from ...output.files import jsonable, write_atomic, output_error, write_json_atomic
+from ...output.manifest import write_atomic
+from ...output.safefiles import jsonable, output_error, write_json_atomic
 from ...output.progress import Progress
 from ...runs.warmup import warm_up
 from .plots import write_plots
@@ -55,7 +56,7 @@ def _timeseries_gz(record) -> bytes:
     """The run's timeseries.csv (the bytes `cellshape run` writes), gzip-compressed."""
     import gzip
 
-    from ...output.files import _csv_line
+    from ...output.csvrows import _csv_line
 
     text = "".join(_csv_line(row) for row in [record.columns] + record.rows)
     return gzip.compress(text.encode("utf-8"), mtime=0)
@@ -63,7 +64,7 @@ def _timeseries_gz(record) -> bytes:
 
 def artefact_path(out: Path, variant: str, index: int, kind: str = "timeseries") -> Path:
     """Where a kept artefact of sample `index` of `variant` is stored in the directory."""
-    from ...output.files import safe_name
+    from ...output.safefiles import safe_name
 
     return Path(out) / kind / safe_name(variant) / f"{int(index):06d}.csv.gz"
 

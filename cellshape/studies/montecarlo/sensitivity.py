@@ -227,7 +227,7 @@ def run(study: Study, out_dir: str | Path, *, workers: int | None = None,
     for name, y in outputs(study, records).items():
         results["outputs"][name] = analyse(study.problem, study.method, study.table, y,
                                            study.replicates, study.mc.seed, study.levels)
-    from ...output.files import write_json_atomic
+    from ...output.safefiles import write_json_atomic
 
     write_json_atomic(out / RESULTS_FILE, results)
     _write_table(results, out / TABLE_FILE)

@@ -24,7 +24,9 @@ import stat
 from pathlib import Path
 
 from ...support.errors import OutputConflictError, OutputError
-from ...output.files import is_run_summary, jsonable, output_error, read_json_nofollow, write_atomic
+from ...output.manifest import write_atomic
+from ...output.rundir import is_run_summary
+from ...output.safefiles import jsonable, output_error, read_json_nofollow
 from .spec import MAX_SAMPLES, run_seed
 
 log = logging.getLogger(__name__)
@@ -468,7 +470,7 @@ def _lock(out: Path, name: str = LOCK_FILE, command: str = "montecarlo") -> int:
 
 def locked(out: Path) -> bool:
     """True if a `cellshape montecarlo` holds the lock of `out`."""
-    from ...output.files import lock_held
+    from ...output.rundir import lock_held
 
     return lock_held(Path(out) / LOCK_FILE)
 
