@@ -44,8 +44,8 @@ def _add_study_args(p: argparse.ArgumentParser, resume: str, figures: str, quiet
 
 
 def _figure_options(args):
-    """The `figures.FigureOptions` of --format, --dpi (and --shapes-at)."""
-    from .output.figures import FigureOptions
+    """The `plotting.FigureOptions` of --format, --dpi (and --shapes-at)."""
+    from .output.plotting import FigureOptions
 
     return FigureOptions.from_text(args.formats, args.dpi, getattr(args, "shapes_at", None))
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cellshape.output.figures import FigureOptions
+from cellshape.output.plotting import FigureOptions
 from cellshape.studies.montecarlo import plots
 
 ROOT = Path(__file__).parent.parent
@@ -355,14 +355,14 @@ def test_shapes_are_drawn_at_the_transit_events_and_the_asked_times(snb10_svg_pd
 
 
 def test_legend_names_each_cell_with_its_phenotype_and_E_c(tmp_path):
-    from cellshape.output import figures, rundata
+    from cellshape.output import plotting, rundata
     from cellshape.cli import main
 
     out = tmp_path / "d"
     assert main(["run", str(SCENARIOS / "differentiation.yaml"), "--out", str(out),
                  "--no-gif", "-q", "--set", "time.t_end=0.2", "--format", "svg"]) == 0
     run = rundata.load(out)
-    labels = [figures.cell_label(run, i) for i in range(run.n_cells)]
+    labels = [plotting.cell_label(run, i) for i in range(run.n_cells)]
     assert len(set(labels)) == run.n_cells            # four cells of equal E_c told apart
     for i, lab in enumerate(labels):
         assert lab.startswith(f"cell {i} at (") and "fibroblast" in lab and "E_c = 5 1/min" in lab
@@ -418,7 +418,7 @@ def test_cellshape_montecarlo_with_8_variants_draws_plots_whose_texts_stay_apart
 def test_the_overlap_check_sees_the_collisions_of_vertical_bars():
     """The measure can fail: eight long variant names under vertical bars (the earlier
     layout, 7 x 4 in, labels turned by 20 degrees) collide."""
-    from cellshape.output.figures import _figure
+    from cellshape.output.plotting import _figure
 
     fig = _figure(7, 4)
     ax = fig.subplots()
@@ -432,7 +432,7 @@ def test_run_figures_keep_their_texts_apart(snb10_svg_pdf, tmp_path, monkeypatch
     """Titles, tick labels, axis labels and legends of the run figures (SNB10 with six
     event panels, two touching cells with contact insets) neither overlap nor leave the
     figure."""
-    from cellshape.output import figures
+    from cellshape.output import figures, plotting
     from cellshape.cli import main
 
     two = tmp_path / "two"
@@ -441,7 +441,7 @@ def test_run_figures_keep_their_texts_apart(snb10_svg_pdf, tmp_path, monkeypatch
     drawn = {}
     real_save = figures._save
 
-    def save(fig, path, options=None, dpi=figures.DPI):
+    def save(fig, path, options=None, dpi=plotting.DPI):
         drawn[Path(path).stem] = fig
         return real_save(fig, path, options, dpi)
 

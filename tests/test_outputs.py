@@ -219,7 +219,7 @@ def test_explain_gives_every_physical_key_a_unit():
 
 
 def test_many_cells_get_distinct_colours():
-    from cellshape.output.figures import cell_colours
+    from cellshape.output.plotting import cell_colours
 
     colours = cell_colours(12)
     assert len({tuple(np.round(c, 3)) for c in colours}) == 12

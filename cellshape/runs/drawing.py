@@ -10,7 +10,7 @@ def write_figures(run_dir: Path, out: Path, *, plots: bool = True, gif: bool = T
                   gif_every: int = 1, fps: float = 10.0, gif_substrate: bool = False,
                   progress: bool | None = None, should_stop=None,
                   figure_options=None) -> None:
-    """The figures (in the formats and dpi of `figure_options`, a `figures.FigureOptions`;
+    """The figures (in the formats and dpi of `figure_options`, a `plotting.FigureOptions`;
     default png) and animation.gif of the run in `run_dir`, drawn from its files
     (`figures`, `animation`) into `out`.
 

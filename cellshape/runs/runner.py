@@ -158,7 +158,7 @@ def run(scenario: Scenario, out_dir: str | Path | None = None, *, seed: int | No
     `vtk_every`-th output time) are streamed as the run goes and put in place with the
     time series; the figures and the animation are then drawn from the directory's files
     (`write_figures`, in the formats and dpi of `figure_options`, a
-    `figures.FigureOptions`, default png; in a forked process that a signal ends at once:
+    `plotting.FigureOptions`, default png; in a forked process that a signal ends at once:
     `interrupts.call_interruptibly`).  `gif_every`, `fps`, `gif_substrate`: the animation's frames (every
     K-th output time), rate and substrate panel (|u|).  `provenance`: lines written as
     comments at the top of scenario.yaml (the CLI records its command and its ``--set``

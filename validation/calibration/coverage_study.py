@@ -116,7 +116,7 @@ def _entry(k: int, summary: dict, keys) -> dict:
 
 
 def _plot(report: dict, keys, path: Path) -> None:
-    from cellshape.output.figures import _figure
+    from cellshape.output.plotting import _figure
 
     fig = _figure(4.2 * len(keys), 3.4, layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(keys)))

@@ -1,13 +1,13 @@
 """The calibration's figures: the posterior (`posterior.png`) and the posterior predictive
 (`predictive.png`), each drawn as a `matplotlib.figure.Figure` (no pyplot) and written in
-the formats of a `figures.FigureOptions`."""
+the formats of a `plotting.FigureOptions`."""
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
 
-from ...output.figures import _figure, _save
+from ...output.plotting import _figure, _save
 from ..montecarlo.observed import PHASES
 from ...observation.stats import wilson_interval
 from .spec import Calibration, prior_bounds, scipy_rv

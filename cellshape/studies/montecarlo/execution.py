@@ -140,7 +140,7 @@ def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
     written otherwise).  Samples already in ``out_dir/samples.jsonl`` are verified and
     skipped; a bad record stops the run (`OutputError`) unless ``repair``: then the bad
     records are dropped and their samples run again.  Writes summary.json (and plots,
-    in the formats and dpi of `figure_options`, a `figures.FigureOptions`; default png)
+    in the formats and dpi of `figure_options`, a `plotting.FigureOptions`; default png)
     from every sample in the file (with the table of ``mc.observed`` against the
     variants, `summary.observed_table`), and returns the summary; when interrupted, the
     summary.json only (the local workers killed), then raises KeyboardInterrupt.

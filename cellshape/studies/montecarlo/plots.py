@@ -2,7 +2,7 @@
 
 Each is drawn by a ``*_figure`` function (a `matplotlib.figure.Figure`, no pyplot, no
 backend selected) and written by its ``plot_*`` function in the formats of a
-`figures.FigureOptions`.  Variants are rows (horizontal bars and boxes, small multiples
+`plotting.FigureOptions`.  Variants are rows (horizontal bars and boxes, small multiples
 for the tolerance curves), so ten variants stay as readable as two.
 """
 from __future__ import annotations
@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ...output.figures import _figure as _plain_figure
-from ...output.figures import _save
+from ...output.plotting import _figure as _plain_figure
+from ...output.plotting import _save
 from ...observation.stats import wilson_interval
 from . import observed as observed_csv
 from .store import SAMPLES_FILE, read_samples
@@ -122,7 +122,7 @@ def phase3_figure(summary: dict):
 
 def plot_phase3(summary: dict, path: str | Path, options=None) -> Path:
     """Fig 7.14 (`phase3_figure`) written to `path` in each format of `options`
-    (`figures.FigureOptions`; default png at `DPI`); returns the first file."""
+    (`plotting.FigureOptions`; default png at `DPI`); returns the first file."""
     return _save(phase3_figure(summary), Path(path), options, dpi=DPI)[0]
 
 
@@ -249,7 +249,7 @@ def plot_tolerance(summary: dict, path: str | Path, options=None) -> Path:
 def write_plots(mc: MonteCarlo, summary: dict, out: Path, samples: int,
                 options=None) -> list[Path]:
     """The three figures, for the variants with phase outputs, in each format of
-    `options` (`figures.FigureOptions`; default png at `DPI`), with the observed transits
+    `options` (`plotting.FigureOptions`; default png at `DPI`), with the observed transits
     of ``mc.observed`` (and the summary's table of them) if any; returns the png paths
     (the first format's)."""
     written = []

@@ -43,7 +43,7 @@ def definition(path: str | Path):
 
 def redraw(directory: str | Path, options=None) -> list[Path]:
     """Draw the directory's figures again (in the formats and dpi of `options`, a
-    `figures.FigureOptions`); return their paths."""
+    `plotting.FigureOptions`); return their paths."""
     from . import sensitivity
     from .plots import write_plots
     from .summary import summarise

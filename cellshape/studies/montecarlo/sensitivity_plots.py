@@ -14,8 +14,8 @@ import numpy as np
 
 def plot_indices(results: dict, out: str | Path, options=None) -> list[Path]:
     """Write ``sensitivity_<output>.png`` per analysed output (in the formats and dpi of
-    `options`, a `figures.FigureOptions`); return the paths."""
-    from ...output.figures import _save
+    `options`, a `plotting.FigureOptions`); return the paths."""
+    from ...output.plotting import _save
     from .plots import DPI, _figure
 
     out = Path(out)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...output.figures import _figure as _plain_figure
+from ...output.plotting import _figure as _plain_figure
 
 #: Axis labels (with units) of the quantities a sweep plot can show.
 LABELS = {"p_phase3": "P(phase 3)", "phase_duration": "phase {} duration (min)",
@@ -86,8 +86,8 @@ def _figure(w: float, h: float):
 
 def plot_sweep(summary: dict, out: str | Path, options=None, dpi: float = 120) -> list[Path]:
     """Write ``sweep_<quantity>.png`` for every quantity (in the formats and dpi of
-    `options`, a `figures.FigureOptions`; `dpi` when it gives none); return the paths."""
-    from ...output.figures import _save
+    `options`, a `plotting.FigureOptions`; `dpi` when it gives none); return the paths."""
+    from ...output.plotting import _save
 
     sweep = summary.get("sweep")
     if not sweep or len(sweep["keys"]) > 2:
