@@ -404,14 +404,14 @@ def test_a_run_directorys_foreign_scenario_yaml_is_not_quoted(a_run, tmp_path, c
     ("secret.yaml", f"just a string {SECRET}\n"),
 ])
 def test_a_monte_carlo_base_that_is_not_a_scenario_is_not_quoted(tmp_path, base, contents):
-    from cellshape.studies.montecarlo import spec
+    from cellshape.studies.montecarlo import loading
 
     (tmp_path / base).write_text(contents)
     mc = tmp_path / "mc.yaml"
     mc.write_text(f"name: mc\nbase: {tmp_path / base}\nseed: 1\nsamples: 2\n"
                   "parameters:\n  channel.mu_f: {uniform: [0.03, 0.06]}\n")
     with pytest.raises(ScenarioError) as err:
-        spec.load(mc)
+        loading.load(mc)
     assert SECRET not in str(err.value) and "password" not in str(err.value)
 
 

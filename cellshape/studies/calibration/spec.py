@@ -21,6 +21,7 @@ from ...scenario import schema as sc
 from ...scenario import keypath, shipped, yamlfile
 from ...support.errors import ScenarioError
 from ..montecarlo import observed as obs
+from ..montecarlo import loading as mcload
 from ..montecarlo import spec as mcspec
 from ..montecarlo.distributions import Distribution
 from . import statistics as st
@@ -217,7 +218,7 @@ def _groups(f: _CalibrationFile, base_path: Path, source: str, observed: dict,
     raw = yamlfile.read(base_path)
     observed_groups = list(observed["groups"])
     if _is_montecarlo(raw):
-        mc = mcspec.from_data(raw, base_path)
+        mc = mcload.from_data(raw, base_path)
         names = mc.select(f.variants, f"{source}: variants")
         missing = [v for v in names if v not in observed_groups]
         if missing:
@@ -234,13 +235,13 @@ def _groups(f: _CalibrationFile, base_path: Path, source: str, observed: dict,
                                 f"scenario base (found {len(observed_groups)}: "
                                 f"{', '.join(observed_groups)}); fit several groups with a "
                                 "Monte Carlo base whose variants are named like them")
-        scenario = mcspec._load_base(base_path, source)
+        scenario = mcload._load_base(base_path, source)
         chosen = [(observed_groups[0], scenario.to_dict(), {})]
     groups = []
     for name, data, draws in chosen:
         built = sc.from_data(copy.deepcopy(data), source)
-        data, applied = mcspec._apply_sets(built, data, f.set, source, "")
-        built = mcspec._check_built(data, applied, source, "set")
+        data, applied = mcload._apply_sets(built, data, f.set, source, "")
+        built = mcload._check_built(data, applied, source, "set")
         set_paths = {keypath.format(p) for p, _ in applied}
         draws = {k: d for k, d in draws.items() if k not in set_paths}
         groups.append(Group(name, mcspec.variant_stream(name), built.to_dict(), draws))
@@ -256,14 +257,14 @@ def _priors(spec: Any, groups: list[Group], source: str) -> dict:
     priors: dict = {}
     for group in groups:
         scenario = sc.from_data(copy.deepcopy(group.data), source)
-        parsed = mcspec._parse_distributions(spec, scenario, source, "")
+        parsed = mcload._parse_distributions(spec, scenario, source, "")
         for key, (dist, k) in parsed.items():
             if dist.kind not in PRIORS:
                 raise ScenarioError(source, f"{k}.{dist.kind}", "a continuous prior: one of "
                                     + ", ".join(PRIORS))
             priors[key] = dist
         draws = {key: dk for key, dk in parsed.items()}
-        mcspec._check_draws(group.data, draws, source, "", f"in group {group.name}: ")
+        mcload._check_draws(group.data, draws, source, "", f"in group {group.name}: ")
     return priors
 
 

@@ -102,8 +102,9 @@ worker that can import cellshape.  Units: um, min.
 from ...support.errors import MonteCarloError
 from .distributions import Distribution
 from .execution import LOCAL_WORKER_CONFIG, SUMMARY_FILE, _open_client, run, run_sample
+from .loading import load
 from .plots import plot_durations, plot_phase3, plot_tolerance, write_plots
-from .spec import MAX_SAMPLES, MonteCarlo, Sample, Variant, load
+from .spec import MAX_SAMPLES, MonteCarlo, Sample, Variant
 from .store import LOCK_FILE, RECORD_KEYS, SAMPLES_FILE, read_samples
 from .summary import summarise
 

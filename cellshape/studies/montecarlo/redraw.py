@@ -23,7 +23,7 @@ def definition(path: str | Path):
     shipped file of that name): a sensitivity file's when the file has ``method``.  Its
     ``observed`` file is not read (`MonteCarlo.observed` is None)."""
     from . import sensitivity
-    from .spec import load
+    from .loading import load
 
     path = Path(path)
     if path.is_dir():

@@ -52,7 +52,8 @@ import numpy as np
 from ...scenario import shipped, yamlfile
 from ...support.errors import ScenarioError
 from .distributions import Distribution
-from .spec import CELL_OUTPUTS, MAX_SAMPLES, MonteCarlo, _fingerprint, from_data
+from .loading import from_data
+from .spec import CELL_OUTPUTS, MAX_SAMPLES, MonteCarlo, _fingerprint
 
 METHODS = ("sobol", "morris")
 RESULTS_FILE = "sensitivity.json"
