@@ -179,7 +179,7 @@ def _refused_early(out: str, overwrite: bool) -> None:
 
 def _cmd_status(args) -> int:
     from .support.errors import escape
-    from .studies.montecarlo.store import is_store, store_status
+    from .studies.montecarlo.directory import is_store, store_status
     from .output.rundir import run_status
 
     if is_store(args.dir):
@@ -211,7 +211,7 @@ def _not_running(directory: str) -> None:
     try:
         status, summary = run_status(directory)
     except OutputError:
-        from .studies.montecarlo.store import is_store
+        from .studies.montecarlo.directory import is_store
 
         if is_store(directory):
             raise OutputConflictError(directory, "is a Monte Carlo store, not a run directory: "
@@ -228,7 +228,7 @@ def _cmd_plot(args) -> int:
     from .output.figures import write_figures
     from .output.interrupts import call_interruptibly
     from .output.files import DirectoryUpdate
-    from .studies.montecarlo.store import is_store
+    from .studies.montecarlo.directory import is_store
 
     options = _figure_options(args)
     if is_store(args.dir):                  # a Monte Carlo, sweep or sensitivity directory

@@ -25,7 +25,7 @@ import yaml
 
 from cellshape.studies import montecarlo as mcmod
 from cellshape.cli import main
-from cellshape.studies.montecarlo import store
+from cellshape.studies.montecarlo import directory, store
 from tiny_channel import tiny_channel
 
 BASE = tiny_channel(0.18)      # max fallbacks 0.11-0.22 um: P(phase 3) = 1/3
@@ -176,16 +176,16 @@ def test_a_store_written_before_checksums_is_refused_as_such_and_upgraded(refere
                         f"line {SAMPLES + 1}: one record each (lines 1 and {SAMPLES + 1} are")):
         samples.write_bytes(b"".join(bad))
         with pytest.raises(store.OutputError) as info:
-            store.add_checksums(samples)
+            directory.add_checksums(samples)
         assert where in str(info.value) and "the file is not changed" in str(info.value)
         assert samples.read_bytes() == b"".join(bad)
         _refused(path, out, capsys, text)       # still refused as an old store, not changed
         (out / store.LOCK_FILE).unlink()
     samples.write_bytes(b"".join(old))
     _refused(path, out, capsys, text)
-    assert store.add_checksums(samples) == SAMPLES                   # root seed of summary.json
+    assert directory.add_checksums(samples) == SAMPLES                   # root seed of summary.json
     assert samples.read_bytes() == b"".join(lines)                   # the records as written
-    assert store.add_checksums(samples) == 0
+    assert directory.add_checksums(samples) == 0
     assert main(["status", str(out)]) == 0
     assert f"slow {SAMPLES}/{SAMPLES}" in capsys.readouterr().out
 

@@ -106,7 +106,7 @@ def check_out(out: Path, cal: Calibration) -> bool:
 
 
 def _lock(out: Path) -> int:
-    from ..montecarlo.store import _lock as lock_directory
+    from ..montecarlo.directory import _lock as lock_directory
 
     return lock_directory(out, LOCK_FILE, "calibrate")
 

@@ -18,7 +18,8 @@ from ...output.progress import Progress
 from ...runs.warmup import warm_up
 from .plots import write_plots
 from .spec import CELL_OUTPUTS, MAX_SAMPLES, MonteCarlo, Sample
-from .store import LOCK_FILE, MC_KIND, SAMPLES_FILE, SUMMARY_FILE, _Appender, _lock, check_out, read_samples, repair as repair_store
+from .directory import _lock, check_out
+from .store import LOCK_FILE, MC_KIND, SAMPLES_FILE, SUMMARY_FILE, _Appender, read_samples, repair as repair_store
 from .summary import summarise
 
 log = logging.getLogger(__name__)
@@ -136,7 +137,7 @@ def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
     samples : samples per variant (default the file's); workers : processes of the local
     cluster (default os.cpu_count()); scheduler : address of an existing Dask scheduler
     (instead of a local cluster); variants : names to run (default all).  `out_dir` must
-    be absent, empty or a store of this Monte Carlo (`store.check_out`: nothing is
+    be absent, empty or a store of this Monte Carlo (`directory.check_out`: nothing is
     written otherwise).  Samples already in ``out_dir/samples.jsonl`` are verified and
     skipped; a bad record stops the run (`OutputError`) unless ``repair``: then the bad
     records are dropped and their samples run again.  Writes summary.json (and plots,

@@ -15,7 +15,8 @@ from pathlib import Path
 from ...scenario import shipped, yamlfile
 from ...support.errors import OutputConflictError, OutputError, ScenarioError
 from ...output.safefiles import read_json_nofollow
-from .store import SAMPLES_FILE, SUMMARY_FILE, locked, read_samples
+from .directory import locked
+from .store import SAMPLES_FILE, SUMMARY_FILE, read_samples
 
 
 def definition(path: str | Path):
