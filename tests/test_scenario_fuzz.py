@@ -56,7 +56,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cellshape.scenario import schema as sc
-from cellshape.cli import EXIT_BAD_INPUT, main
+from cellshape.cli import main
+from cellshape.cli.program import EXIT_BAD_INPUT
 from cellshape.support.errors import escape
 
 # Examples per property test: 1060 scenario documents and --set lists, and 150 junk files, per run.
