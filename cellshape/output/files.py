@@ -39,9 +39,9 @@ import numpy as np
 from .._version import __version__
 from . import manifest
 from .csvrows import _csv_line
-from .manifest import create_new, write_atomic
+from .manifest import create_new, read_json_nofollow, write_atomic
 from .rundir import RUN_KIND, STAGING, SUMMARY, check_reuse, is_run_summary, lock_directory
-from .safefiles import output_error, read_json_nofollow, write_json_atomic
+from .safefiles import output_error, write_json_atomic
 from ..support.errors import OutputError
 
 log = logging.getLogger(__name__)

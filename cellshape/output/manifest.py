@@ -48,20 +48,25 @@ def valid_name(name) -> bool:
             and name not in CONTROL)
 
 
-def read(directory: str | Path) -> set[str] | None:
-    """The names the manifest of `directory` lists (invalid ones dropped), or None when it
-    has none that can be read (absent, a symlink, not JSON of a manifest)."""
+def read_json_nofollow(path: Path):
+    """The JSON at `path` (not following a symlink), or None if missing or unreadable."""
     try:
-        fd = os.open(Path(directory) / MANIFEST, os.O_RDONLY | _NOFOLLOW | _CLOEXEC)
+        fd = os.open(path, os.O_RDONLY | _NOFOLLOW | _CLOEXEC)
     except OSError:
         return None
     try:
         with os.fdopen(fd, "rb") as fh:
             if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
                 return None
-            data = json.loads(fh.read(10_000_000).decode("utf-8"))
+            return json.loads(fh.read(10_000_000).decode("utf-8"))
     except (OSError, ValueError):
         return None
+
+
+def read(directory: str | Path) -> set[str] | None:
+    """The names the manifest of `directory` lists (invalid ones dropped), or None when it
+    has none that can be read (absent, a symlink, not JSON of a manifest)."""
+    data = read_json_nofollow(Path(directory) / MANIFEST)
     if not isinstance(data, dict) or data.get("kind") != KIND or not isinstance(
             data.get("entries"), list):
         return None

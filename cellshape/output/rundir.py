@@ -7,7 +7,8 @@ import platform
 from pathlib import Path
 
 from . import manifest
-from .safefiles import _CLOEXEC, _NOFOLLOW, read_json_nofollow
+from .manifest import read_json_nofollow
+from .safefiles import _CLOEXEC, _NOFOLLOW
 from ..support.errors import OutputConflictError, OutputError
 
 

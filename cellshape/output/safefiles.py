@@ -6,7 +6,6 @@ import json
 import math
 import os
 import re
-import stat
 from pathlib import Path
 
 import numpy as np
@@ -62,18 +61,3 @@ def jsonable(obj):
     if isinstance(obj, np.ndarray):
         return jsonable(obj.tolist())
     return obj
-
-
-def read_json_nofollow(path: Path):
-    """The JSON at `path` (not following a symlink), or None if missing or unreadable."""
-    try:
-        fd = os.open(path, os.O_RDONLY | _NOFOLLOW | _CLOEXEC)
-    except OSError:
-        return None
-    try:
-        with os.fdopen(fd, "rb") as fh:
-            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
-                return None
-            return json.loads(fh.read(10_000_000).decode("utf-8"))
-    except (OSError, ValueError):
-        return None

@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from ...support.errors import OutputConflictError, OutputError, ScenarioError
-from ...output.safefiles import output_error, read_json_nofollow, write_json_atomic
+from ...output.manifest import read_json_nofollow
+from ...output.safefiles import output_error, write_json_atomic
 from . import statistics as st
 from .spec import DEFINITION_FILE, HISTORY_FILE, KIND, LOCK_FILE, OUTPUTS, POSTERIOR_FILE, PREDICTIVE_FILE, SUMMARY_FILE, Calibration, prior_bounds, rv_spec, transit
 

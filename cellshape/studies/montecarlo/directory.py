@@ -8,8 +8,8 @@ from pathlib import Path
 
 from ...support.errors import OutputConflictError, OutputError
 from ...output.rundir import is_run_summary
-from ...output.manifest import write_atomic
-from ...output.safefiles import output_error, read_json_nofollow
+from ...output.manifest import read_json_nofollow, write_atomic
+from ...output.safefiles import output_error
 from .spec import MAX_SAMPLES
 from .store import (CHECKSUM, LOCK_FILE, MC_KIND, RECORD_KEYS, SAMPLES_FILE, SUMMARY_FILE, _CLOEXEC,
                     _NOFOLLOW, _check, _int, _problems_text, checksum, read_samples, scan)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ...scenario import shipped, yamlfile
 from ...support.errors import OutputConflictError, OutputError, ScenarioError
-from ...output.safefiles import read_json_nofollow
+from ...output.manifest import read_json_nofollow
 from .directory import locked
 from .store import SAMPLES_FILE, SUMMARY_FILE, read_samples
 
