@@ -7,8 +7,7 @@ import platform
 from pathlib import Path
 
 from . import manifest
-from .manifest import read_json_nofollow
-from .safefiles import _CLOEXEC, _NOFOLLOW
+from .manifest import _CLOEXEC, _NOFOLLOW, read_json_nofollow
 from ..support.errors import OutputConflictError, OutputError
 
 

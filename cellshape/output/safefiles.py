@@ -4,7 +4,6 @@ from __future__ import annotations
 import errno
 import json
 import math
-import os
 import re
 from pathlib import Path
 
@@ -12,10 +11,6 @@ import numpy as np
 
 from .manifest import write_atomic
 from ..support.errors import OutputError
-
-
-_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
-_CLOEXEC = getattr(os, "O_CLOEXEC", 0)
 
 
 def output_error(err: OSError, path: str | Path | None = None) -> OutputError:

@@ -8,11 +8,11 @@ from pathlib import Path
 
 from ...support.errors import OutputConflictError, OutputError
 from ...output.rundir import is_run_summary
-from ...output.manifest import read_json_nofollow, write_atomic
+from ...output.manifest import _CLOEXEC, _NOFOLLOW, read_json_nofollow, write_atomic
 from ...output.safefiles import output_error
 from .spec import MAX_SAMPLES
-from .store import (CHECKSUM, LOCK_FILE, MC_KIND, RECORD_KEYS, SAMPLES_FILE, SUMMARY_FILE, _CLOEXEC,
-                    _NOFOLLOW, _check, _int, _problems_text, checksum, read_samples, scan)
+from .store import (CHECKSUM, LOCK_FILE, MC_KIND, RECORD_KEYS, SAMPLES_FILE, SUMMARY_FILE, _check,
+                    _int, _problems_text, checksum, read_samples, scan)
 
 
 def is_mc_summary(data) -> bool:

@@ -24,7 +24,7 @@ import stat
 from pathlib import Path
 
 from ...support.errors import OutputConflictError, OutputError
-from ...output.manifest import write_atomic
+from ...output.manifest import _CLOEXEC, _NOFOLLOW, write_atomic
 from ...output.safefiles import jsonable, output_error
 from .spec import MAX_SAMPLES, run_seed
 
@@ -43,9 +43,6 @@ PRE_CHECKSUM = ("no record has a checksum ({n} records): a store written before 
                 "usage.md, \"Monte Carlo stores\"); --repair would run every sample again")
 REPAIR_HINT = ("run the same `cellshape montecarlo` command with --repair to drop them "
                "and rerun their samples")
-
-_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
-_CLOEXEC = getattr(os, "O_CLOEXEC", 0)
 
 
 def checksum(record: dict) -> str:
