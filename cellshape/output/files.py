@@ -242,18 +242,11 @@ class RunWriter:
 
     def publish(self) -> list[Path]:
         """Move every complete file (and folder) written in the staging directory into place."""
-        moved = []
         try:
             entries = sorted(os.listdir(self.staging))
-            manifest.add(self.dir, entries)       # listed before they appear
-            for entry in entries:
-                src, dst = self.staging / entry, self.dir / entry
-                _remove(dst)                       # a folder (fields/) or a planted symlink
-                os.replace(src, dst)
-                moved.append(dst)
         except OSError as err:
             raise output_error(err) from None
-        return moved
+        return _move_into_place(self.dir, self.staging, entries)
 
     def discard_staging(self) -> None:
         """Remove what is left in the staging directory (a figure cut off by a signal)."""
@@ -340,18 +333,8 @@ class DirectoryUpdate:
         from .interrupts import signals_deferred
 
         names = [str(n) for n in names]
-        moved = []
         with signals_deferred():
-            try:
-                manifest.add(self.dir, names)
-                for name in names:
-                    dst = self.dir / name
-                    _remove(dst)                  # a folder or a planted symlink
-                    os.replace(self.staging / name, dst)
-                    moved.append(dst)
-            except OSError as err:
-                raise output_error(err) from None
-        return moved
+            return _move_into_place(self.dir, self.staging, names)
 
     def close(self) -> None:
         from .interrupts import signals_deferred
@@ -368,6 +351,23 @@ class DirectoryUpdate:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _move_into_place(directory: Path, staging: Path, names) -> list[Path]:
+    """List `names` in the manifest of `directory`, then move each from `staging` into it
+    (a folder or a symlink at its name is replaced, never followed); returns the paths.
+    An OSError is a one-line OutputError."""
+    moved = []
+    try:
+        manifest.add(directory, names)           # listed before they appear
+        for name in names:
+            dst = directory / name
+            _remove(dst)                         # a folder (fields/) or a planted symlink
+            os.replace(staging / name, dst)
+            moved.append(dst)
+    except OSError as err:
+        raise output_error(err) from None
+    return moved
 
 
 def _remove(path: Path) -> None:
