@@ -31,6 +31,7 @@ import numpy as np
 
 from .encoders import GifStream, _PillowAll, _create
 from .frames import FrameRenderer
+from .interrupts import restore_handlers, signals_noted
 
 
 def frame_indices(n_out: int, every: int = 1, max_frames: int | None = None) -> np.ndarray:
@@ -202,14 +203,8 @@ def _write_gif_parallel(run, indices, tmp: Path, fps, substrate, n_proc, show, s
     # While the pool runs, SIGINT/SIGTERM only note the request, acted on between parts:
     # raised asynchronously inside the pool's bookkeeping (a weakref callback) the
     # handler's exception would be lost, with a traceback printed.
-    import signal
-    import threading
-
     noted: list[int] = []
-    previous = {}
-    if threading.current_thread() is threading.main_thread():
-        previous = {sig: signal.signal(sig, lambda signum, frame: noted.append(signum))
-                    for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = signals_noted(noted)
     try:
         with ctx.Pool(n_proc, initializer=_start_worker) as pool:
             for j, size, pixels in pool.imap_unordered(_render_fragment, tasks):
@@ -233,8 +228,7 @@ def _write_gif_parallel(run, indices, tmp: Path, fps, substrate, n_proc, show, s
             os.fsync(fh.fileno())
     finally:
         _WORKER.clear()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        restore_handlers(previous)
         for part in parts:
             part.unlink(missing_ok=True)
         if show:

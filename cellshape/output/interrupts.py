@@ -2,6 +2,8 @@
 
 - `signals_deferred`: both held back around a short commit (renames, summary.json), and
   delivered when it ends (`signal_pending`: one is waiting);
+- `signals_noted`: both only noted (restored by `restore_handlers`), for a part that acts
+  on them between its steps;
 - `call_interruptibly`: a long part that cannot be stopped at any instant from inside
   (matplotlib drawing, a GIF encoder, a pool of processes) runs in a forked child in its
   own process group; at a signal the parent kills the whole group (within ~0.05 s) and
@@ -45,6 +47,23 @@ def signal_pending() -> bool:
         return False
 
 
+def signals_noted(noted: list) -> dict:
+    """SIGINT and SIGTERM only append their number to `noted` (in the main thread; elsewhere
+    nothing changes), for a part that acts on them between its steps: raised inside a
+    library's bookkeeping (a weakref callback) a handler's exception would be lost, with a
+    traceback printed.  Returns the handlers replaced, for `restore_handlers`."""
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    return {sig: signal.signal(sig, lambda signum, frame: noted.append(signum))
+            for sig in SIGNALS}
+
+
+def restore_handlers(previous: dict) -> None:
+    """Put back the signal handlers `signals_noted` replaced."""
+    for sig, handler in previous.items():
+        signal.signal(sig, handler)
+
+
 def can_fork() -> bool:
     import multiprocessing
 
@@ -68,8 +87,7 @@ def call_interruptibly(fn, *args, **kwargs):
     ctx = multiprocessing.get_context("fork")
     receive, send = ctx.Pipe(duplex=False)
     noted: list[int] = []
-    previous = {sig: signal.signal(sig, lambda signum, frame: noted.append(signum))
-                for sig in SIGNALS}
+    previous = signals_noted(noted)          # the main thread: `can_fork`
     child = None
     try:
         # not a daemon: the child may start processes of its own (the figures, a GIF pool)
@@ -93,8 +111,7 @@ def call_interruptibly(fn, *args, **kwargs):
         if child is not None and child.pid is not None:
             _kill_group(child)
         receive.close()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        restore_handlers(previous)
 
 
 def _kill_group(child) -> None:

@@ -5,6 +5,8 @@ import signal
 import threading
 from pathlib import Path
 
+from ..output.interrupts import restore_handlers, signals_noted
+
 
 def write_figures(run_dir: Path, out: Path, *, plots: bool = True, gif: bool = True,
                   gif_every: int = 1, fps: float = 10.0, gif_substrate: bool = False,
@@ -26,10 +28,7 @@ def write_figures(run_dir: Path, out: Path, *, plots: bool = True, gif: bool = T
     def stop_now() -> bool:
         return bool(noted) or (should_stop is not None and bool(should_stop()))
 
-    previous = {}
-    if threading.current_thread() is threading.main_thread():
-        previous = {sig: signal.signal(sig, lambda signum, frame: noted.append(signum))
-                    for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = signals_noted(noted)
     figures_process = None
     try:
         if plots:
@@ -51,8 +50,7 @@ def write_figures(run_dir: Path, out: Path, *, plots: bool = True, gif: bool = T
     finally:
         if figures_process is not None:
             figures_process.close()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        restore_handlers(previous)
 
 
 def _can_fork() -> bool:
