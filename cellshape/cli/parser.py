@@ -27,14 +27,19 @@ def _add_figure_args(p: argparse.ArgumentParser, shapes_at: bool = True) -> None
                        help="times (min) drawn in shapes.png besides the detected events")
 
 
-def _add_study_args(p: argparse.ArgumentParser, resume: str, figures: str, quiet: str) -> None:
-    """--out, --workers | --scheduler, --no-plots, the figure options and -q of a study."""
-    p.add_argument("--out", help=f"output directory (default results/<name>); {resume}")
+def _add_cluster_args(p: argparse.ArgumentParser) -> None:
+    """--workers | --scheduler: where a study's Dask work runs."""
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int,
                        help="worker processes of a local Dask cluster (default: CPU count)")
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="address of an existing Dask scheduler, e.g. tcp://host:8786")
+
+
+def _add_study_args(p: argparse.ArgumentParser, resume: str, figures: str, quiet: str) -> None:
+    """--out, --workers | --scheduler, --no-plots, the figure options and -q of a study."""
+    p.add_argument("--out", help=f"output directory (default results/<name>); {resume}")
+    _add_cluster_args(p)
     p.add_argument("--no-plots", action="store_true", help=f"do not write {figures}")
     _add_figure_args(p, shapes_at=False)
     p.add_argument("-q", "--quiet", action="store_true", help=quiet)
@@ -121,11 +126,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("mc", help="Monte Carlo YAML file (base scenario, distributions, variants)")
     p.add_argument("--out", help="output directory (default results/<name>); re-running resumes")
     p.add_argument("--samples", type=int, help="samples per variant (default: the file's)")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int,
-                       help="worker processes of a local Dask cluster (default: CPU count)")
-    where.add_argument("--scheduler", metavar="ADDRESS",
-                       help="address of an existing Dask scheduler, e.g. tcp://host:8786")
+    _add_cluster_args(p)
     p.add_argument("--variants", help="comma-separated variants to run (default: all)")
     p.add_argument("--no-plots", action="store_true", help="do not write the figures")
     p.add_argument("--observed", metavar="CSV",
