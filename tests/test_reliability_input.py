@@ -419,13 +419,14 @@ def test_a_library_warning_reaches_stderr_as_one_escaped_line(monkeypatch, capsy
     import warnings
 
     from cellshape import cli
+    from cellshape.cli import parser
 
     def warns(args):
         warnings.warn("overflow encountered\nin multiply \x1b[2J", RuntimeWarning)
         return 0
 
     monkeypatch.setattr(warnings, "showwarning", warnings.showwarning)   # restored after
-    monkeypatch.setattr(cli, "_cmd_check", warns)
+    monkeypatch.setattr(parser, "_cmd_check", warns)          # the command `check` calls
     with warnings.catch_warnings():
         warnings.simplefilter("always")
         assert cli.main(["check", "migration"]) == 0
