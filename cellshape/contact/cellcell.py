@@ -11,7 +11,7 @@ Decisions (docs/model.md sections 2-3):
   lose exactly their motion into the other cell, which is Eq 7.13 with n_ob = -u; where
   one pushes harder the interface moves.  Both cells are treated alike from the same
   input (Jacobi), so the result does not depend on the cells' order in the file.  The
-  caller (`Simulation._move_cells`) checks the result and backs off what still overlaps
+  caller (`cells.membrane.move`) checks the result and backs off what still overlaps
   (the rule this replaced and its measurements: docs/decisions/model.md, "Contact").
 - A boundary segment of cell i is *in contact* with cell k when one of its end nodes lies
   within `CELL_CONTACT_TOL` of cell k's polygon (the interface leaves the two cells'

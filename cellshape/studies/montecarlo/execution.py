@@ -12,12 +12,14 @@ from typing import Sequence
 
 from ...scenario import schema as sc
 from ...support.errors import MonteCarloError, OutputError, ScenarioError
-from ...output.files import jsonable, write_atomic, output_error, write_json_atomic
+from ...output.manifest import write_atomic
+from ...output.safefiles import jsonable, output_error, write_json_atomic
 from ...output.progress import Progress
 from ...runs.warmup import warm_up
 from .plots import write_plots
 from .spec import CELL_OUTPUTS, MAX_SAMPLES, MonteCarlo, Sample
-from .store import LOCK_FILE, MC_KIND, SAMPLES_FILE, SUMMARY_FILE, _Appender, _lock, check_out, read_samples, repair as repair_store
+from .directory import _lock, check_out
+from .store import LOCK_FILE, MC_KIND, SAMPLES_FILE, SUMMARY_FILE, _Appender, read_samples, repair as repair_store
 from .summary import summarise
 
 log = logging.getLogger(__name__)
@@ -55,7 +57,7 @@ def _timeseries_gz(record) -> bytes:
     """The run's timeseries.csv (the bytes `cellshape run` writes), gzip-compressed."""
     import gzip
 
-    from ...output.files import _csv_line
+    from ...output.csvrows import _csv_line
 
     text = "".join(_csv_line(row) for row in [record.columns] + record.rows)
     return gzip.compress(text.encode("utf-8"), mtime=0)
@@ -63,7 +65,7 @@ def _timeseries_gz(record) -> bytes:
 
 def artefact_path(out: Path, variant: str, index: int, kind: str = "timeseries") -> Path:
     """Where a kept artefact of sample `index` of `variant` is stored in the directory."""
-    from ...output.files import safe_name
+    from ...output.safefiles import safe_name
 
     return Path(out) / kind / safe_name(variant) / f"{int(index):06d}.csv.gz"
 
@@ -135,11 +137,11 @@ def run(mc: MonteCarlo, out_dir: str | Path, *, samples: int | None = None,
     samples : samples per variant (default the file's); workers : processes of the local
     cluster (default os.cpu_count()); scheduler : address of an existing Dask scheduler
     (instead of a local cluster); variants : names to run (default all).  `out_dir` must
-    be absent, empty or a store of this Monte Carlo (`store.check_out`: nothing is
+    be absent, empty or a store of this Monte Carlo (`directory.check_out`: nothing is
     written otherwise).  Samples already in ``out_dir/samples.jsonl`` are verified and
     skipped; a bad record stops the run (`OutputError`) unless ``repair``: then the bad
     records are dropped and their samples run again.  Writes summary.json (and plots,
-    in the formats and dpi of `figure_options`, a `figures.FigureOptions`; default png)
+    in the formats and dpi of `figure_options`, a `plotting.FigureOptions`; default png)
     from every sample in the file (with the table of ``mc.observed`` against the
     variants, `summary.observed_table`), and returns the summary; when interrupted, the
     summary.json only (the local workers killed), then raises KeyboardInterrupt.

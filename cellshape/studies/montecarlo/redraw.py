@@ -14,8 +14,9 @@ from pathlib import Path
 
 from ...scenario import shipped, yamlfile
 from ...support.errors import OutputConflictError, OutputError, ScenarioError
-from ...output.files import read_json_nofollow
-from .store import SAMPLES_FILE, SUMMARY_FILE, locked, read_samples
+from ...output.manifest import read_json_nofollow
+from .directory import locked
+from .store import SAMPLES_FILE, SUMMARY_FILE, read_samples
 
 
 def definition(path: str | Path):
@@ -23,7 +24,7 @@ def definition(path: str | Path):
     shipped file of that name): a sensitivity file's when the file has ``method``.  Its
     ``observed`` file is not read (`MonteCarlo.observed` is None)."""
     from . import sensitivity
-    from .spec import load
+    from .loading import load
 
     path = Path(path)
     if path.is_dir():
@@ -43,7 +44,7 @@ def definition(path: str | Path):
 
 def redraw(directory: str | Path, options=None) -> list[Path]:
     """Draw the directory's figures again (in the formats and dpi of `options`, a
-    `figures.FigureOptions`); return their paths."""
+    `plotting.FigureOptions`); return their paths."""
     from . import sensitivity
     from .plots import write_plots
     from .summary import summarise
