@@ -107,7 +107,7 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 def test_the_import_graph_has_no_cycle():
     graph = import_graph()
     assert len(graph) > 20 and "cellshape.fields.substrate.core" in graph
-    assert "cellshape.scenario.schema" in graph["cellshape.fields.substrate.params"]   # edges are found
+    assert "cellshape.params.model" in graph["cellshape.fields.substrate.params"]  # edges found
     assert "cellshape.runs.warmup" in graph["cellshape"]        # the package namespace is counted
     cycle = find_cycle(graph)
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
