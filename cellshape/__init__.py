@@ -13,7 +13,9 @@ is a `CellshapeError` with a one-line message.
 import logging
 
 from ._version import __version__  # noqa: F401
-from .support.errors import CellshapeError, MonteCarloError, OutputConflictError, OutputError, ScenarioError, SimulationError, SolverError
+from .support.errors import (CellshapeError, MonteCarloError,  # noqa: F401
+                             OutputConflictError, OutputError, ScenarioError, SimulationError,
+                             SolverError)
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 

@@ -6,7 +6,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra import numpy as hnp
 
-from cellshape.geometry.channel import KPA_PER_STRESS_UNIT, Channel, clamp, constrain_step, in_contact, wall_normal
+from cellshape.geometry.channel import (KPA_PER_STRESS_UNIT, Channel, clamp, constrain_step,
+                                        in_contact, wall_normal)
 from cellshape.contact.law import effective_modulus
 from cellshape.contact.walls import wall_forces
 

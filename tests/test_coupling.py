@@ -6,7 +6,8 @@ import pytest
 from scipy.special import erf
 from skfem import Basis, ElementTriP1
 
-from cellshape.fields.coupling import GradientRecovery, gaussian_load, interpolate, interpolation_matrix, locate, point_load
+from cellshape.fields.coupling import (GradientRecovery, gaussian_load, interpolate,
+                                       interpolation_matrix, locate, point_load)
 from cellshape.fields.mesh import graded_grid, uniform_grid
 
 MESHES = {

@@ -6,7 +6,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra import numpy as hnp
 
-from cellshape.observation.phases import EXITED, PhaseTracker, detect_phases, fallback_profile, max_fallback, observe, phase3_probability
+from cellshape.observation.phases import (EXITED, PhaseTracker, detect_phases,
+                                          fallback_profile, max_fallback, observe,
+                                          phase3_probability)
 from cellshape.observation.trends import sections, window_speed
 
 # channel: first LC [0, 40], SNB [40, 50], second LC [50, 90]

@@ -32,7 +32,8 @@ from ..support.jit import kernel
 from .cell import Cell
 from .spring import _area_step, _euler_step
 from ..geometry.channel import Channel
-from ..geometry.channel.kernels import _clamp_node, _constrain_kernel, _edges_clear_kernel, _hold_edges_kernel
+from ..geometry.channel.kernels import (_clamp_node, _constrain_kernel, _edges_clear_kernel,
+                                        _hold_edges_kernel)
 from ..geometry.intersections import _ring_simple
 from ..geometry.polygon import _extent, _sharpened
 from .motility import Chemotaxis, _chemotaxis_rate, _sample, active_rate

@@ -26,7 +26,8 @@ import yaml
 from . import keypath, shipped
 from . import channel as _channel
 from .channel import SNB_KEYS, named_with_overrides  # noqa: F401 (re-exported)
-from ..support.errors import ScenarioError, ScenarioWarning, _repr_prefix, _show  # noqa: F401 (re-exported)
+from ..support.errors import (ScenarioError, ScenarioWarning,  # noqa: F401 (re-exported)
+                              _repr_prefix, _show)
 from .limits import (DEFAULT_LIMITS, MEMORY_BASE, MEMORY_PER_ROW,  # noqa: F401 (re-exported)
                      MEMORY_PER_VERTEX, Limits, check_limits, estimate, mesh_vertices)
 from .yamlfile import (MAX_FILE_BYTES, MAX_PARSE_SECONDS, MAX_YAML_ALIASES,  # noqa: F401
@@ -262,7 +263,8 @@ class _Builder:
 # Whole-scenario checks that no single field can make.
 
 def _check_scenario(s: Scenario, fail, warn) -> None:
-    from ..geometry import polygon as geometry, shapes  # local: scenario loading must not pull in the FE stack
+    from ..geometry import (polygon as  # local: scenario loading must not pull in the FE stack
+                            geometry, shapes)
 
     W, H = s.domain.width, s.domain.height
 

@@ -27,7 +27,8 @@ from ...support.errors import OutputConflictError, OutputError, ScenarioError
 from ...output.manifest import read_json_nofollow
 from ...output.safefiles import output_error, write_json_atomic
 from . import statistics as st
-from .spec import DEFINITION_FILE, HISTORY_FILE, KIND, LOCK_FILE, OUTPUTS, POSTERIOR_FILE, PREDICTIVE_FILE, SUMMARY_FILE, Calibration, prior_bounds, rv_spec, transit
+from .spec import (DEFINITION_FILE, HISTORY_FILE, KIND, LOCK_FILE, OUTPUTS, POSTERIOR_FILE,
+                   PREDICTIVE_FILE, SUMMARY_FILE, Calibration, prior_bounds, rv_spec, transit)
 
 #: Salt of the posterior predictive's transit seeds (the particles' transits use 0).
 PREDICTIVE_SALT = 1

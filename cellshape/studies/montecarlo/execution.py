@@ -19,7 +19,8 @@ from ...runs.warmup import warm_up
 from .plots import write_plots
 from .spec import CELL_OUTPUTS, MAX_SAMPLES, MonteCarlo, Sample
 from .directory import _lock, check_out
-from .store import LOCK_FILE, MC_KIND, SAMPLES_FILE, SUMMARY_FILE, _Appender, read_samples, repair as repair_store
+from .store import (LOCK_FILE, MC_KIND, SAMPLES_FILE, SUMMARY_FILE, _Appender, read_samples,
+                    repair as repair_store)
 from .summary import summarise
 
 log = logging.getLogger(__name__)
