@@ -87,6 +87,7 @@ nav:
       - Calibration: decisions/calibration.md
       - The package's layers: decisions/architecture.md
       - Field solvers: decisions/field-solvers.md
+      - The triangular solves: decisions/factorisation.md
   - Performance: performance.md
   - Run directory: run-directory.md
   - Guarantees: guarantees.md

@@ -14,35 +14,8 @@ blocks are those of the vertex graph.  The signal's unknowns are paired in the o
 elimination; the zeros that fill its blocks (~40% more values) cost less than the
 indices they replace.
 
-Why a solve of our own.  A triangular solve does 2 flops per value of L and
-reads one index and one value for them: scalar sparse solves (CHOLMOD's simplicial
-solve, SuperLU's, a plain numba loop) are bound by the indexing, ~0.6-1.1 ns a value on
-this 2-core machine; in 2x2 blocks with 32-bit indices they are ~0.4 ns.  Measured
-(``benchmarks/factorisations.py``: median of back-to-back solves of the SNB10
-operators; CHOLMOD = cholespy's simplicial LL^T in METIS order, the factor used before):
-
-======================  ===========  ==============  ==================
-operator (mesh.h, um)   unknowns     CHOLMOD (ms)    2x2 blocks (ms)
-======================  ===========  ==============  ==================
-substrate (2)           6786         0.35-0.40       0.21-0.23
-signal (2)              3649         0.116-0.131     0.088-0.106
-substrate (0.5)         54126        7.2-8.2         5.7-5.9
-signal (0.5)            27835        1.2             1.1
-======================  ===========  ==============  ==================
-
-The solutions agree with CHOLMOD's to 1e-13 (h = 2) and 1.3e-12 (h = 0.5), relative.
-
-Measured and not taken (the SNB10 operators at mesh.h = 2 and 0.5, median of
-back-to-back solves): SuperLU's LU (two factors read a step: 0.59 ms for the substrate
-at h = 2, 0.87-0.92 ms in the slow spell of the table above); CHOLMOD's supernodal solve (through cvxopt: 0.49 / 9.7 ms for the substrate
-at h = 2 / 0.5, 0.22 / 2.2 ms for the signal); CHOLMOD in single precision (0.37 /
-7.6 ms: the solve is not bound by the bytes of the values); Intel PARDISO through
-pypardiso (2-4x slower); a scalar numba solve (0.17 against 0.116 ms for the signal); a
-geometric nested-dissection order of the grid (3% fewer values at h = 0.5, no faster);
-smoothed-aggregation multigrid (pyamg; 100-500 CG iterations to 1e-12 on the graded
-grid's anisotropic cells) and a two-grid CG (h = 2 coarse grid, alternating line
-smoothers; 18 iterations of ~5 operator applications each, one application 0.53 ms,
-against 5.7 ms for the direct solve at h = 0.5: ``benchmarks/iterative.py``).
+Why a solve of our own, with the measurements and the alternatives not taken:
+docs/decisions/factorisation.md.
 
 The factor is of the symmetric part ``(A + A^T) / 2``: assembled element by element, A
 is symmetric only up to round-off (max |A - A^T| ~ 1e-17 max |A| on SNB10), and so is

@@ -29,13 +29,8 @@ directory; the bench stops where a run would, at the channel exit), and reported
   sample, `workers` samples in parallel), without and with the (cached) set-up per sample.
   It is a lower bound on a real Monte Carlo's time: the variants of Table 7.6 (V = 6,
   mu_m < 1) transit more slowly than the default cell, and two workers on two cores share
-  the memory bandwidth and the cores with the Dask client and scheduler.  Measured on
-  the 2-core machine: projection 0.19-0.30 h, real run of `scenarios/mak2013_snb10.yaml`'s
-  four Table 7.6 variants 0.35 h (21 min 17 s; a sample 0.45 s on average in the
-  workers; `validation/mak2013/results/README.md`) with LU factors, 0.15 h (9.0 min)
-  after (symmetric factors; no unread signal solved; less Python glue a step; workers
-  without Dask's ``MALLOC_TRIM_THRESHOLD_``).  The two workers of that machine run at
-  ~1.4 times the throughput of one, which this projection does not know.
+  the memory bandwidth and the cores with the Dask client and scheduler.  docs/performance.md
+  compares the projection with real runs.
 
 `--mesh-h` (:func:`mesh_scaling`) times the first scenario at several ``mesh.h``: the cost
 of a step against the number of vertices.

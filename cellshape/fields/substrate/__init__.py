@@ -73,17 +73,7 @@ the same :class:`cellshape.fields.solvers.SubstrateSolver` interface) assembles 
 operator with scikit-fem forms every step, calls ``spsolve`` and updates the strain in
 tensor form, convection edge by edge.
 
-Measured cost of an implicit step (the migration scenario, 3721 vertices, 6962 free
-DOFs; CPU time of ``Substrate.step`` in the scenario's run, median over 300 steps, 3
-rounds alternated with the LU-preconditioned solver this replaced, on a loaded 2-core
-machine; docs/performance.md): 2.35-2.48 ms against 7.98-8.11 ms (0.30x), of which 4
-triangular solves ~1.2 ms, 4 operator applications ~0.33 ms, the Arnoldi steps ~0.3 ms
-and the passes before and after the solve ~0.3 ms; the lagged scheme's step on the same
-mesh 0.48-0.52 ms.  From 0 the first residual is ||b||; v^n starts at a median
-1.26 ||b|| (the point loads move with the cells' noisy nodes and b is the small
-imbalance of load and elastic stress), and no combination of the last 4 solutions
-starts below 0.8 ||b||, so no initial guess saves an iteration.  rtol = 1e-6 takes 3.0
-iterations (1.4 ms) and changes v by 1.4e-8 relative.
+The measured cost of a step and of the alternatives tried: docs/performance.md.
 
 Cost of a step: the free DOFs are
 numbered in a fill-reducing order (minimum degree on the vertex graph, both DOFs of a
