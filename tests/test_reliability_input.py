@@ -92,12 +92,12 @@ def _is_float(hint) -> bool:
 
 
 #: Pairs of numbers bounded by a whole-scenario check (inside the domain), not a field range
-BOUNDED_BY_THE_DOMAIN = {("Mesh", "x_band"), ("Mesh", "y_band"), ("Cell", "centre")}
+BOUNDED_BY_THE_DOMAIN = {("Mesh", "x_band"), ("Mesh", "y_band"), ("CellParams", "centre")}
 
 
 def test_every_float_key_of_the_schema_has_a_finite_documented_range():
     classes = _schema_classes()
-    assert {c.__name__ for c in classes} >= {"Scenario", "Source", "Segment", "Cell", "Hypocycloid"}
+    assert {c.__name__ for c in classes} >= {"Scenario", "Source", "Segment", "CellParams", "Hypocycloid"}
     checked = 0
     for cls in classes:
         hints = typing.get_type_hints(cls)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cellshape
 from cellshape.scenario import schema as scenario, shipped
 from cellshape.studies.montecarlo import load as load_mc
 
@@ -11,7 +12,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def test_the_top_level_scenarios_are_the_package_data():
     assert (ROOT / "scenarios").samefile(shipped.directory())
-    assert shipped.directory().is_relative_to(Path(scenario.__file__).resolve().parent)
+    assert shipped.directory().is_relative_to(Path(cellshape.__file__).resolve().parent)
     assert {"migration", "differentiation", "two_cell_contact", "microtube_snb10",
             "mak2013_snb10"} <= set(shipped.names())
 
