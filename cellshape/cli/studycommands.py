@@ -1,16 +1,16 @@
 """The study commands: montecarlo (with --rerun), sensitivity, calibrate, validate, bench."""
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
+import signal
 
 from ..support.errors import ScenarioError
 from .runcommands import _figure_options
 
 
 def _cmd_montecarlo(args) -> int:
-    import signal
-
     from ..studies import montecarlo
 
     if args.rerun is not None:
@@ -35,17 +35,11 @@ def _cmd_montecarlo(args) -> int:
 
     out = args.out or f"results/{safe_name(mc.name)}"     # one path component, as for runs
 
-    def on_term(signum, frame):
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, on_term)
-    try:
+    with _signals_as_ctrl_c():
         summary = montecarlo.run(mc, out, samples=args.samples, workers=args.workers,
                                  scheduler=args.scheduler, variants=variants,
                                  progress=False if args.quiet else None, plots=not args.no_plots,
                                  repair=args.repair, figure_options=figure_options)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     for name, entry in summary["variants"].items():
         line = f"{name}: {entry['records']}/{entry['samples_planned']} samples"
         if entry.get("p_phase3") is not None:
@@ -96,10 +90,8 @@ def _rerun(args) -> int:
 
 def _study(args, name: str, call):
     """A Dask study's shared set-up: --workers checked, Dask's loggers quietened (unless
-    -v), ``--out`` defaulting to results/<name>, and SIGTERM as Ctrl-C while
+    -v), ``--out`` defaulting to results/<name>, and SIGINT and SIGTERM as Ctrl-C while
     ``call(out)`` runs; returns (out, what call returned)."""
-    import signal
-
     if args.workers is not None and args.workers < 1:
         raise ScenarioError("--workers", "", "an integer >= 1", args.workers)
     if not args.verbose:
@@ -110,14 +102,24 @@ def _study(args, name: str, call):
 
     out = args.out or f"results/{safe_name(name)}"
 
-    def on_term(signum, frame):
+    with _signals_as_ctrl_c():
+        return out, call(out)
+
+
+@contextlib.contextmanager
+def _signals_as_ctrl_c():
+    """SIGINT and SIGTERM raise KeyboardInterrupt while the block runs, the handlers put
+    back after: also when the command was started with SIGINT ignored (a shell does that
+    to a background job), so a signal ends a study as it ends a run."""
+    def on_signal(signum, frame):
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGTERM, on_term)
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        return out, call(out)
+        yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _cmd_calibrate(args) -> int:
