@@ -201,10 +201,12 @@ def test_a_calibration_killed_mid_population_resumes_and_finishes(tmp_path):
         if line.startswith("population 1/3"):
             break
         assert time.monotonic() < deadline
-    time.sleep(1.0)                                  # into population 2
-    os.killpg(p.pid, signal.SIGKILL)
-    p.wait(30)
     history = pyabc.History(f"sqlite:///{out / 'history.db'}")
+    while (history.max_t if history.max_t is not None else -1) < 0:   # population 1 stored
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
+    os.killpg(p.pid, signal.SIGKILL)                 # in population 2 (ms after 1)
+    p.wait(30)
     assert history.max_t == 0                        # population 1 stored, 2 not
     r = _calibrate(path, out, "--no-plots")
     assert r.returncode == 0, r.stderr
