@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cellshape.cells import step as cell_step, cell as cellmod, spring
+from cellshape.cells import step as cell_step, cell as cellmod, membrane, spring
 from cellshape.geometry import channel as channelmod, polygon as geometry
 from cellshape.scenario import schema as scenario
 from cellshape.observation.transit import TransitObserver
@@ -49,8 +49,8 @@ def _reference_move(sim: Simulation, grad_c, v_nodes) -> None:
         return
     starts = [c.nodes for c in cells]
     levels = [None] * n
-    last = len(sim.BACKOFF) - 1
-    fractions = np.array(sim.BACKOFF)
+    last = len(membrane.BACKOFF) - 1
+    fractions = np.array(membrane.BACKOFF)
     while True:
         proposed, corners, ok = [], [], []
         for i in range(n):
@@ -76,7 +76,7 @@ def _reference_move(sim: Simulation, grad_c, v_nodes) -> None:
             if not ok[i] or not (geometry.extent(x)[4] > 0.0 and geometry.is_simple(x)):
                 bad_cell[i] = True
                 continue
-            sharp = geometry.sharpened(starts[i], x, sim.MAX_TURN, cells[i].xhat)
+            sharp = geometry.sharpened(starts[i], x, membrane.MAX_TURN, cells[i].xhat)
             if sharp.any():
                 bad_nodes[i] = sharp | np.roll(sharp, 1) | np.roll(sharp, -1)
         if not any(bad_cell) and all(b is None for b in bad_nodes):
@@ -197,7 +197,7 @@ def test_walled_node_step_is_node_step_then_constrain_step(noise):
 
 def test_propose_and_check_are_their_public_functions():
     rng = np.random.default_rng(7)
-    fractions = np.array(Simulation.BACKOFF)
+    fractions = np.array(membrane.BACKOFF)
     verdicts = set()
     for cell, ch, _ in _perturbed_cells(2):
         start = cell.nodes
@@ -218,8 +218,8 @@ def test_propose_and_check_are_their_public_functions():
                 for moved in (False, True):
                     bad = not (geometry.extent(x)[4] > 0.0 and geometry.is_simple(x)) or (
                         moved and walls is not None and not channelmod.edges_clear(walls, x))
-                    sharp = geometry.sharpened(start, x, Simulation.MAX_TURN, cell.xhat)
-                    verdict, grow = cell_step.check(start, x, cell.xhat, Simulation.MAX_TURN,
+                    sharp = geometry.sharpened(start, x, membrane.MAX_TURN, cell.xhat)
+                    verdict, grow = cell_step.check(start, x, cell.xhat, membrane.MAX_TURN,
                                                     walls, moved)
                     verdicts.add(verdict)
                     if bad:

@@ -228,10 +228,6 @@ class Simulation:
             mot.sigma_rw, mot.noise, self._draws(), [st.corner for st in self.states], ch,
             self.loads.wall_node_force, 0.0 if ch is None else self.scenario.channel.mu_f))
 
-    #: The membrane's back-off fractions and turning-angle limit (`cells.membrane`).
-    BACKOFF = membrane.BACKOFF
-    MAX_TURN = membrane.MAX_TURN
-
     def _move_cells(self, displacements: list[np.ndarray]) -> None:
         """Move the cells that may touch by their (wall-constrained) displacements under
         the membrane's acceptance rule (`cells.membrane.move`, with the contact
