@@ -3,7 +3,7 @@
 Run from the repository root::
 
     python3 validation/substrate_scheme/compare_schemes.py [--seeds 1,2,3] \
-        [--scenarios migration,two_cell_contact] [--json results.json]
+        [--scenarios migration,two_cell_contact] [--t-end MIN] [--json results.json]
 
 The two schemes differ only in the L of the products eps x L of the strain update
 (docs/model.md section 4): ``implicit`` uses the new L, ``lagged`` last step's.  Each
@@ -89,17 +89,20 @@ def difference(a: dict, b: dict, stride_a: int = 1, stride_b: int = 1) -> dict[s
     return d
 
 
-def compare(name: str, seeds: list[int]) -> dict:
+def compare(name: str, seeds: list[int], t_end: float | None = None) -> dict:
+    """One scenario's row: the paired differences per seed, between seeds, and without the
+    walk against the implicit scheme at dt / 2 (t_end: run only this long, min)."""
     dt = scenario.load(str(ROOT / "scenarios" / f"{name}.yaml")).time.dt
     row = {"scenario": name, "lagged_vs_implicit": [], "seeds": []}
     runs = {}
+    short = [] if t_end is None else [f"time.t_end={t_end!r}"]
     for seed in seeds:
-        imp = trajectory(name, [f"seed={seed}", "substrate.scheme=implicit"])
-        lag = trajectory(name, [f"seed={seed}", "substrate.scheme=lagged"])
+        imp = trajectory(name, short + [f"seed={seed}", "substrate.scheme=implicit"])
+        lag = trajectory(name, short + [f"seed={seed}", "substrate.scheme=lagged"])
         row["lagged_vs_implicit"].append(difference(lag, imp))
         runs[seed] = imp
     row["seeds"] = [difference(runs[s], runs[t]) for s, t in zip(seeds, seeds[1:])]
-    quiet = ["motility.sigma_rw=0", f"seed={seeds[0]}"]
+    quiet = short + ["motility.sigma_rw=0", f"seed={seeds[0]}"]
     imp = trajectory(name, quiet + ["substrate.scheme=implicit"])
     lag = trajectory(name, quiet + ["substrate.scheme=lagged"])
     half = trajectory(name, quiet + ["substrate.scheme=implicit", f"time.dt={dt / 2!r}"])
@@ -118,6 +121,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="1,2,3", help="comma-separated seeds (default 1,2,3)")
     ap.add_argument("--scenarios", default=",".join(SCENARIOS))
+    ap.add_argument("--t-end", type=float, default=None, help="run only this long (min; "
+                    "default: each scenario's t_end)")
     ap.add_argument("--json", type=Path, default=None, help="also write the rows here")
     a = ap.parse_args(argv)
     seeds = [int(s) for s in a.seeds.split(",")]
@@ -125,7 +130,7 @@ def main(argv=None) -> int:
     print(f"{'scenario':24s} {'quantity':8s} {'lagged-implicit':>16s} {'(no walk)':>10s} "
           f"{'dt error':>10s} {'lagged-dt/2':>12s} {'seeds':>10s}")
     for name in a.scenarios.split(","):
-        row = compare(name, seeds)
+        row = compare(name, seeds, a.t_end)
         rows.append(row)
         for q, unit in (("nodes", "um"), ("u", "um"), ("csi", "-"), ("wound", "-"),
                         ("switch", "min")):
