@@ -88,6 +88,7 @@ nav:
       - The package's layers: decisions/architecture.md
       - Field solvers: decisions/field-solvers.md
       - The triangular solves: decisions/factorisation.md
+      - The substrate's time step: decisions/substrate-scheme.md
   - Performance: performance.md
   - Run directory: run-directory.md
   - Guarantees: guarantees.md

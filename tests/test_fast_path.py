@@ -37,3 +37,21 @@ def test_production_and_oracle_solvers_give_the_same_transit():
     assert fast.step_index > 150
     assert worst < 1e-6
     assert np.abs(fast.substrate.v).max() > 0          # the substrate really was loaded
+
+
+def test_production_and_oracle_solvers_give_the_same_migration_by_default():
+    """The migration scenario as shipped (the default, lagged substrate scheme; four cells,
+    chemotaxis) on a coarser mesh: production and oracle solvers move the nodes alike over
+    60 steps, one triangular solve a substrate step."""
+    s = scenario.load(ROOT / "scenarios/migration.yaml", ["mesh.h=4"])
+    fast, reference = Simulation(s, seed=2), Simulation(s, seed=2, solvers=REFERENCE)
+    assert fast.substrate.scheme == "lagged"
+    worst = 0.0
+    for _ in range(60):
+        fast.step()
+        reference.step()
+        worst = max(worst, max(float(np.abs(a.nodes - b.nodes).max())
+                               for a, b in zip(fast.cells, reference.cells)))
+    assert worst < 1e-6
+    assert np.abs(fast.substrate.v).max() > 1e-3            # the substrate really was loaded
+    assert fast.substrate.stats.total_iterations == fast.substrate.stats.steps

@@ -112,8 +112,8 @@ def test_production_solver_equals_the_oracle(small, scheme, rho):
 def test_refactorisation_keeps_the_solution(small):
     """A large strain with a stale preconditioner forces refactorisations; still == reference."""
     par = SubstrateParams(alpha=0.1)
-    fast = Substrate(small, par, 0.1, refactor_after=2)
-    ref = Substrate(small, par, 0.1, solver=ReferenceSubstrateSolver)
+    fast = Substrate(small, par, 0.1, refactor_after=2, scheme="implicit")
+    ref = Substrate(small, par, 0.1, solver=ReferenceSubstrateSolver, scheme="implicit")
     rng = np.random.default_rng(3)
     e0 = 0.3 * rng.standard_normal((small.n_elements, 2, 2))
     fast.eps = e0
@@ -440,7 +440,7 @@ def test_implicit_preconditioner_is_the_factor_of_K0_and_fresh_copies_share_it(s
     `fresh` copy of a strained substrate starts again from K0's factor."""
     from cellshape.fields.cholesky import BlockLDL
 
-    s = Substrate(small, SubstrateParams(), 0.1, refactor_after=2)
+    s = Substrate(small, SubstrateParams(), 0.1, refactor_after=2, scheme="implicit")
     assert isinstance(s.solver.factor, BlockLDL) and s.solver.factor is s.solver.ops.k0_factor()
     x = np.random.default_rng(2).standard_normal(s.solver.ops.nf)
     assert rel(s.solver.factor.solve(s.solver.ops.K0 @ x), x) < 1e-12
@@ -465,8 +465,8 @@ def test_matrix_free_operator_is_the_assembled_one(small):
 @pytest.mark.parametrize("guess", ["previous", "extrapolate"])
 def test_initial_guesses_give_the_same_solution(small, guess):
     """Every starting point of the iteration converges to the same v (within rtol)."""
-    a = Substrate(small, SubstrateParams(), 0.1)
-    b = Substrate(small, SubstrateParams(), 0.1, initial_guess=guess)
+    a = Substrate(small, SubstrateParams(), 0.1, scheme="implicit")
+    b = Substrate(small, SubstrateParams(), 0.1, initial_guess=guess, scheme="implicit")
     for k in range(4):
         F = ring_load(small, (9.0 + 0.5 * k, 10.0))
         a.step(F)

@@ -113,7 +113,7 @@ def test_production_and_oracle_solvers_give_the_same_migration():
     """The migration scenario (implicit scheme, four cells, chemotaxis) on a coarser mesh,
     production and oracle solvers: the nodes agree to solver tolerance over 60 steps; the
     fast solves take at most 4 iterations a step on average (3.95 measured)."""
-    s = scenario.load(ROOT / "scenarios/migration.yaml", ["mesh.h=4"])
+    s = scenario.load(ROOT / "scenarios/migration.yaml", ["mesh.h=4", "substrate.scheme=implicit"])
     fast, reference = Simulation(s, seed=2), Simulation(s, seed=2, solvers=REFERENCE)
     assert fast.substrate.scheme == "implicit"
     worst = 0.0

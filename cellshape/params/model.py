@@ -80,8 +80,8 @@ class SubstrateParams:
     alpha: float = _f(0.1, zero_to(1e3), "permanent-deformation rate (1/min); Table 7.1", unit="1/min")
     point_forces: Literal["dirac", "gaussian"] = _f("dirac", None, "how point forces enter the load")
     scheme: Literal["implicit", "lagged"] = _f(
-        "implicit", None, "eps x L products with the new L (docs/model.md section 4) or last step's L "
-                          "(constant operator: one triangular solve per step)")
+        "lagged", None, "eps x L products with last step's L (constant operator: one triangular "
+                        "solve per step) or the new L (docs/model.md section 4)")
     rtol: float = _f(1e-10, between(1e-14, 1e-2), "relative residual of the substrate solve (implicit scheme)", unit="-")
     gaussian_width: float = _f(1.0, up_to(LENGTH_MAX), "width of the smoothed delta (um), point_forces: gaussian", unit="um")
 

@@ -26,12 +26,11 @@
 # those that resolve the SNB (cellshape bench: median ~1.3-1.45 ms a step on the 2-core
 # machine, ~0.35 s a transit).  Use --set mesh.h=1.5 for finer substrate fields (VTK output).
 #
-# Substrate: the lagged scheme (eps x L products with last step's L: a constant operator,
-# one triangular solve a step) instead of docs/model.md's implicit one (~2-4 preconditioned
-# iterations a step).  Over a whole seeded transit the node positions of the two schemes
-# differ by at most 8e-5 um (v <= 0.1 um/min, u <= 0.015 um here), at 5.7 against 9.3 ms
-# a step before the later optimisations (measured with both in one run, seed 3).  --set substrate.scheme=implicit for
-# docs/model.md's scheme.
+# Substrate: the lagged scheme (the default, written out: eps x L products with last step's
+# L, a constant operator, one triangular solve a step; docs/model.md section 4).  Over a
+# whole seeded transit the node positions of the two schemes differ by at most 0.1 um,
+# against 5.9 um between dt and dt/2 (docs/decisions/substrate-scheme.md).
+# --set substrate.scheme=implicit for the thesis's semi-implicit step.
 #
 # Horizon: the default transit takes ~14 min (front entering to front at the exit,
 # 13.6 +- 0.4 over seeds); the slowest corner of the Monte Carlo of Table 7.5 (V = 6,

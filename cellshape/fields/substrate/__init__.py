@@ -18,8 +18,8 @@ Discretisation (decisions; the README's model section repeats them)
   ``[x0, y0, x1, y1, ...]``, the DOF order of skfem's ``ElementVector(ElementTriP1())``.
   The strain is P0, ``eps`` of shape (ne, 2, 2), symmetric; every eps-dependent term
   uses one-point (centroid) quadrature, exact for P0 x grad(P1).
-* Semi-implicit backward Euler (one linear solve per step; linear in v^{n+1} but not
-  symmetric, the skw(L) terms couple rotation into the stress)::
+* Semi-implicit backward Euler, ``scheme="implicit"`` (one linear solve per step; linear
+  in v^{n+1} but not symmetric, the skw(L) terms couple rotation into the stress)::
 
       eps* = eps^n - dt (v^n . grad) eps^n                      (explicit convection)
       eps^{n+1} = (eps* + dt [skw(L) eps* - eps* skw(L) + (1 - tr eps*) sym(L)]) / (1 + alpha dt)
@@ -44,10 +44,12 @@ Discretisation (decisions; the README's model section repeats them)
   With alpha = 0 the tissue returns to its original shape up to a residual of second
   order in the strain (relative residual ~ 2 x the peak strain): the P0 strain's
   nonlinear and convective terms leave a small self-equilibrated part.
-* ``scheme="lagged"`` (an option; docs/model.md's scheme is the default "implicit") uses the
-  previous step's L^n in the products of eps with L, so the operator is the constant
-  symmetric positive definite K0, factorised once as L D L^T (:mod:`cellshape.fields.cholesky`):
-  one forward and one backward solve per step, equally first order in dt.
+* ``scheme="lagged"`` (the default) uses the previous step's L^n in the products of eps
+  with L, so the operator is the constant symmetric positive definite K0, factorised once
+  as L D L^T (:mod:`cellshape.fields.cholesky`): one forward and one backward solve per
+  step, equally first order in dt, ~4x cheaper than the implicit scheme's GMRES.  On
+  every shipped scenario the two differ by less than the implicit scheme's own dt error
+  (docs/decisions/substrate-scheme.md).
 
 Production solver (:class:`GridSubstrateSolver`, the default of :class:`Substrate`)
 -----------------------------------------------------------------------------------

@@ -54,12 +54,15 @@ class Substrate:
         ||b|| from 0, a median 1.26 ||b|| from v^n and 2.1 ||b|| from the extrapolation
         (the same ~4 iterations), and 0 saves the first operator product.
     scheme : {"implicit", "lagged"}
-        "implicit" (default, docs/model.md): L = grad v^{n+1} everywhere in the strain update.
-        "lagged": the products of eps with L (``skw(L) eps - eps skw(L) - tr(eps) sym(L)``)
-        use the previous step's L^n, only the ``sym(L)`` source and the viscous stress
-        use L^{n+1}.  The operator is then the constant, symmetric K0, factorised once
-        (L D L^T): exactly one (forward and backward) solve per step.  Also first order in dt; the two schemes
-        share every steady state (see tests/test_substrate.py for their difference).
+        "lagged" (default): the products of eps with L (``skw(L) eps - eps skw(L) -
+        tr(eps) sym(L)``) use the previous step's L^n, only the ``sym(L)`` source and the
+        viscous stress use L^{n+1}.  The operator is then the constant, symmetric K0,
+        factorised once (L D L^T): exactly one (forward and backward) solve per step.
+        "implicit" (docs/model.md's semi-implicit scheme of the thesis): L = grad v^{n+1}
+        everywhere in the strain update, a non-symmetric system solved by preconditioned
+        GMRES (~4 iterations a step).  Both are first order in dt and share every steady
+        state; on the shipped scenarios their difference is below the implicit scheme's
+        own dt error (docs/decisions/substrate-scheme.md; tests/test_substrate.py).
 
     State: ``v`` (nv, 2) um/min, ``u`` (nv, 2) um, ``eps`` (ne, 2, 2) (a property; assign
     to set an initial strain), ``time`` (min).  ``solver``; ``stats``
