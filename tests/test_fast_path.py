@@ -9,6 +9,7 @@ coarser than the shipped one (h = 4 um) only so that the reference path takes se
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from cellshape.scenario import schema as scenario
 from cellshape.observation.transit import TransitObserver
@@ -39,13 +40,17 @@ def test_production_and_oracle_solvers_give_the_same_transit():
     assert np.abs(fast.substrate.v).max() > 0          # the substrate really was loaded
 
 
-def test_production_and_oracle_solvers_give_the_same_migration_by_default():
-    """The migration scenario as shipped (the default, lagged substrate scheme; four cells,
-    chemotaxis) on a coarser mesh: production and oracle solvers move the nodes alike over
-    60 steps, one triangular solve a substrate step."""
-    s = scenario.load(ROOT / "scenarios/migration.yaml", ["mesh.h=4"])
+
+@pytest.mark.parametrize("scheme", ["lagged", "implicit"])
+def test_production_and_oracle_solvers_give_the_same_migration(scheme):
+    """The migration scenario (four cells, chemotaxis) on a coarser mesh under each
+    substrate scheme (lagged: the default), production and oracle solvers: the nodes agree
+    to solver tolerance over 60 steps; a lagged step is one triangular solve, an implicit
+    one 2-4 preconditioned iterations on average (3.95 measured)."""
+    overrides = ["mesh.h=4"] + ([] if scheme == "lagged" else ["substrate.scheme=implicit"])
+    s = scenario.load(ROOT / "scenarios/migration.yaml", overrides)
     fast, reference = Simulation(s, seed=2), Simulation(s, seed=2, solvers=REFERENCE)
-    assert fast.substrate.scheme == "lagged"
+    assert fast.substrate.scheme == scheme
     worst = 0.0
     for _ in range(60):
         fast.step()
@@ -54,4 +59,8 @@ def test_production_and_oracle_solvers_give_the_same_migration_by_default():
                                for a, b in zip(fast.cells, reference.cells)))
     assert worst < 1e-6
     assert np.abs(fast.substrate.v).max() > 1e-3            # the substrate really was loaded
-    assert fast.substrate.stats.total_iterations == fast.substrate.stats.steps
+    st = fast.substrate.stats
+    if scheme == "lagged":
+        assert st.total_iterations == st.steps
+    else:
+        assert 2 * st.steps <= st.total_iterations <= 4 * st.steps

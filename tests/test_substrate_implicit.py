@@ -1,23 +1,17 @@
 """The implicit substrate scheme's fast solve: the matrix-free operator K(eps), GMRES
 preconditioned by K0's L D L^T, its compiled Arnoldi step and the compiled passes around
-the solve, each against a direct or numpy computation; a migration run against the
-reference path."""
-from pathlib import Path
-
+the solve, each against a direct or numpy computation (a migration run against the
+reference path, under both schemes: tests/test_fast_path.py)."""
 import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
 
-from cellshape.scenario import schema as scenario
 from cellshape.fields.mesh import graded_grid
-from oracle_fields import REFERENCE, strain_update
-from cellshape.simulation.loop import Simulation
+from oracle_fields import strain_update
 from cellshape.fields.substrate import Substrate, SubstrateParams
 from cellshape.fields.substrate.assembly import _components, _elastic_flat, _gradient_tensor, _to_tensor
 from cellshape.fields.substrate.kernels import _implicit_strain
 from cellshape.fields.substrate.solver import _add_combination, _orthogonalise
-
-ROOT = Path(__file__).parent.parent
 
 
 @pytest.fixture(scope="module")
@@ -107,22 +101,3 @@ def test_compiled_passes_around_the_solve_are_the_reference_formulas(graded):
     _implicit_strain(ec, Lc, s.solver.ops.c, s.dt, out)
     ref = strain_update(_to_tensor(ec), _gradient_tensor(Lc), s.dt, s.params.alpha)
     assert rel(_to_tensor(out), ref) < 1e-13
-
-
-def test_production_and_oracle_solvers_give_the_same_migration():
-    """The migration scenario (implicit scheme, four cells, chemotaxis) on a coarser mesh,
-    production and oracle solvers: the nodes agree to solver tolerance over 60 steps; the
-    fast solves take at most 4 iterations a step on average (3.95 measured)."""
-    s = scenario.load(ROOT / "scenarios/migration.yaml", ["mesh.h=4", "substrate.scheme=implicit"])
-    fast, reference = Simulation(s, seed=2), Simulation(s, seed=2, solvers=REFERENCE)
-    assert fast.substrate.scheme == "implicit"
-    worst = 0.0
-    for _ in range(60):
-        fast.step()
-        reference.step()
-        worst = max(worst, max(float(np.abs(a.nodes - b.nodes).max())
-                               for a, b in zip(fast.cells, reference.cells)))
-    assert worst < 1e-6
-    assert np.abs(fast.substrate.v).max() > 1e-3            # the substrate really was loaded
-    st = fast.substrate.stats
-    assert 2 * st.steps <= st.total_iterations <= 4 * st.steps
