@@ -2,7 +2,8 @@
 
 Run from the repository root::
 
-    python benchmarks/many_cells.py [--cells 1,4,16,64] [--steps 50] [--repeats 1] [--json]
+    python benchmarks/many_cells.py [--cells 1,4,16,64] [--steps 50] [--repeats 1] \
+        [--scheme lagged|implicit] [--json]
 
 With ``PYTHONPATH`` set, the cellshape that it names is timed (to compare a checkout with this one).
 
@@ -49,7 +50,7 @@ def centres(n: int) -> list[tuple[float, float]]:
     return [(x, y) for y in axis for x in axis]
 
 
-def case_yaml(n: int, steps: int) -> str:
+def case_yaml(n: int, steps: int, scheme: str | None = None) -> str:
     cells = "\n".join(f"  - {{centre: [{x}, {y}], shape: {{kind: circle, R: 5}}, E_c: 5}}"
                       for x, y in centres(n))
     return f"""name: many_cells_{n}
@@ -57,6 +58,7 @@ seed: 1
 time: {{dt: 0.1, t_end: {steps * 0.1:.1f}, output_every: 1}}
 domain: {{width: {WIDTH}, height: {WIDTH}}}
 mesh: {{h: 2.0}}
+{"" if scheme is None else f"substrate: {{scheme: {scheme}}}"}
 signal:
   D: 200
   gamma: 1.0e-4
@@ -68,8 +70,8 @@ cells:
 """
 
 
-def case(n: int, steps: int) -> scenario.Scenario:
-    return scenario.loads(case_yaml(n, steps), f"many_cells_{n}")
+def case(n: int, steps: int, scheme: str | None = None) -> scenario.Scenario:
+    return scenario.loads(case_yaml(n, steps, scheme), f"many_cells_{n}")
 
 
 def own_work_ms(r: dict) -> float:
@@ -83,17 +85,19 @@ def main(argv=None) -> int:
     ap.add_argument("--cells", default="1,4,16,64")
     ap.add_argument("--steps", type=int, default=50)
     ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--scheme", choices=["lagged", "implicit"], default=None,
+                    help="substrate.scheme (default: the scenario default, lagged)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     ns = [int(x) for x in a.cells.split(",")]
     import cellshape
     cellshape.warm_up()
     for n in ns:                 # load every kernel of the cases (and contact's) once
-        bench_scenario(case(n, 2), 2)
+        bench_scenario(case(n, 2, a.scheme), 2)
     runs = {n: [] for n in ns}
     for _ in range(a.repeats):
         for n in ns:
-            runs[n].append(bench_scenario(case(n, a.steps), a.steps))
+            runs[n].append(bench_scenario(case(n, a.steps, a.scheme), a.steps))
     rows = []
     for n in ns:
         rs = runs[n]
