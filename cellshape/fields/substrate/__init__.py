@@ -47,7 +47,7 @@ Discretisation (decisions; the README's model section repeats them)
 * ``scheme="lagged"`` (the default) uses the previous step's L^n in the products of eps
   with L, so the operator is the constant symmetric positive definite K0, factorised once
   as L D L^T (:mod:`cellshape.fields.cholesky`): one forward and one backward solve per
-  step, equally first order in dt, ~4x cheaper than the implicit scheme's GMRES.  On
+  step, equally first order in dt, 2.5-3x cheaper than the implicit scheme's GMRES.  On
   every shipped scenario the two differ by less than the implicit scheme's own dt error
   (docs/decisions/substrate-scheme.md).
 
