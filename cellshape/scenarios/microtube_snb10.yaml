@@ -28,9 +28,10 @@
 #
 # Substrate: the lagged scheme (the default, written out: eps x L products with last step's
 # L, a constant operator, one triangular solve a step; docs/model.md section 4).  Over a
-# whole seeded transit the node positions of the two schemes differ by at most 0.1 um,
-# against 5.9 um between dt and dt/2 (docs/decisions/substrate-scheme.md).
-# --set substrate.scheme=implicit for the thesis's semi-implicit step.
+# whole seeded transit (seeds 1-3) the node positions of the two schemes differ by at most
+# 0.1 um, against 5.9 um between dt and dt/2 without the random walk
+# (docs/decisions/substrate-scheme.md).  --set substrate.scheme=implicit for the new L
+# everywhere.
 #
 # Horizon: the default transit takes ~14 min (front entering to front at the exit,
 # 13.6 +- 0.4 over seeds); the slowest corner of the Monte Carlo of Table 7.5 (V = 6,

@@ -48,8 +48,8 @@ Discretisation (decisions; the README's model section repeats them)
   with L, so the operator is the constant symmetric positive definite K0, factorised once
   as L D L^T (:mod:`cellshape.fields.cholesky`): one forward and one backward solve per
   step, equally first order in dt, 2.5-3x cheaper than the implicit scheme's GMRES.  On
-  every shipped scenario the two differ by less than the implicit scheme's own dt error
-  (docs/decisions/substrate-scheme.md).
+  every shipped scenario (without the random walk) the two differ by at most the implicit
+  scheme's own dt error (docs/decisions/substrate-scheme.md).
 
 Production solver (:class:`GridSubstrateSolver`, the default of :class:`Substrate`)
 -----------------------------------------------------------------------------------

@@ -58,11 +58,12 @@ class Substrate:
         tr(eps) sym(L)``) use the previous step's L^n, only the ``sym(L)`` source and the
         viscous stress use L^{n+1}.  The operator is then the constant, symmetric K0,
         factorised once (L D L^T): exactly one (forward and backward) solve per step.
-        "implicit" (docs/model.md's semi-implicit scheme of the thesis): L = grad v^{n+1}
-        everywhere in the strain update, a non-symmetric system solved by preconditioned
+        "implicit": L = grad v^{n+1} everywhere in the strain update (the semi-implicit
+        step of docs/model.md section 4), a non-symmetric system solved by preconditioned
         GMRES (~4 iterations a step).  Both are first order in dt and share every steady
-        state; on the shipped scenarios their difference is below the implicit scheme's
-        own dt error (docs/decisions/substrate-scheme.md; tests/test_substrate.py).
+        state; on the shipped scenarios (without the random walk) they differ by at most
+        the implicit scheme's own dt error (docs/decisions/substrate-scheme.md;
+        tests/test_substrate.py).
 
     State: ``v`` (nv, 2) um/min, ``u`` (nv, 2) um, ``eps`` (ne, 2, 2) (a property; assign
     to set an initial strain), ``time`` (min).  ``solver``; ``stats``
