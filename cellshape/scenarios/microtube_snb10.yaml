@@ -23,8 +23,8 @@
 # Mesh: h = 2 um in the band along the channel, 40 um far from it.  Cell-level results
 # do not depend on h: on seeds 0-3 the transit times agree to 0.01 min and the CSI,
 # pressure and speed numbers to <1% for h = 1, 1.5, 2 and 3 um; h = 2 is the cheapest of
-# those that resolve the SNB (cellshape bench: median ~1.3-1.45 ms a step on the 2-core
-# machine, ~0.35 s a transit).  Use --set mesh.h=1.5 for finer substrate fields (VTK output).
+# those that resolve the SNB (cellshape bench: median ~0.9-1.1 ms a step on the 2-core
+# machine, ~0.25 s a transit).  Use --set mesh.h=1.5 for finer substrate fields (VTK output).
 #
 # Substrate: the lagged scheme (the default, written out: eps x L products with last step's
 # L, a constant operator, one triangular solve a step; docs/model.md section 4).  Over a
